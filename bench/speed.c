@@ -13,8 +13,8 @@
  * frame, in wall time and (robust on a shared machine) process CPU time;
  * volumes are cut into cells once per configuration (not timed). The
  * shm provider serves the cells. Usage:
- *   rf-speed-bench [--quick] [--reps=R] [--workers=N] [--only=kernel|frames|uni|scaling]
- *                  [--case=dense|sparse|early-term|head-shaded]
+ *   rf-speed-bench [--quick] [--reps=R] [--workers=N] [--cell=E (16)] [--shading=on|off]
+ *                  [--only=kernel|frames|uni|scaling] [--case=dense|sparse|early-term|head-shaded]
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,7 +25,8 @@
 #include "shm/rf_shm.h"
 
 typedef struct bench_opts {
-  int quick, reps, workers;
+  int quick, reps, workers, cell;
+  int shading; /* kernel: -1 both, 0 off, 1 on */
   const char *only, *frame_case; /* --only, --case */
 } bench_opts;
 
@@ -144,11 +145,11 @@ static void bench_kernel(const bench_opts *o) {
   printf("%-10s %-8s %12s %12s %16s %16s\n", "dtype", "shading", "samples", "render_s",
          "Msamples/s/core", "Msamples/cpu-s");
   for (int shade = 0; shade < 2; shade++)
-    for (int d = 0; d < 2; d++) {
+    for (int d = 0; d < 2 && (o->shading < 0 || o->shading == shade); d++) {
       rf_render_settings s;
       settings(&s, d ? t16 : t8, 256, 1);
       s.shading = shade;
-      result r = run(d ? v16 : v8, &s, 16, o->reps);
+      result r = run(d ? v16 : v8, &s, o->cell, o->reps);
       printf("%-10s %-8s %12llu %12.4f %16.1f %16.1f\n", d ? "uint16" : "uint8",
              shade ? "on" : "off", (unsigned long long)r.samples, r.kernel_s,
              1e-6 * (double)r.samples / r.kernel_s, 1e-6 * (double)r.samples / r.cpu_s);
@@ -186,7 +187,7 @@ static void bench_frames(const bench_opts *o) {
     rf_render_settings s;
     settings(&s, tf, 256, o->workers);
     s.shading = cases[i].shading;
-    result r = run(v, &s, 16, o->reps);
+    result r = run(v, &s, o->cell, o->reps);
     printf("%-12s %10.1f %10.1f %12llu %12llu %14.1f\n", cases[i].name, 1e3 * r.best_s,
            1e3 * r.cpu_s, (unsigned long long)r.samples, (unsigned long long)r.rays,
            1e-6 * (double)r.samples / r.best_s);
@@ -208,9 +209,9 @@ static void bench_uni(const bench_opts *o) {
     rf_render_settings s;
     settings(&s, tf, n, 1);
     int reps = n >= 384 ? 1 : o->reps;
-    result a = run(v, &s, 16, reps);
+    result a = run(v, &s, o->cell, reps);
     s.traversal = RF_TRAVERSAL_SCANLINE;
-    result b = run(v, &s, 16, reps);
+    result b = run(v, &s, o->cell, reps);
     printf("%-6d %12.3f %12.3f %10.3f %12.3f %14.1f\n", n, a.best_s, b.best_s,
            a.best_s / b.best_s, a.cpu_s / b.cpu_s, 1e-6 * (double)a.samples / a.best_s);
     rf_tf_close(&tf);
@@ -228,7 +229,7 @@ static void bench_scaling(const bench_opts *o) {
   for (int w = 1; w <= 2; w++) {
     rf_render_settings s;
     settings(&s, tf, 256, w);
-    result r = run(v, &s, 16, o->reps);
+    result r = run(v, &s, o->cell, o->reps);
     if (w == 1) t1 = r.best_s;
     printf("%-8d %10.1f %10.2f\n", w, 1e3 * r.best_s, t1 / r.best_s);
   }
@@ -237,21 +238,26 @@ static void bench_scaling(const bench_opts *o) {
 }
 
 int main(int argc, char **argv) {
-  bench_opts o = {0, 3, 2, NULL, NULL};
+  bench_opts o = {0, 3, 2, 16, -1, NULL, NULL};
   for (int i = 1; i < argc; i++) {
     if (strcmp(argv[i], "--quick") == 0) o.quick = 1;
     else if (strncmp(argv[i], "--reps=", 7) == 0) o.reps = atoi(argv[i] + 7);
     else if (strncmp(argv[i], "--workers=", 10) == 0) o.workers = atoi(argv[i] + 10);
+    else if (strncmp(argv[i], "--cell=", 7) == 0) o.cell = atoi(argv[i] + 7);
+    else if (strcmp(argv[i], "--shading=off") == 0) o.shading = 0;
+    else if (strcmp(argv[i], "--shading=on") == 0) o.shading = 1;
     else if (strncmp(argv[i], "--only=", 7) == 0) o.only = argv[i] + 7;
     else if (strncmp(argv[i], "--case=", 7) == 0) o.frame_case = argv[i] + 7;
     else {
       fprintf(stderr, "usage: rf-speed-bench [--quick] [--reps=R] [--workers=N] "
-                      "[--only=kernel|frames|uni|scaling] [--case=NAME]\n");
+                      "[--cell=E] [--shading=on|off] [--only=kernel|frames|uni|scaling] "
+                      "[--case=NAME]\n");
       return 2;
     }
   }
   if (o.reps < 1) o.reps = 1;
   if (o.workers < 1) o.workers = 1;
+  if (o.cell < 2) o.cell = 16;
   if (want(&o, "kernel")) bench_kernel(&o);
   if (want(&o, "frames")) bench_frames(&o);
   if (want(&o, "uni")) bench_uni(&o);

@@ -284,6 +284,163 @@ static uint32_t lanes_flat(const rf__ctx *x, const float *cell, rf__ray *const *
 #define RF__LANES_FLAT(x, cell, r, done) lanes_span(x, cell, r, done, 0)
 #endif
 
+#if defined(__SSE2__) && defined(__GNUC__) && RF__LANES == 4
+#include <emmintrin.h>
+/* The unshaded lanes in SSE2, structure of arrays: register lane l is ray l
+ * throughout, the same operations as lanes_flat in the same order, so the
+ * same bits. What makes it faster:
+ *  - positions are kept relative to the cell's first stored voxel, so the
+ *    high word of the fixed-point value is the local corner index; the
+ *    span's first and last samples are checked against the cell once (the
+ *    position is linear in k, exactly), so no sample needs a clamp;
+ *  - the corner offset i + D j + D^2 k is one pmaddwd (D^2 < 2^15);
+ *  - the eight corners arrive as four 8-byte pairs (x, x+1) per ray, two
+ *    rays per register, split into even/odd corners with one shuffle each;
+ *    the table's two entries likewise, as (r, g) and (b, a) pairs;
+ *  - transfer function and compositing stay in four-ray registers.
+ * Spans that would need a clamp, or cells too large for pmaddwd, take
+ * lanes_flat. */
+static inline __m128 pair2(const float *a, const float *b) {
+  __m128 v = _mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)a));
+  return _mm_loadh_pi(v, (const __m64 *)(const void *)b);
+}
+static inline __m128 even4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0)); }
+static inline __m128 odd4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1)); }
+static inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
+  return _mm_add_ps(a, _mm_mul_ps(t, _mm_sub_ps(b, a)));
+}
+
+/* Local fixed-point coordinate u of a ray's sample lies in [0, lim + 1)
+ * voxels as an unsigned value (a negative one wraps to huge). */
+static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int lim) {
+  const uint64_t top = (uint64_t)(lim + 1) << RF__FIX_BITS;
+  return u < top && u + (uint64_t)last * du < top;
+}
+
+static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
+  enum { L = 4, CH = 16 };
+  const int D = x->g.cell_dim, E = x->g.cell, G = x->g.ghost, lim = D - 2;
+  const ptrdiff_t DD = (ptrdiff_t)D * D;
+  int32_t m = INT32_MAX;
+  for (int l = 0; l < L; l++)
+    if (r[l]->kend - r[l]->k < m) m = r[l]->kend - r[l]->k;
+  if (m <= 0) return lanes_flat(x, cell, r, done);
+  uint64_t u[3][L], du[3][L];
+  for (int a = 0; a < 3; a++) {
+    const uint64_t base = (uint64_t)((int64_t)r[0]->c[a] * E - G + RF__FIX_BIAS) << RF__FIX_BITS;
+    for (int l = 0; l < L; l++) {
+      u[a][l] = rf__fix_at(r[l], a, r[l]->k) - base;
+      du[a][l] = (uint64_t)r[l]->du[a];
+      if (!span_inside(u[a][l], du[a][l], m - 1, lim)) return lanes_flat(x, cell, r, done);
+    }
+  }
+  __m128i U[3][2], DU[3][2];
+  for (int a = 0; a < 3; a++)
+    for (int h = 0; h < 2; h++) {
+      U[a][h] = _mm_set_epi64x((long long)u[a][2 * h + 1], (long long)u[a][2 * h]);
+      DU[a][h] = _mm_set_epi64x((long long)du[a][2 * h + 1], (long long)du[a][2 * h]);
+    }
+  const __m128 f24 = _mm_set1_ps(0x1p-24f), lo = _mm_set1_ps(x->tf_lo),
+               inv = _mm_set1_ps(x->tf_inv), zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f),
+               top = _mm_set1_ps((float)(RF_TF_TABLE - 1)), thr = _mm_set1_ps(x->s->opacity_threshold);
+  const __m128i imax = _mm_set1_epi32(RF_TF_TABLE - 2);
+  const float *tab = x->tf_tab;
+  const ptrdiff_t off[4] = {0, D, DD, DD + D};
+  __m128 AR, AG, AB, AA;
+  {
+    __m128 c0 = _mm_loadu_ps(r[0]->rgba), c1 = _mm_loadu_ps(r[1]->rgba),
+           c2 = _mm_loadu_ps(r[2]->rgba), c3 = _mm_loadu_ps(r[3]->rgba);
+    _MM_TRANSPOSE4_PS(c0, c1, c2, c3);
+    AR = c0, AG = c1, AB = c2, AA = c3;
+  }
+  int32_t n = 0;
+  int term = 0;
+  /* Chunks of CH samples: first every sample's value and table position
+   * (independent work, pipelined), then the compositing chain. Samples
+   * past a termination are computed and dropped. */
+  while (n < m && !term) {
+    const int cnt = m - n < CH ? m - n : CH;
+    __m128 frs[CH];
+    int32_t tis[CH][L];
+    for (int j = 0; j < cnt; j++) {
+      __m128 f[3];
+      for (int a = 0; a < 3; a++) {
+        __m128i low = _mm_castps_si128(even4(_mm_castsi128_ps(U[a][0]), _mm_castsi128_ps(U[a][1])));
+        f[a] = _mm_mul_ps(_mm_cvtepi32_ps(_mm_srli_epi32(low, 8)), f24);
+        U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
+        U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
+      }
+      const float *q[L];
+      for (int l = 0; l < L; l++) {
+        q[l] = cell + (ptrdiff_t)(u[0][l] >> RF__FIX_BITS) +
+               (ptrdiff_t)D * (ptrdiff_t)(u[1][l] >> RF__FIX_BITS) +
+               DD * (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
+        u[0][l] += du[0][l];
+        u[1][l] += du[1][l];
+        u[2][l] += du[2][l];
+      }
+      __m128 v[8];
+      for (int c = 0; c < 4; c++) {
+        __m128 a01 = pair2(q[0] + off[c], q[1] + off[c]), a23 = pair2(q[2] + off[c], q[3] + off[c]);
+        v[2 * c] = even4(a01, a23);
+        v[2 * c + 1] = odd4(a01, a23);
+      }
+      /* rf__trilerp */
+      __m128 x00 = lerp4(v[0], v[1], f[0]), x10 = lerp4(v[2], v[3], f[0]);
+      __m128 x01 = lerp4(v[4], v[5], f[0]), x11 = lerp4(v[6], v[7], f[0]);
+      __m128 y0 = lerp4(x00, x10, f[1]), y1 = lerp4(x01, x11, f[1]);
+      __m128 val = lerp4(y0, y1, f[2]);
+      /* tf_eval's position: maxps returns its second operand for NaN, so
+       * NaN maps to 0 */
+      __m128 sv = _mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_sub_ps(val, lo), inv), zero), one);
+      __m128 xf = _mm_mul_ps(sv, top);
+      __m128i iv = _mm_cvttps_epi32(xf);
+      iv = _mm_add_epi32(iv, _mm_cmpgt_epi32(iv, imax)); /* iv <= imax + 1 */
+      frs[j] = _mm_sub_ps(xf, _mm_cvtepi32_ps(iv));
+      _mm_storeu_si128((__m128i *)(void *)tis[j], _mm_slli_epi32(iv, 2));
+    }
+    int j = 0;
+    while (j < cnt) {
+      const float *t0 = tab + tis[j][0], *t1 = tab + tis[j][1], *t2 = tab + tis[j][2],
+                  *t3 = tab + tis[j][3];
+      __m128 rg01 = pair2(t0, t1), rg23 = pair2(t2, t3), ba01 = pair2(t0 + 2, t1 + 2),
+             ba23 = pair2(t2 + 2, t3 + 2);
+      __m128 RG01 = pair2(t0 + 4, t1 + 4), RG23 = pair2(t2 + 4, t3 + 4),
+             BA01 = pair2(t0 + 6, t1 + 6), BA23 = pair2(t2 + 6, t3 + 6);
+      const __m128 fr = frs[j];
+      __m128 cr = lerp4(even4(rg01, rg23), even4(RG01, RG23), fr);
+      __m128 cg = lerp4(odd4(rg01, rg23), odd4(RG01, RG23), fr);
+      __m128 cb = lerp4(even4(ba01, ba23), even4(BA01, BA23), fr);
+      __m128 ca = lerp4(odd4(ba01, ba23), odd4(BA01, BA23), fr);
+      /* composite */
+      __m128 w = _mm_mul_ps(_mm_sub_ps(one, AA), ca);
+      AR = _mm_add_ps(AR, _mm_mul_ps(w, cr));
+      AG = _mm_add_ps(AG, _mm_mul_ps(w, cg));
+      AB = _mm_add_ps(AB, _mm_mul_ps(w, cb));
+      AA = _mm_add_ps(AA, w);
+      j++;
+      if (_mm_movemask_ps(_mm_cmpge_ps(AA, thr))) {
+        term = 1;
+        break;
+      }
+    }
+    n += j;
+  }
+  _MM_TRANSPOSE4_PS(AR, AG, AB, AA);
+  _mm_storeu_ps(r[0]->rgba, AR);
+  _mm_storeu_ps(r[1]->rgba, AG);
+  _mm_storeu_ps(r[2]->rgba, AB);
+  _mm_storeu_ps(r[3]->rgba, AA);
+  for (int l = 0; l < L; l++) {
+    r[l]->k += n;
+    done[l] = r[l]->rgba[3] >= x->s->opacity_threshold;
+  }
+  return (uint32_t)(n * L);
+}
+#undef RF__LANES_FLAT
+#define RF__LANES_FLAT(x, cell, r, done) lanes_sse2(x, cell, r, done)
+#endif
+
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
   return x->s->shading ? lanes_span(x, cell, r, done, 1) : RF__LANES_FLAT(x, cell, r, done);
 }
