@@ -143,6 +143,14 @@ static inline float rf__fix_frac(uint64_t u) {
 #define RF__LANES 4
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done);
 
+/* Sample every ray of rays[0, n), all waiting in the same cell, from its k to
+ * the end of its span there or to its termination (done[i] set): the work of
+ * serving one active cell. Rays are independent, so the order they are
+ * processed in changes no bit; each gets the bits of rf__sample_cell.
+ * Returns the samples taken. */
+uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
+                         int *done);
+
 /* Sample position p = o + (k dt) d in voxel coordinates: integer corner and
  * fraction, computed identically by every path (the cell kernel steps the
  * same fixed-point values, which is exact). */

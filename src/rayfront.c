@@ -29,6 +29,9 @@ typedef struct sweep {
   int32_t *slot_of;   /* per cell: its slot, -1 */
   int *arrived;       /* scratch for poll */
   int64_t next_req;   /* next FTBL position to consider requesting */
+  rf__ray **batch;    /* the rays of the active cell (per ray of the phase) */
+  int32_t *batch_id;
+  int *batch_done;
   int nfree;
 } sweep;
 
@@ -44,6 +47,9 @@ static void sweep_free(sweep *sw) {
   free(sw->slot_state);
   free(sw->slot_of);
   free(sw->arrived);
+  free(sw->batch);
+  free(sw->batch_id);
+  free(sw->batch_done);
 }
 
 /* Mark every cell the ray will sample (ignoring termination): the FTBL. */
@@ -74,7 +80,10 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   int W = x->s->width;
   size_t cap = (size_t)nf * (size_t)w->nrows * (size_t)W;
   sw->rays = malloc((cap ? cap : 1) * sizeof *sw->rays);
-  if (!sw->rays) return RF_ENOMEM;
+  sw->batch = malloc((cap ? cap : 1) * sizeof *sw->batch);
+  sw->batch_id = malloc((cap ? cap : 1) * sizeof *sw->batch_id);
+  sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
+  if (!sw->rays || !sw->batch || !sw->batch_id || !sw->batch_done) return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
@@ -171,38 +180,21 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   return poll_once(sw);
 }
 
-/* Advance every ray waiting for the active cell at FTBL position a:
- * RF__LANES at a time in lockstep while the list lasts (a lane that leaves
- * the cell is refilled from the list), then the rest one by one. */
+/* Advance every ray waiting for the active cell at FTBL position a (the
+ * kernel keeps its lanes full across the whole list), then retire each. */
 static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
   rf__worker *w = sw->w;
-  const rf__ctx *x = &w->x;
-  int64_t c = sw->ftbl.cells[a];
-  int32_t id = sw->first_ray[c], lane_id[RF__LANES];
-  rf__ray *lane[RF__LANES];
-  int n = 0, done[RF__LANES];
+  int64_t c = sw->ftbl.cells[a], n = 0;
   rf_status s = RF_OK;
+  for (int32_t id = sw->first_ray[c]; id >= 0; id = sw->rays[id].next) {
+    sw->batch_id[n] = id;
+    sw->batch[n++] = &sw->rays[id];
+  }
   sw->first_ray[c] = -1;
-  if (id >= 0) rf__tally_sampled(&w->tally, c);
-  while (s == RF_OK) {
-    for (; n < RF__LANES && id >= 0; n++, id = sw->rays[id].next) {
-      lane_id[n] = id;
-      lane[n] = &sw->rays[id];
-    }
-    if (n < RF__LANES) break;
-    w->st->samples += rf__sample_lanes(x, data, lane, done);
-    for (int l = RF__LANES - 1; s == RF_OK && l >= 0; l--) {
-      if (!done[l] && lane[l]->k < lane[l]->kend) continue;
-      s = retire(sw, a, lane_id[l], done[l]);
-      n--;
-      lane_id[l] = lane_id[n];
-      lane[l] = lane[n];
-    }
-  }
-  for (int l = 0; s == RF_OK && l < n; l++) {
-    w->st->samples += rf__sample_cell(x, data, lane[l], &done[0]);
-    s = retire(sw, a, lane_id[l], done[0]);
-  }
+  if (n == 0) return RF_OK;
+  rf__tally_sampled(&w->tally, c);
+  w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
+  for (int64_t i = 0; s == RF_OK && i < n; i++) s = retire(sw, a, sw->batch_id[i], sw->batch_done[i]);
   return s;
 }
 

@@ -317,28 +317,83 @@ static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int lim) {
   return u < top && u + (uint64_t)last * du < top;
 }
 
-static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
+/* Lanes kept in memory between runs: local fixed-point positions and steps,
+ * colours (acc[channel][lane]), samples left in the cell and taken so far,
+ * and which ray of the batch each lane holds. */
+typedef struct lane_state {
+  uint64_t u[3][4], du[3][4];
+  float acc[4][4];
+  int32_t rem[4], taken[4];
+  int64_t who[4];
+  int active; /* bit l: lane l holds a ray */
+} lane_state;
+
+typedef struct batch {
+  const rf__ctx *x;
+  const float *cell;
+  rf__ray *const *rays;
+  int64_t n, next;
+  int *done;
+  uint64_t base[3]; /* the cell's first stored voxel, fixed-point */
+  int lim;
+  uint64_t samples;
+} batch;
+
+/* Put the next ray of the batch that the fast lanes can take into lane l;
+ * a ray whose span would need a clamp is sampled alone right away. */
+static void lane_fill(batch *b, lane_state *ls, int l) {
+  while (b->next < b->n) {
+    int64_t i = b->next++;
+    rf__ray *r = b->rays[i];
+    int32_t m = r->kend - r->k;
+    uint64_t u[3];
+    int inside = m > 0;
+    for (int a = 0; a < 3 && inside; a++) {
+      u[a] = rf__fix_at(r, a, r->k) - b->base[a];
+      inside = span_inside(u[a], (uint64_t)r->du[a], m - 1, b->lim);
+    }
+    if (!inside) {
+      b->samples += rf__sample_cell(b->x, b->cell, r, &b->done[i]);
+      continue;
+    }
+    for (int a = 0; a < 3; a++) {
+      ls->u[a][l] = u[a];
+      ls->du[a][l] = (uint64_t)r->du[a];
+    }
+    for (int c = 0; c < 4; c++) ls->acc[c][l] = r->rgba[c];
+    ls->rem[l] = m;
+    ls->taken[l] = 0;
+    ls->who[l] = i;
+    ls->active |= 1 << l;
+    return;
+  }
+  /* No ray left: an idle lane at the cell's first voxel, masked out. */
+  for (int a = 0; a < 3; a++) ls->u[a][l] = ls->du[a][l] = 0;
+  for (int c = 0; c < 4; c++) ls->acc[c][l] = 0.0f;
+  ls->rem[l] = INT32_MAX;
+  ls->active &= ~(1 << l);
+}
+
+/* Run the active lanes in lockstep until one leaves the cell or one
+ * terminates; returns the iterations taken and sets *term to the lanes that
+ * reached the threshold. Idle lanes compute on voxel 0 and are ignored. */
+static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
   enum { L = 4, CH = 16 };
-  const int D = x->g.cell_dim, E = x->g.cell, G = x->g.ghost, lim = D - 2;
+  const rf__ctx *x = b->x;
+  const float *cell = b->cell;
+  const int D = x->g.cell_dim;
   const ptrdiff_t DD = (ptrdiff_t)D * D;
   int32_t m = INT32_MAX;
   for (int l = 0; l < L; l++)
-    if (r[l]->kend - r[l]->k < m) m = r[l]->kend - r[l]->k;
-  if (m <= 0) return lanes_flat(x, cell, r, done);
+    if (ls->rem[l] < m) m = ls->rem[l];
   uint64_t u[3][L], du[3][L];
-  for (int a = 0; a < 3; a++) {
-    const uint64_t base = (uint64_t)((int64_t)r[0]->c[a] * E - G + RF__FIX_BIAS) << RF__FIX_BITS;
-    for (int l = 0; l < L; l++) {
-      u[a][l] = rf__fix_at(r[l], a, r[l]->k) - base;
-      du[a][l] = (uint64_t)r[l]->du[a];
-      if (!span_inside(u[a][l], du[a][l], m - 1, lim)) return lanes_flat(x, cell, r, done);
-    }
-  }
+  memcpy(u, ls->u, sizeof u);
+  memcpy(du, ls->du, sizeof du);
   __m128i U[3][2], DU[3][2];
   for (int a = 0; a < 3; a++)
     for (int h = 0; h < 2; h++) {
-      U[a][h] = _mm_set_epi64x((long long)u[a][2 * h + 1], (long long)u[a][2 * h]);
-      DU[a][h] = _mm_set_epi64x((long long)du[a][2 * h + 1], (long long)du[a][2 * h]);
+      U[a][h] = _mm_loadu_si128((const __m128i *)(const void *)&ls->u[a][2 * h]);
+      DU[a][h] = _mm_loadu_si128((const __m128i *)(const void *)&ls->du[a][2 * h]);
     }
   const __m128 f24 = _mm_set1_ps(0x1p-24f), lo = _mm_set1_ps(x->tf_lo),
                inv = _mm_set1_ps(x->tf_inv), zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f),
@@ -346,13 +401,8 @@ static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *
   const __m128i imax = _mm_set1_epi32(RF_TF_TABLE - 2);
   const float *tab = x->tf_tab;
   const ptrdiff_t off[4] = {0, D, DD, DD + D};
-  __m128 AR, AG, AB, AA;
-  {
-    __m128 c0 = _mm_loadu_ps(r[0]->rgba), c1 = _mm_loadu_ps(r[1]->rgba),
-           c2 = _mm_loadu_ps(r[2]->rgba), c3 = _mm_loadu_ps(r[3]->rgba);
-    _MM_TRANSPOSE4_PS(c0, c1, c2, c3);
-    AR = c0, AG = c1, AB = c2, AA = c3;
-  }
+  __m128 AR = _mm_loadu_ps(ls->acc[0]), AG = _mm_loadu_ps(ls->acc[1]), AB = _mm_loadu_ps(ls->acc[2]),
+         AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
   int term = 0;
   /* Chunks of CH samples: first every sample's value and table position
@@ -375,9 +425,7 @@ static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *
         q[l] = cell + (ptrdiff_t)(u[0][l] >> RF__FIX_BITS) +
                (ptrdiff_t)D * (ptrdiff_t)(u[1][l] >> RF__FIX_BITS) +
                DD * (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
-        u[0][l] += du[0][l];
-        u[1][l] += du[1][l];
-        u[2][l] += du[2][l];
+        for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
       }
       __m128 v[8];
       for (int c = 0; c < 4; c++) {
@@ -389,10 +437,12 @@ static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *
       __m128 x00 = lerp4(v[0], v[1], f[0]), x10 = lerp4(v[2], v[3], f[0]);
       __m128 x01 = lerp4(v[4], v[5], f[0]), x11 = lerp4(v[6], v[7], f[0]);
       __m128 y0 = lerp4(x00, x10, f[1]), y1 = lerp4(x01, x11, f[1]);
-      __m128 val = lerp4(y0, y1, f[2]);
+      frs[j] = lerp4(y0, y1, f[2]);
+    }
+    for (int j = 0; j < cnt; j++) {
       /* tf_eval's position: maxps returns its second operand for NaN, so
        * NaN maps to 0 */
-      __m128 sv = _mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_sub_ps(val, lo), inv), zero), one);
+      __m128 sv = _mm_min_ps(_mm_max_ps(_mm_mul_ps(_mm_sub_ps(frs[j], lo), inv), zero), one);
       __m128 xf = _mm_mul_ps(sv, top);
       __m128i iv = _mm_cvttps_epi32(xf);
       iv = _mm_add_epi32(iv, _mm_cmpgt_epi32(iv, imax)); /* iv <= imax + 1 */
@@ -419,30 +469,96 @@ static uint32_t lanes_sse2(const rf__ctx *x, const float *cell, rf__ray *const *
       AB = _mm_add_ps(AB, _mm_mul_ps(w, cb));
       AA = _mm_add_ps(AA, w);
       j++;
-      if (_mm_movemask_ps(_mm_cmpge_ps(AA, thr))) {
-        term = 1;
-        break;
-      }
+      if ((term = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active)) break;
     }
+    /* the scalar positions ran cnt samples ahead: wind back to n + j */
+    if (j < cnt)
+      for (int l = 0; l < L; l++)
+        for (int a = 0; a < 3; a++) u[a][l] -= (uint64_t)(cnt - j) * du[a][l];
     n += j;
   }
-  _MM_TRANSPOSE4_PS(AR, AG, AB, AA);
-  _mm_storeu_ps(r[0]->rgba, AR);
-  _mm_storeu_ps(r[1]->rgba, AG);
-  _mm_storeu_ps(r[2]->rgba, AB);
-  _mm_storeu_ps(r[3]->rgba, AA);
-  for (int l = 0; l < L; l++) {
-    r[l]->k += n;
-    done[l] = r[l]->rgba[3] >= x->s->opacity_threshold;
-  }
-  return (uint32_t)(n * L);
+  memcpy(ls->u, u, sizeof u);
+  _mm_storeu_ps(ls->acc[0], AR);
+  _mm_storeu_ps(ls->acc[1], AG);
+  _mm_storeu_ps(ls->acc[2], AB);
+  _mm_storeu_ps(ls->acc[3], AA);
+  *term_mask = term;
+  return n;
 }
-#undef RF__LANES_FLAT
-#define RF__LANES_FLAT(x, cell, r, done) lanes_sse2(x, cell, r, done)
+
+/* Every ray of the batch through the fast lanes: a lane that leaves the
+ * cell or terminates hands its ray back and takes the next one, so the
+ * lanes stay full for the whole cell. */
+static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
+                          int *done) {
+  enum { L = 4 };
+  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, x->g.cell_dim - 2, 0};
+  for (int a = 0; a < 3; a++)
+    b.base[a] = (uint64_t)((int64_t)rays[0]->c[a] * x->g.cell - x->g.ghost + RF__FIX_BIAS)
+                << RF__FIX_BITS;
+  lane_state ls;
+  ls.active = 0;
+  for (int l = 0; l < L; l++) lane_fill(&b, &ls, l);
+  const float thr = x->s->opacity_threshold;
+  while (ls.active) {
+    int term = 0, act = ls.active;
+    int32_t t = lanes_run(&b, &ls, &term);
+    for (int l = 0; l < L; l++) {
+      if (!(act & (1 << l))) continue;
+      b.samples += (uint64_t)t;
+      ls.rem[l] -= t;
+      ls.taken[l] += t;
+      if (ls.rem[l] > 0 && !(term & (1 << l))) continue;
+      rf__ray *r = rays[ls.who[l]];
+      for (int c = 0; c < 4; c++) r->rgba[c] = ls.acc[c][l];
+      r->k += ls.taken[l];
+      done[ls.who[l]] = r->rgba[3] >= thr;
+      lane_fill(&b, &ls, l);
+    }
+  }
+  return b.samples;
+}
+#define RF__RAYS_FLAT(x, cell, rays, n, done) rays_sse2(x, cell, rays, n, done)
 #endif
 
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
   return x->s->shading ? lanes_span(x, cell, r, done, 1) : RF__LANES_FLAT(x, cell, r, done);
+}
+
+/* Four rays at a time in lockstep for as long as the shortest lasts, a lane
+ * refilled from the batch when it leaves the cell; the rest one by one. */
+static uint64_t rays_lanes(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
+                           int *done) {
+  rf__ray *lane[RF__LANES];
+  int64_t li[RF__LANES], next = 0;
+  int nl = 0, d[RF__LANES];
+  uint64_t s = 0;
+  for (;;) {
+    for (; nl < RF__LANES && next < n; nl++, next++) {
+      li[nl] = next;
+      lane[nl] = rays[next];
+    }
+    if (nl < RF__LANES) break;
+    s += rf__sample_lanes(x, cell, lane, d);
+    for (int l = RF__LANES - 1; l >= 0; l--) {
+      if (!d[l] && lane[l]->k < lane[l]->kend) continue;
+      done[li[l]] = d[l];
+      nl--;
+      li[l] = li[nl];
+      lane[l] = lane[nl];
+    }
+  }
+  for (int l = 0; l < nl; l++) s += rf__sample_cell(x, cell, lane[l], &done[li[l]]);
+  return s;
+}
+
+uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
+                         int *done) {
+  if (n <= 0) return 0;
+#ifdef RF__RAYS_FLAT
+  if (!x->s->shading) return RF__RAYS_FLAT(x, cell, rays, n, done);
+#endif
+  return rays_lanes(x, cell, rays, n, done);
 }
 
 /* Two copies of the loop, so the unshaded one carries no gradient code. */

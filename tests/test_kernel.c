@@ -1,5 +1,6 @@
 /* The sampling kernel's paths agree to the bit: rays advanced RF__LANES at a
- * time in lockstep (rf__sample_lanes, as the ray-front serves a cell) end
+ * time in lockstep (rf__sample_lanes) and a cell's whole batch of rays
+ * (rf__sample_rays, as the ray-front serves a cell) end
  * with exactly the colour, sample index and termination of the one-ray
  * kernel (rf__sample_cell, as the baselines use it), shaded or not, through
  * zero-opacity stretches, early termination, and NaN / infinite voxels. And
@@ -136,6 +137,19 @@ static void check_cell(const kfix *k, const rf__ray *visits, int nv, int64_t cel
   for (int l = 0; l < nl; l++) sl += rf__sample_cell(x, data, lane[l], &donel[idx[l]]);
   for (int i = 0; i < nv; i++) same_ray(&lan[i], &one[i], donel[i], done1[i]);
   assert_int_equal(s1, sl);
+  /* The whole batch at once, as serve_cell hands it over. */
+  rf__ray *bat = malloc((size_t)nv * sizeof *bat), **ptr = malloc((size_t)nv * sizeof *ptr);
+  int *doneb = calloc((size_t)nv, sizeof *doneb);
+  memcpy(bat, visits, (size_t)nv * sizeof *bat);
+  for (int i = 0; i < nv; i++) ptr[i] = &bat[i];
+  assert_int_equal(rf__sample_rays(x, data, ptr, nv, doneb), s1);
+  for (int i = 0; i < nv; i++) {
+    same_ray(&bat[i], &one[i], doneb[i], done1[i]);
+    assert_true(doneb[i] || bat[i].k == bat[i].kend); /* left the cell or terminated */
+  }
+  free(bat);
+  free(ptr);
+  free(doneb);
   free(one);
   free(lan);
   free(done1);
@@ -152,7 +166,7 @@ static void lanes_match(rf_dtype dt, int cell, int shading, float thr, int poiso
     int m = 0;
     for (int i = 0; i < n; i++)
       if (rf__ray_cell(&k.x, &v[i]) == c) mine[m++] = v[i];
-    if (m < RF__LANES) continue;
+    if (m == 0) continue;
     check_cell(&k, mine, m, c);
     groups++;
     for (int i = 0; i < m; i++) {
