@@ -317,6 +317,106 @@ static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int lim) {
   return u < top && u + (uint64_t)last * du < top;
 }
 
+/* ---- sub-cell skipping ----
+ * A cell is cut into blocks of RF__BLK^3 sample corners. A block is empty
+ * when every value its samples can interpolate, the range of its voxels
+ * (corners 4b .. 4b+4 per axis), maps to zero opacity with a margin of one
+ * table entry either side (covering any rounding of the interpolation); a
+ * non-finite voxel makes its block's range everything. A sample whose corner
+ * lies in an empty block adds exactly nothing to its ray (zero opacity never
+ * terminates either), so the lanes skip it. Skipped samples still count in
+ * the samples figure (it counts sample positions in the cells visited, the
+ * same whichever way a cell is served). Only unshaded cells of up to
+ * RF__BLK_DMAX stored voxels a side, and only busy ones: the mask reads the
+ * cell's every voxel. */
+enum { RF__BLK = 4, RF__BLK_DMAX = 40, RF__BLK_NMAX = (RF__BLK_DMAX - 1 + RF__BLK - 1) / RF__BLK };
+
+static inline int range_empty(const rf__ctx *x, float vlo, float vhi) {
+  float s0 = (vlo - x->tf_lo) * x->tf_inv, s1 = (vhi - x->tf_lo) * x->tf_inv;
+  s0 = s0 > 0.0f ? (s0 < 1.0f ? s0 : 1.0f) : 0.0f;
+  s1 = s1 > 0.0f ? (s1 < 1.0f ? s1 : 1.0f) : 0.0f;
+  int i0 = (int)(s0 * (float)(RF_TF_TABLE - 1)) - 1, i1 = (int)(s1 * (float)(RF_TF_TABLE - 1)) + 2;
+  if (i0 < 0) i0 = 0;
+  if (i1 > RF_TF_TABLE - 1) i1 = RF_TF_TABLE - 1;
+  return x->tf_zrun[i0] > i1 - i0;
+}
+
+/* blk[(bz nb + by) nb + bx] = 1 where a sample may have opacity; returns the
+ * number of empty blocks (0: nothing to skip). */
+static int block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int nb) {
+  const int D = x->g.cell_dim, DV = D & ~3;
+  const ptrdiff_t DD = (ptrdiff_t)D * D;
+  float cm[RF__BLK_DMAX * RF__BLK_DMAX], cM[RF__BLK_DMAX * RF__BLK_DMAX];
+  const __m128 ninf = _mm_set1_ps(-INFINITY), pinf = _mm_set1_ps(INFINITY);
+  int empty = 0;
+  for (int bz = 0; bz < nb; bz++) {
+    const int z0 = RF__BLK * bz, z1 = z0 + RF__BLK < D - 1 ? z0 + RF__BLK : D - 1;
+    /* min and max over the block's z range, for every (y, x) */
+    for (int y = 0; y < D; y++) {
+      const float *row = cell + DD * z0 + (ptrdiff_t)D * y;
+      int xi = 0;
+      for (; xi < DV; xi += 4) {
+        __m128 v = _mm_loadu_ps(row + xi), mn = v, mx = v, d = _mm_sub_ps(v, v);
+        __m128 bad = _mm_cmpunord_ps(d, d);
+        for (int z = z0 + 1; z <= z1; z++) {
+          v = _mm_loadu_ps(row + DD * (z - z0) + xi);
+          mn = _mm_min_ps(v, mn);
+          mx = _mm_max_ps(v, mx);
+          d = _mm_sub_ps(v, v);
+          bad = _mm_or_ps(bad, _mm_cmpunord_ps(d, d));
+        }
+        mn = _mm_or_ps(_mm_and_ps(bad, ninf), _mm_andnot_ps(bad, mn));
+        mx = _mm_or_ps(_mm_and_ps(bad, pinf), _mm_andnot_ps(bad, mx));
+        _mm_storeu_ps(cm + D * y + xi, mn);
+        _mm_storeu_ps(cM + D * y + xi, mx);
+      }
+      for (; xi < D; xi++) {
+        float mn = row[xi], mx = mn;
+        int bad = !isfinite(mn);
+        for (int z = z0 + 1; z <= z1; z++) {
+          float v = row[DD * (z - z0) + xi];
+          bad |= !isfinite(v);
+          mn = v < mn ? v : mn;
+          mx = v > mx ? v : mx;
+        }
+        cm[D * y + xi] = bad ? -INFINITY : mn;
+        cM[D * y + xi] = bad ? INFINITY : mx;
+      }
+    }
+    for (int by = 0; by < nb; by++) {
+      const int y0 = RF__BLK * by, y1 = y0 + RF__BLK < D - 1 ? y0 + RF__BLK : D - 1;
+      float rm[RF__BLK_DMAX], rM[RF__BLK_DMAX];
+      for (int xi = 0; xi < D; xi++) {
+        float mn = cm[D * y0 + xi], mx = cM[D * y0 + xi];
+        for (int y = y0 + 1; y <= y1; y++) {
+          mn = cm[D * y + xi] < mn ? cm[D * y + xi] : mn;
+          mx = cM[D * y + xi] > mx ? cM[D * y + xi] : mx;
+        }
+        rm[xi] = mn;
+        rM[xi] = mx;
+      }
+      for (int bx = 0; bx < nb; bx++) {
+        const int x0 = RF__BLK * bx, x1 = x0 + RF__BLK < D - 1 ? x0 + RF__BLK : D - 1;
+        float mn = rm[x0], mx = rM[x0];
+        for (int xi = x0 + 1; xi <= x1; xi++) {
+          mn = rm[xi] < mn ? rm[xi] : mn;
+          mx = rM[xi] > mx ? rM[xi] : mx;
+        }
+        int e = range_empty(x, mn, mx);
+        blk[(bz * nb + by) * nb + bx] = (uint8_t)!e;
+        empty += e;
+      }
+    }
+  }
+  return empty;
+}
+
+int rf__cell_block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int *nb) {
+  if (!x->tf_zrun || x->g.cell_dim > RF__BLK_DMAX) return -1;
+  *nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
+  return block_mask(x, cell, blk, *nb);
+}
+
 /* Lanes kept in memory between runs: local fixed-point positions and steps,
  * colours (acc[channel][lane]), samples left in the cell and taken so far,
  * and which ray of the batch each lane holds. */
@@ -337,6 +437,8 @@ typedef struct batch {
   uint64_t base[3]; /* the cell's first stored voxel, fixed-point */
   int lim;
   uint64_t samples;
+  const uint8_t *blk; /* sub-cell mask (NULL: no skipping) */
+  int nb;             /* blocks per axis */
 } batch;
 
 /* Put the next ray of the batch that the fast lanes can take into lane l;
@@ -377,7 +479,8 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
 /* Run the active lanes in lockstep until one leaves the cell or one
  * terminates; returns the iterations taken and sets *term to the lanes that
  * reached the threshold. Idle lanes compute on voxel 0 and are ignored. */
-static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
+static inline __attribute__((always_inline)) int32_t
+lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int skip) {
   enum { L = 4, CH = 16 };
   const rf__ctx *x = b->x;
   const float *cell = b->cell;
@@ -401,6 +504,10 @@ static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
   const __m128i imax = _mm_set1_epi32(RF_TF_TABLE - 2);
   const float *tab = x->tf_tab;
   const ptrdiff_t off[4] = {0, D, DD, DD + D};
+  const uint8_t *blk = b->blk;
+  const ptrdiff_t nb = b->nb;
+  const int madd = DD < 32768; /* corner offsets fit pmaddwd's 16-bit words */
+  const __m128i dmul = _mm_set1_epi32(D | (int)(DD << 16));
   __m128 AR = _mm_loadu_ps(ls->acc[0]), AG = _mm_loadu_ps(ls->acc[1]), AB = _mm_loadu_ps(ls->acc[2]),
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
@@ -412,21 +519,53 @@ static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
     const int cnt = m - n < CH ? m - n : CH;
     __m128 frs[CH];
     int32_t tis[CH][L];
+    int nz[CH];
     for (int j = 0; j < cnt; j++) {
+      if (skip) {
+        nz[j] = 0;
+        for (int l = 0; l < L; l++)
+          nz[j] |= blk[(ptrdiff_t)(u[0][l] >> (RF__FIX_BITS + 2)) +
+                       nb * ((ptrdiff_t)(u[1][l] >> (RF__FIX_BITS + 2)) +
+                             nb * (ptrdiff_t)(u[2][l] >> (RF__FIX_BITS + 2)))]
+                   << l;
+        nz[j] &= ls->active;
+        if (!nz[j]) { /* every lane's sample is empty: only move on */
+          for (int a = 0; a < 3; a++) {
+            U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
+            U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
+            for (int l = 0; l < L; l++) u[a][l] += du[a][l];
+          }
+          continue;
+        }
+      }
       __m128 f[3];
+      __m128i Up[3][2];
       for (int a = 0; a < 3; a++) {
+        Up[a][0] = U[a][0];
+        Up[a][1] = U[a][1];
         __m128i low = _mm_castps_si128(even4(_mm_castsi128_ps(U[a][0]), _mm_castsi128_ps(U[a][1])));
         f[a] = _mm_mul_ps(_mm_cvtepi32_ps(_mm_srli_epi32(low, 8)), f24);
         U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
         U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
       }
       const float *q[L];
-      for (int l = 0; l < L; l++) {
-        q[l] = cell + (ptrdiff_t)(u[0][l] >> RF__FIX_BITS) +
-               (ptrdiff_t)D * (ptrdiff_t)(u[1][l] >> RF__FIX_BITS) +
-               DD * (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
-        for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
+      if (madd) { /* i + D j + D^2 k in one pmaddwd (the high words of U) */
+        __m128i hi[3];
+        for (int a = 0; a < 3; a++)
+          hi[a] = _mm_castps_si128(odd4(_mm_castsi128_ps(Up[a][0]), _mm_castsi128_ps(Up[a][1])));
+        __m128i yz = _mm_or_si128(hi[1], _mm_slli_epi32(hi[2], 16));
+        int32_t ix[L];
+        _mm_storeu_si128((__m128i *)(void *)ix, _mm_add_epi32(hi[0], _mm_madd_epi16(yz, dmul)));
+        for (int l = 0; l < L; l++) q[l] = cell + ix[l];
+      } else {
+        for (int l = 0; l < L; l++)
+          q[l] = cell + (ptrdiff_t)(u[0][l] >> RF__FIX_BITS) +
+                 (ptrdiff_t)D * (ptrdiff_t)(u[1][l] >> RF__FIX_BITS) +
+                 DD * (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
       }
+      if (!madd || skip)
+        for (int l = 0; l < L; l++)
+          for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
       __m128 v[8];
       for (int c = 0; c < 4; c++) {
         __m128 a01 = pair2(q[0] + off[c], q[1] + off[c]), a23 = pair2(q[2] + off[c], q[3] + off[c]);
@@ -451,6 +590,10 @@ static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
     }
     int j = 0;
     while (j < cnt) {
+      if (skip && !nz[j]) {
+        j++;
+        continue;
+      }
       const float *t0 = tab + tis[j][0], *t1 = tab + tis[j][1], *t2 = tab + tis[j][2],
                   *t3 = tab + tis[j][3];
       __m128 rg01 = pair2(t0, t1), rg23 = pair2(t2, t3), ba01 = pair2(t0 + 2, t1 + 2),
@@ -471,20 +614,54 @@ static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
       j++;
       if ((term = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active)) break;
     }
-    /* the scalar positions ran cnt samples ahead: wind back to n + j */
-    if (j < cnt)
-      for (int l = 0; l < L; l++)
-        for (int a = 0; a < 3; a++) u[a][l] -= (uint64_t)(cnt - j) * du[a][l];
+    /* the positions ran cnt samples ahead: wind back to n + j */
+    if (!madd || skip) {
+      if (j < cnt)
+        for (int l = 0; l < L; l++)
+          for (int a = 0; a < 3; a++) u[a][l] -= (uint64_t)(cnt - j) * du[a][l];
+    } else if (j < cnt) {
+      for (int a = 0; a < 3; a++)
+        for (int h = 0; h < 2; h++) {
+          __m128i back = _mm_set_epi64x((long long)((uint64_t)(cnt - j) * du[a][2 * h + 1]),
+                                        (long long)((uint64_t)(cnt - j) * du[a][2 * h]));
+          U[a][h] = _mm_sub_epi64(U[a][h], back);
+        }
+    }
     n += j;
   }
-  memcpy(ls->u, u, sizeof u);
+  if (!madd || skip)
+    memcpy(ls->u, u, sizeof u);
+  else
+    for (int a = 0; a < 3; a++)
+      for (int h = 0; h < 2; h++) _mm_storeu_si128((__m128i *)(void *)&ls->u[a][2 * h], U[a][h]);
   _mm_storeu_ps(ls->acc[0], AR);
   _mm_storeu_ps(ls->acc[1], AG);
   _mm_storeu_ps(ls->acc[2], AB);
   _mm_storeu_ps(ls->acc[3], AA);
   *term_mask = term;
+  *taken = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)ls->active);
   return n;
 }
+
+static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 0);
+}
+static int32_t lanes_run_skip(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 1);
+}
+#if defined(__x86_64__) && defined(__GNUC__)
+/* The same code compiled for AVX2 (VEX three-operand encoding, no FMA: the
+ * arithmetic and so the bits are the same), chosen at run time. */
+__attribute__((target("avx2"))) static int32_t lanes_run_avx2(const batch *b, lane_state *ls,
+                                                              int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 0);
+}
+__attribute__((target("avx2"))) static int32_t lanes_run_skip_avx2(const batch *b, lane_state *ls,
+                                                                   int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 1);
+}
+#define RF__HAVE_AVX2_LANES 1
+#endif
 
 /* Every ray of the batch through the fast lanes: a lane that leaves the
  * cell or terminates hands its ray back and takes the next one, so the
@@ -492,20 +669,33 @@ static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask) {
 static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
                           int *done) {
   enum { L = 4 };
-  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, x->g.cell_dim - 2, 0};
+  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, x->g.cell_dim - 2, 0, NULL, 0};
   for (int a = 0; a < 3; a++)
     b.base[a] = (uint64_t)((int64_t)rays[0]->c[a] * x->g.cell - x->g.ghost + RF__FIX_BIAS)
                 << RF__FIX_BITS;
+  uint8_t blk[RF__BLK_NMAX * RF__BLK_NMAX * RF__BLK_NMAX];
+  uint64_t work = 0; /* samples the batch has in this cell */
+  for (int64_t i = 0; i < n && x->tf_zrun; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
+  /* The mask reads every voxel once or so: worth it for a busy cell. */
+  if (x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX && work >= x->g.cell_values / 4) {
+    b.nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
+    if (block_mask(x, cell, blk, b.nb) > 0) b.blk = blk;
+  }
+  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) = b.blk ? lanes_run_skip : lanes_run;
+#ifdef RF__HAVE_AVX2_LANES
+  if (__builtin_cpu_supports("avx2")) run = b.blk ? lanes_run_skip_avx2 : lanes_run_avx2;
+#endif
   lane_state ls;
   ls.active = 0;
   for (int l = 0; l < L; l++) lane_fill(&b, &ls, l);
   const float thr = x->s->opacity_threshold;
   while (ls.active) {
     int term = 0, act = ls.active;
-    int32_t t = lanes_run(&b, &ls, &term);
+    uint64_t taken = 0;
+    int32_t t = run(&b, &ls, &term, &taken);
+    b.samples += taken;
     for (int l = 0; l < L; l++) {
       if (!(act & (1 << l))) continue;
-      b.samples += (uint64_t)t;
       ls.rem[l] -= t;
       ls.taken[l] += t;
       if (ls.rem[l] > 0 && !(term & (1 << l))) continue;
