@@ -1,0 +1,380 @@
+#!/usr/bin/env python3
+"""RayFront against VTK's CPU ray caster (issue 6): same volume, view, step, tf.
+
+For each case, rf-gen writes one NRRD volume; rf-render renders it, and
+vtkFixedPointVolumeRayCastMapper renders the very same voxels (read back from
+the NRRD with numpy) with the same camera, sample step and transfer function.
+Both write frame 0 as PNG; the script prints how far the two pictures are
+apart, then times both and prints a table (optionally a CSV, --out=DIR).
+
+Cases (256^3 uint8, 256^2 image, step 0.5, parallel view az 30 el 20 zoom 1,
+as bench/speed.c): dense = `transparent` data + `transparent` tf (nothing
+skipped, nothing terminates); sparse = `spheres` + `spheres`; early-term =
+`transparent` + `ramp:0.1,0.3,0.9` over [0, 255]; head = `head` + `head`
+(the real-scan-like phantom), unshaded; head-shaded = the same with shading.
+
+Timing: a run is F frames (--frames, 8) turning the azimuth 1 degree each.
+RayFront: `rf-render --frames=F --rotate=1 --frames-per-phase=1 --stats=...`,
+per frame = the stats' `render_s` / F (the sweep alone: reading, bricking and
+PNG writing are outside it; per-run set-up such as the empty-cell table is
+inside). VTK: one warm-up render (gradients, min/max volume), then F renders,
+per frame = their mean. Each is repeated --reps times, RayFront and VTK
+interleaved, and the best run is kept: on a shared machine the best is the
+least disturbed. VTK is timed with 2 threads (all cores) and with 1.
+
+What is the same:
+- the voxels (one file), their positions (RayFront's voxel i sits at world
+  i + 0.5 in a box [0, N]; the VTK image gets origin 0.5, spacing 1);
+- the camera: direction, up vector and parallel scale are computed here from
+  RayFront's formulas (src/view.c: eye direction (cos el sin az,
+  -cos el cos az, sin el), image width = volume diagonal / zoom); the azimuth
+  turns about world z, as rf-render's --rotate does (not vtkCamera::Azimuth);
+- the tf: the same control points (copied from src/tf.c; ramp:A,B,K expanded
+  as tf.c does), linear RGB interpolation, scalar interpolation before the
+  lookup, alpha per world unit: VTK's ScalarOpacityUnitDistance 1 with sample
+  distance 0.5 applies the same correction 1 - (1 - a)^0.5 as rf_tf_prepare;
+- early termination: VTK stops a ray when its remaining transparency falls
+  below 0xff/0x7fff (opacity >= 0.9922); rf-render is run with
+  --opacity-threshold=0.9922 (its default is 0.99) so both stop together;
+- shading: RayFront's headlight Blinn-Phong (ka 0.25, kd 0.75, ks 0.35,
+  shininess 24, src/render.c) set as VTK's ambient/diffuse/specular/power,
+  with one white headlight (white ambient colour too: VTK's automatic light
+  has a black one, which would drop the ka term), two-sided in both.
+
+What is not (and why the pictures differ by a few grey levels):
+- VTK's fixed-point mapper works in 15-bit fixed point: it rounds the
+  interpolated value to an integer before the lookup (a table of one entry per
+  integer over the data's min..max), and stores colour and corrected opacity
+  as 15-bit integers (0.001 for the dense tf becomes 33/32767). RayFront
+  interpolates a 1024-entry float table, composites in float;
+- VTK drops corrected opacities below 0.0001 (none of these tfs has any);
+- VTK shades with quantized gradient directions (a 2-byte encoding) computed
+  per voxel and interpolates shaded colours; RayFront interpolates gradients
+  and shades per sample. Where the gradient vanishes (the head's uniform
+  brain and background) RayFront leaves the colour unshaded (factor 1) and
+  VTK gives it ambient only (0.25, its zero-normal diffuse intensity 0 is not
+  reachable from the mapper): VTK's shaded head is much darker. Same samples
+  and the same per-sample shading work, so the timing still compares;
+- VTK's fixed-point products round up ((x * y + 0x7fff) >> 15), which biases
+  many faint samples upwards: the dense picture is ~7% brighter in VTK (a
+  simulation of its arithmetic for 700 samples of opacity 0.001 gives +5..10%);
+- ray start: RayFront samples at multiples of the step from a plane behind
+  the volume and clips to the box [0, N]; VTK clips to the voxel centres'
+  bounds [0.5, N - 0.5], so rays may differ by a sample at either end;
+- VTK's space leaping uses its own min/max blocks; RayFront skips empty cells
+  of --cell voxels (16). Neither changes the picture.
+
+VTK is not a project dependency and this script is not part of `meson test`.
+Get it with:  python3 -m venv /tmp/vtkenv && /tmp/vtkenv/bin/pip install vtk numpy
+and run:      /tmp/vtkenv/bin/python bench/vtk_compare.py --build=BUILD
+(offscreen rendering through EGL or OSMesa, whichever the wheel has).
+"""
+import argparse
+import csv
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+# Without a display, go straight to EGL (else VTK tries X first and warns).
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+try:
+    import vtk
+    from vtk.util import numpy_support
+except ImportError:
+    sys.exit("vtk_compare.py: needs VTK: python3 -m venv /tmp/vtkenv && "
+             "/tmp/vtkenv/bin/pip install vtk numpy, then run it with /tmp/vtkenv/bin/python")
+
+# Presets as in src/tf.c: (value, r, g, b, alpha per world unit), range [0, 255].
+PRESETS = {
+    "head": [(0, 0, 0, 0, 0), (25, .20, .30, .80, 0), (40, .30, .50, 1.0, .080),
+             (69, .60, .30, .30, 0), (107, .90, .45, .35, .015), (128, .95, .55, .45, .030),
+             (158, .95, .75, .65, 0), (230, 1.0, .97, .92, .040), (255, 1, 1, 1, .080)],
+    "spheres": [(0, 0, 0, 0, 0), (90, .90, .50, .20, 0), (160, 1.0, .75, .35, .30),
+                (200, 1.0, .90, .60, .60), (255, 1, 1, 1, .80)],
+    "transparent": [(0, 0, 0, 0, .002), (255, 1, 1, 1, .002)],
+}
+
+# name: (rf-gen data set, tf spec, shading)
+CASES = {
+    "dense": ("transparent", "transparent", False),
+    "sparse": ("spheres", "spheres", False),
+    "early-term": ("transparent", "ramp:0.1,0.3,0.9", False),
+    "head": ("head", "head", False),
+    "head-shaded": ("head", "head", True),
+}
+
+VTK_THRESHOLD = 1.0 - 0xff / 0x7fff  # remaining opacity < 0xff of 0x7fff: stop
+
+
+def tf_points(spec, lo=0.0, hi=255.0):
+    """Control points in value units for a preset or ramp:A,B,K over [lo, hi]."""
+    if spec in PRESETS:
+        return PRESETS[spec]
+    a, b, k = (float(x) for x in spec[len("ramp:"):].split(","))
+    pts = [(0, 0, 0, 0, 0), (a, a, a, a, 0), (b, b, b, b, k), (1, 1, 1, 1, k)]
+    pts = [p for i, p in enumerate(pts) if not (i == 0 and a == 0) and not (i == 3 and b == 1)]
+    return [(lo + s * (hi - lo), r, g, bl, al) for s, r, g, bl, al in pts]
+
+
+def read_nrrd(path):
+    """rf-gen's NRRD: raw uint8, x fastest. Returns (array[z, y, x], dims)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    end = data.index(b"\n\n") + 2
+    head = dict(line.split(": ", 1) for line in data[:end].decode().splitlines()[1:]
+                if ": " in line)
+    if head.get("type") != "uint8" or head.get("encoding") != "raw":
+        sys.exit(f"{path}: want a raw uint8 NRRD")
+    dims = [int(x) for x in head["sizes"].split()]
+    arr = np.frombuffer(data, np.uint8, offset=end).reshape(dims[::-1])
+    return arr, dims
+
+
+def view_vectors(az_deg, el_deg):
+    """Eye direction (from the centre) and up vector of rf__view_setup."""
+    az, el = math.radians(az_deg), math.radians(el_deg)
+    p = (math.cos(el) * math.sin(az), -math.cos(el) * math.cos(az), math.sin(el))
+    up = (-math.sin(el) * math.sin(az), math.sin(el) * math.cos(az), math.cos(el))
+    return p, up
+
+
+class VtkScene:
+    """One offscreen window holding the volume with the case's tf and view."""
+
+    def __init__(self, arr, dims, spec, shading, args):
+        img = vtk.vtkImageData()
+        img.SetDimensions(*dims)
+        img.SetOrigin(0.5, 0.5, 0.5)  # RayFront's voxel centres
+        img.SetSpacing(1, 1, 1)
+        scal = numpy_support.numpy_to_vtk(arr.ravel(), deep=True,
+                                          array_type=vtk.VTK_UNSIGNED_CHAR)
+        img.GetPointData().SetScalars(scal)
+        ctf, otf = vtk.vtkColorTransferFunction(), vtk.vtkPiecewiseFunction()
+        for v, r, g, b, a in tf_points(spec):
+            ctf.AddRGBPoint(v, r, g, b)
+            otf.AddPoint(v, a)
+        prop = vtk.vtkVolumeProperty()
+        prop.SetColor(ctf)
+        prop.SetScalarOpacity(otf)
+        prop.SetScalarOpacityUnitDistance(1.0)
+        prop.SetInterpolationTypeToLinear()
+        if shading:
+            prop.ShadeOn()
+            prop.SetAmbient(0.25)
+            prop.SetDiffuse(0.75)
+            prop.SetSpecular(0.35)
+            prop.SetSpecularPower(24.0)
+        else:
+            prop.ShadeOff()
+        self.mapper = m = vtk.vtkFixedPointVolumeRayCastMapper()
+        m.SetInputData(img)
+        m.SetBlendModeToComposite()
+        m.SetSampleDistance(args.step)
+        m.SetInteractiveSampleDistance(args.step)
+        m.SetAutoAdjustSampleDistances(0)
+        m.SetLockSampleDistanceToInputSpacing(0)
+        m.SetImageSampleDistance(1.0)
+        vol = vtk.vtkVolume()
+        vol.SetMapper(m)
+        vol.SetProperty(prop)
+        self.ren = vtk.vtkRenderer()
+        self.ren.SetBackground(0, 0, 0)
+        self.ren.AddVolume(vol)
+        # VTK's automatic light has a black ambient colour (no ka term at all);
+        # RayFront's ambient is white, so give VTK a white-ambient headlight.
+        light = vtk.vtkLight()
+        light.SetLightTypeToHeadlight()
+        light.SetAmbientColor(1, 1, 1)
+        self.ren.AutomaticLightCreationOff()
+        self.ren.AddLight(light)
+        self.win = vtk.vtkRenderWindow()
+        self.win.SetOffScreenRendering(1)
+        self.win.AddRenderer(self.ren)
+        self.win.SetSize(args.image, args.image)
+        self.dims, self.zoom, self.image = dims, args.zoom, args.image
+
+    def set_view(self, az, el):
+        centre = [0.5 * d for d in self.dims]
+        diag = math.sqrt(sum(d * d for d in self.dims))
+        p, up = view_vectors(az, el)
+        cam = self.ren.GetActiveCamera()
+        cam.ParallelProjectionOn()
+        cam.SetFocalPoint(*centre)
+        cam.SetPosition(*[c + 2 * diag * q for c, q in zip(centre, p)])
+        cam.SetViewUp(*up)
+        # rf: one pixel = diag / zoom / side; VTK's scale is half the height.
+        cam.SetParallelScale(0.5 * diag / self.zoom)
+        cam.SetClippingRange(diag, 3 * diag)
+
+    def render_frames(self, threads, az, el, frames, rotate):
+        """Warm up at frame 0's view, then time frames; returns seconds each."""
+        self.mapper.SetNumberOfThreads(threads)
+        self.set_view(az, el)
+        self.win.Render()
+        times = []
+        for f in range(frames):
+            self.set_view(az + f * rotate, el)
+            t0 = time.perf_counter()
+            self.win.Render()
+            times.append(time.perf_counter() - t0)
+        return times
+
+    def snapshot(self, az, el, path):
+        """Render frame 0's view and write it as PNG; returns RGB rows bottom-up."""
+        self.set_view(az, el)
+        self.win.Render()
+        grab = vtk.vtkWindowToImageFilter()
+        grab.SetInput(self.win)
+        grab.SetInputBufferTypeToRGB()
+        grab.ReadFrontBufferOff()
+        grab.Update()
+        w = vtk.vtkPNGWriter()
+        w.SetFileName(path)
+        w.SetInputConnection(grab.GetOutputPort())
+        w.Write()
+        out = grab.GetOutput()
+        nx, ny, _ = out.GetDimensions()
+        return numpy_support.vtk_to_numpy(out.GetPointData().GetScalars()).reshape(ny, nx, -1)
+
+
+def read_png_rgb(path):
+    """A PNG as RGB rows bottom-up (VTK's order, like the window grab)."""
+    r = vtk.vtkPNGReader()
+    r.SetFileName(path)
+    r.Update()
+    out = r.GetOutput()
+    nx, ny, _ = out.GetDimensions()
+    a = numpy_support.vtk_to_numpy(out.GetPointData().GetScalars()).reshape(ny, nx, -1)
+    return a[:, :, :3]
+
+
+def run_rf(args, volume, spec, shading, stats, png_pattern):
+    cmd = [args.rf_render, f"--volume={volume}", f"--tf={spec}", f"--size={args.image}",
+           f"--step={args.step}", f"--workers={args.workers}", f"--frames={args.frames}",
+           "--rotate=1", "--frames-per-phase=1", f"--azimuth={args.azimuth}",
+           f"--elevation={args.elevation}", f"--zoom={args.zoom}",
+           f"--opacity-threshold={args.opacity_threshold:.4f}", f"--cell={args.cell}",
+           f"--stats={stats}", f"--output={png_pattern}", "--quiet"]
+    if spec.startswith("ramp:"):
+        cmd.append("--range=0,255")
+    if shading:
+        cmd.append("--shading")
+    subprocess.run(cmd, check=True)
+    with open(stats) as f:
+        s = json.load(f)
+    return s["render_s"] / args.frames, s["samples"] / args.frames
+
+
+def compare_images(rf_png, vtk_rgb):
+    a = read_png_rgb(rf_png).astype(np.int32)
+    b = vtk_rgb[:, :, :3].astype(np.int32)
+    d = np.abs(a - b)
+    cov_a, cov_b = a.max(axis=2) > 2, b.max(axis=2) > 2
+    union = np.logical_or(cov_a, cov_b).sum()
+    iou = np.logical_and(cov_a, cov_b).sum() / union if union else 1.0
+    return d.mean(), np.percentile(d.max(axis=2), 99), iou
+
+
+def find_tool(args, name):
+    path = os.path.join(args.build, "tools", name)
+    if not os.access(path, os.X_OK):
+        sys.exit(f"vtk_compare.py: {path}: not found; build first (meson setup B && ninja -C B)")
+    return path
+
+
+def main():
+    ap = argparse.ArgumentParser(
+        description="Time RayFront's rf-render against VTK's vtkFixedPointVolumeRayCastMapper "
+                    "on the same volumes, view, step and transfer function (issue 6).",
+        epilog="Needs VTK in the running Python (python3 -m venv /tmp/vtkenv && "
+               "/tmp/vtkenv/bin/pip install vtk numpy). Not part of meson test.")
+    ap.add_argument("--build", default="build", help="RayFront build dir (tools/rf-gen, "
+                    "tools/rf-render; default: build)")
+    ap.add_argument("--case", action="append", choices=list(CASES),
+                    help="case to run (repeatable; default: all)")
+    ap.add_argument("--size", type=int, default=256, help="volume edge in voxels (256)")
+    ap.add_argument("--image", type=int, default=256, help="image edge in pixels (256)")
+    ap.add_argument("--step", type=float, default=0.5, help="sample step, world units (0.5)")
+    ap.add_argument("--frames", type=int, default=8, help="frames per run, 1 degree apart (8)")
+    ap.add_argument("--reps", type=int, default=3, help="runs per renderer, best kept (3)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 2,
+                    help="rf-render workers and VTK threads (number of cores)")
+    ap.add_argument("--cell", type=int, default=16, help="rf-render cell edge (16)")
+    ap.add_argument("--azimuth", type=float, default=30.0)
+    ap.add_argument("--elevation", type=float, default=20.0)
+    ap.add_argument("--zoom", type=float, default=1.0)
+    ap.add_argument("--opacity-threshold", type=float, default=VTK_THRESHOLD,
+                    help="rf-render early termination (default VTK's, 0.9922)")
+    ap.add_argument("--work", default="/tmp/rf-vtk-compare",
+                    help="volumes, stats and images (/tmp/rf-vtk-compare)")
+    ap.add_argument("--out", help="write DIR/vtk_compare.csv")
+    args = ap.parse_args()
+    args.rf_gen, args.rf_render = find_tool(args, "rf-gen"), find_tool(args, "rf-render")
+    os.makedirs(args.work, exist_ok=True)
+    cases = args.case or list(CASES)
+
+    print(f"# {args.size}^3 uint8 -> {args.image}^2, step {args.step}, parallel az "
+          f"{args.azimuth} el {args.elevation} zoom {args.zoom}, {args.frames} frames a run, "
+          f"best of {args.reps} runs; VTK {vtk.vtkVersion.GetVTKVersion()} "
+          f"({vtk.vtkRenderWindow().GetClassName()}); "
+          f"load {os.getloadavg()[0]:.2f}")
+    rows = []
+    for name in cases:
+        data, spec, shading = CASES[name]
+        volume = os.path.join(args.work, f"{data}-{args.size}.nrrd")
+        if not os.path.exists(volume):
+            subprocess.run([args.rf_gen, data, f"--size={args.size}", "-o", volume], check=True)
+        arr, dims = read_nrrd(volume)
+        scene = VtkScene(arr, dims, spec, shading, args)
+        pattern = os.path.join(args.work, f"rf-{name}-%03d.png")
+        stats = os.path.join(args.work, f"rf-{name}.json")
+        rf_s, vtk_n, vtk_1 = [], [], []
+        for _ in range(args.reps):  # interleaved: the same load for all three
+            rf_s.append(run_rf(args, volume, spec, shading, stats, pattern))
+            vtk_n.append(scene.render_frames(args.workers, args.azimuth, args.elevation,
+                                             args.frames, 1.0))
+            vtk_1.append(scene.render_frames(1, args.azimuth, args.elevation, args.frames, 1.0))
+        vtk_rgb = scene.snapshot(args.azimuth, args.elevation,
+                                 os.path.join(args.work, f"vtk-{name}.png"))
+        mad, p99, iou = compare_images(pattern % 0, vtk_rgb)
+        rf_ms = 1e3 * min(t for t, _ in rf_s)
+        samples = rf_s[0][1]
+        vn = 1e3 * min(statistics.mean(r) for r in vtk_n)
+        v1 = 1e3 * min(statistics.mean(r) for r in vtk_1)
+        row = {"case": name, "rf_ms": rf_ms, "vtk_ms": vn, "vtk_1t_ms": v1,
+               "ratio": rf_ms / vn, "goal_met": rf_ms / vn <= 0.5,
+               "vtk_best_frame_ms": 1e3 * min(min(r) for r in vtk_n),
+               "vtk_median_frame_ms": 1e3 * statistics.median(min(vtk_n, key=sum)),
+               "rf_Msamples": samples / 1e6, "rf_Msamples_s": samples / rf_ms / 1e3,
+               "img_mean_abs_diff": mad, "img_p99_diff": p99, "coverage_iou": iou}
+        rows.append(row)
+        print(f"{name}: image |rf - vtk| mean {mad:.2f} / 255, 99th pct {p99:.0f}, "
+              f"coverage IoU {iou:.3f}", flush=True)
+
+    print(f"\n{'case':<12} {'rf ms':>8} {'vtk ms':>8} {'vtk 1t':>8} {'rf/vtk':>7} "
+          f"{'<=0.5':>6} {'Msmp/frame':>10} {'Msmp/s':>8} {'img diff':>8}")
+    for r in rows:
+        print(f"{r['case']:<12} {r['rf_ms']:8.1f} {r['vtk_ms']:8.1f} {r['vtk_1t_ms']:8.1f} "
+              f"{r['ratio']:7.2f} {'yes' if r['goal_met'] else 'no':>6} "
+              f"{r['rf_Msamples']:10.2f} {r['rf_Msamples_s']:8.1f} {r['img_mean_abs_diff']:8.2f}")
+    print(f"(rf: {args.workers} workers; vtk: {args.workers} threads, vtk 1t: one; per frame, "
+          f"mean of {args.frames}; images: {args.work}; load now {os.getloadavg()[0]:.2f})")
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        path = os.path.join(args.out, "vtk_compare.csv")
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
