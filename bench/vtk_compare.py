@@ -47,7 +47,8 @@ What is not (and why the pictures differ by a few grey levels):
   integer over the data's min..max), and stores colour and corrected opacity
   as 15-bit integers (0.001 for the dense tf becomes 33/32767). RayFront
   interpolates a 1024-entry float table, composites in float;
-- VTK drops corrected opacities below 0.0001 (none of these tfs has any);
+- VTK leaves opacities of at most 0.0001 uncorrected (none of these tfs
+  has one between 0 and that);
 - VTK shades with quantized gradient directions (a 2-byte encoding) computed
   per voxel and interpolates shaded colours; RayFront interpolates gradients
   and shades per sample. Where the gradient vanishes (the head's uniform
