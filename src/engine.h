@@ -98,6 +98,7 @@ typedef struct rf__ctx {
   /* Per table entry, how many entries from it on have zero opacity (NULL:
    * no sub-cell skipping, or the table has no zero entry). */
   const uint16_t *tf_zrun;
+  float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
   float light_ka, light_kd, light_ks, light_shine;
 } rf__ctx;
 

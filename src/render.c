@@ -195,6 +195,7 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->tf_tab = rf_tf_table(s->tf);
   rf_tf_scale(s->tf, &x->tf_lo, &x->tf_inv);
   x->tf_zrun = s->skip_empty ? rf__tf_zero_runs(s->tf) : NULL;
+  x->grad = NULL;
   x->light_ka = 0.25f;
   x->light_kd = 0.75f;
   x->light_ks = 0.35f;
@@ -215,6 +216,11 @@ static rf_status cells_init(rf__worker *w) {
   for (int64_t c = 0; c < n; c++) {
     w->home[c] = rf__prov_is_home(w->prov, c) != 0;
     w->remote_cells += !w->home[c];
+  }
+  /* The shaded lanes' gradient field (not for huge cells: 12 bytes a voxel) */
+  if (x->s->shading && x->g.cell_dim <= 68) {
+    x->grad = rf__malloc(3 * x->g.cell_values * sizeof *x->grad);
+    if (!x->grad) return RF_ENOMEM;
   }
   if (!x->s->skip_empty) return RF_OK;
   float *lo = rf__malloc((size_t)n * sizeof *lo), *hi = rf__malloc((size_t)n * sizeof *hi);
@@ -333,6 +339,7 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   rf__tally_free(&w.tally);
   free(w.home);
   free(w.x.empty);
+  free(w.x.grad);
   free(w.rows);
   free(phase_of);
   return st;

@@ -312,9 +312,39 @@ static inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
 
 /* Local fixed-point coordinate u of a ray's sample lies in [0, lim + 1)
  * voxels as an unsigned value (a negative one wraps to huge). */
-static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int lim) {
-  const uint64_t top = (uint64_t)(lim + 1) << RF__FIX_BITS;
+static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
+  const uint64_t top = (uint64_t)(lim - low + 1) << RF__FIX_BITS;
+  u -= (uint64_t)low << RF__FIX_BITS;
   return u < top && u + (uint64_t)last * du < top;
+}
+
+/* The central-difference gradient of every voxel a shaded sample's corners
+ * can be (1 .. D-2 per axis), as RF__GATHER computes it per corner: the same
+ * subtraction and product, so the same bits. g holds 3 D^3 floats (x, y, z
+ * planes). */
+static void grad_field(const rf__ctx *x, const float *cell, float *g) {
+  const int D = x->g.cell_dim;
+  const ptrdiff_t DD = (ptrdiff_t)D * D, V = DD * D;
+  const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
+              hz = (float)(0.5 * x->inv_sp[2]);
+  const __m128 vx = _mm_set1_ps(hx), vy = _mm_set1_ps(hy), vz = _mm_set1_ps(hz);
+  for (int k = 1; k < D - 1; k++)
+    for (int j = 1; j < D - 1; j++) {
+      const ptrdiff_t o = DD * k + (ptrdiff_t)D * j;
+      const float *c = cell + o;
+      float *gx = g + o, *gy = g + V + o, *gz = g + 2 * V + o;
+      int i = 1;
+      for (; i + 4 <= D - 1; i += 4) {
+        _mm_storeu_ps(gx + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + 1), _mm_loadu_ps(c + i - 1)), vx));
+        _mm_storeu_ps(gy + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + D), _mm_loadu_ps(c + i - D)), vy));
+        _mm_storeu_ps(gz + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + DD), _mm_loadu_ps(c + i - DD)), vz));
+      }
+      for (; i < D - 1; i++) {
+        gx[i] = (c[i + 1] - c[i - 1]) * hx;
+        gy[i] = (c[i + D] - c[i - D]) * hy;
+        gz[i] = (c[i + DD] - c[i - DD]) * hz;
+      }
+    }
 }
 
 /* ---- sub-cell skipping ----
@@ -423,6 +453,7 @@ int rf__cell_block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int *
 typedef struct lane_state {
   uint64_t u[3][4], du[3][4];
   float acc[4][4];
+  float dir[3][4]; /* the rays' directions (shading) */
   int32_t rem[4], taken[4];
   int64_t who[4];
   int active; /* bit l: lane l holds a ray */
@@ -435,8 +466,9 @@ typedef struct batch {
   int64_t n, next;
   int *done;
   uint64_t base[3]; /* the cell's first stored voxel, fixed-point */
-  int lim;
+  int low, lim;      /* corner range: [0, D-2], shaded [1, D-3] */
   uint64_t samples;
+  const float *grad; /* shading: grad_field of the cell */
   const uint8_t *blk; /* sub-cell mask (NULL: no skipping) */
   int nb;             /* blocks per axis */
 } batch;
@@ -452,7 +484,7 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
     int inside = m > 0;
     for (int a = 0; a < 3 && inside; a++) {
       u[a] = rf__fix_at(r, a, r->k) - b->base[a];
-      inside = span_inside(u[a], (uint64_t)r->du[a], m - 1, b->lim);
+      inside = span_inside(u[a], (uint64_t)r->du[a], m - 1, b->low, b->lim);
     }
     if (!inside) {
       b->samples += rf__sample_cell(b->x, b->cell, r, &b->done[i]);
@@ -461,6 +493,7 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
     for (int a = 0; a < 3; a++) {
       ls->u[a][l] = u[a];
       ls->du[a][l] = (uint64_t)r->du[a];
+      ls->dir[a][l] = (float)r->d[a];
     }
     for (int c = 0; c < 4; c++) ls->acc[c][l] = r->rgba[c];
     ls->rem[l] = m;
@@ -470,7 +503,11 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
     return;
   }
   /* No ray left: an idle lane at the cell's first voxel, masked out. */
-  for (int a = 0; a < 3; a++) ls->u[a][l] = ls->du[a][l] = 0;
+  for (int a = 0; a < 3; a++) {
+    ls->u[a][l] = ls->du[a][l] = (uint64_t)b->low << RF__FIX_BITS;
+    ls->du[a][l] = 0;
+    ls->dir[a][l] = 0.0f;
+  }
   for (int c = 0; c < 4; c++) ls->acc[c][l] = 0.0f;
   ls->rem[l] = INT32_MAX;
   ls->active &= ~(1 << l);
@@ -480,7 +517,8 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
  * terminates; returns the iterations taken and sets *term to the lanes that
  * reached the threshold. Idle lanes compute on voxel 0 and are ignored. */
 static inline __attribute__((always_inline)) int32_t
-lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int skip) {
+lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int skip,
+            const int shade) {
   enum { L = 4, CH = 16 };
   const rf__ctx *x = b->x;
   const float *cell = b->cell;
@@ -508,6 +546,13 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   const ptrdiff_t nb = b->nb;
   const int madd = DD < 32768; /* corner offsets fit pmaddwd's 16-bit words */
   const __m128i dmul = _mm_set1_epi32(D | (int)(DD << 16));
+  const ptrdiff_t V = DD * D;
+  const float *gx = b->grad, *gy = gx + V, *gz = gy + V;
+  const __m128 DX = _mm_loadu_ps(ls->dir[0]), DY = _mm_loadu_ps(ls->dir[1]),
+               DZ = _mm_loadu_ps(ls->dir[2]), eps = _mm_set1_ps(1e-12f),
+               sign = _mm_set1_ps(-0.0f), ka = _mm_set1_ps(x->light_ka),
+               kd = _mm_set1_ps(x->light_kd), ks = _mm_set1_ps(x->light_ks);
+  const int shine = shade ? (int)x->light_shine : 0;
   __m128 AR = _mm_loadu_ps(ls->acc[0]), AG = _mm_loadu_ps(ls->acc[1]), AB = _mm_loadu_ps(ls->acc[2]),
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
@@ -520,6 +565,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     __m128 frs[CH];
     int32_t tis[CH][L];
     int nz[CH];
+    __m128 g0s[shade ? CH : 1], g1s[shade ? CH : 1], g2s[shade ? CH : 1];
     for (int j = 0; j < cnt; j++) {
       if (skip) {
         nz[j] = 0;
@@ -577,6 +623,27 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       __m128 x01 = lerp4(v[4], v[5], f[0]), x11 = lerp4(v[6], v[7], f[0]);
       __m128 y0 = lerp4(x00, x10, f[1]), y1 = lerp4(x01, x11, f[1]);
       frs[j] = lerp4(y0, y1, f[2]);
+      if (shade) { /* the corner gradients, interpolated the same way */
+        const float *gp[3] = {gx, gy, gz};
+        __m128 gi[3];
+        for (int a = 0; a < 3; a++) {
+          const ptrdiff_t o0 = q[0] - cell, o1 = q[1] - cell, o2 = q[2] - cell, o3 = q[3] - cell;
+          const float *pa = gp[a];
+          __m128 w[8];
+          for (int c = 0; c < 4; c++) {
+            __m128 a01 = pair2(pa + o0 + off[c], pa + o1 + off[c]),
+                   a23 = pair2(pa + o2 + off[c], pa + o3 + off[c]);
+            w[2 * c] = even4(a01, a23);
+            w[2 * c + 1] = odd4(a01, a23);
+          }
+          __m128 g00 = lerp4(w[0], w[1], f[0]), g10 = lerp4(w[2], w[3], f[0]);
+          __m128 g01 = lerp4(w[4], w[5], f[0]), g11 = lerp4(w[6], w[7], f[0]);
+          gi[a] = lerp4(lerp4(g00, g10, f[1]), lerp4(g01, g11, f[1]), f[2]);
+        }
+        g0s[j] = gi[0];
+        g1s[j] = gi[1];
+        g2s[j] = gi[2];
+      }
     }
     for (int j = 0; j < cnt; j++) {
       /* tf_eval's position: maxps returns its second operand for NaN, so
@@ -605,6 +672,29 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       __m128 cg = lerp4(odd4(rg01, rg23), odd4(RG01, RG23), fr);
       __m128 cb = lerp4(even4(ba01, ba23), even4(BA01, BA23), fr);
       __m128 ca = lerp4(odd4(ba01, ba23), odd4(BA01, BA23), fr);
+      if (shade) { /* shade(), lane-wise; only where it runs: opaque, not flat */
+        const __m128 n0 = g0s[j], n1 = g1s[j], n2 = g2s[j];
+        __m128 nn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, n0), _mm_mul_ps(n1, n1)), _mm_mul_ps(n2, n2));
+        __m128 ok = _mm_and_ps(_mm_cmpgt_ps(nn, eps), _mm_cmpgt_ps(ca, zero));
+        __m128 invn = _mm_div_ps(one, _mm_sqrt_ps(nn));
+        __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, DX), _mm_mul_ps(n1, DY)), _mm_mul_ps(n2, DZ));
+        __m128 ndl = _mm_mul_ps(_mm_xor_ps(dot, sign), invn);
+        __m128 neg = _mm_cmplt_ps(ndl, zero);
+        ndl = _mm_or_ps(_mm_and_ps(neg, _mm_xor_ps(ndl, sign)), _mm_andnot_ps(neg, ndl));
+        __m128 pw = one, pp = ndl; /* pow_shine's squarings */
+        for (int e = shine; e; e >>= 1) {
+          if (e & 1) pw = _mm_mul_ps(pw, pp);
+          pp = _mm_mul_ps(pp, pp);
+        }
+        __m128 spec = _mm_mul_ps(pw, ks), kk = _mm_add_ps(ka, _mm_mul_ps(kd, ndl));
+        __m128 *cc[3] = {&cr, &cg, &cb};
+        for (int c = 0; c < 3; c++) {
+          __m128 v = _mm_add_ps(_mm_mul_ps(*cc[c], kk), spec);
+          __m128 big = _mm_cmpgt_ps(v, one);
+          v = _mm_or_ps(_mm_and_ps(big, one), _mm_andnot_ps(big, v));
+          *cc[c] = _mm_or_ps(_mm_and_ps(ok, v), _mm_andnot_ps(ok, *cc[c]));
+        }
+      }
       /* composite */
       __m128 w = _mm_mul_ps(_mm_sub_ps(one, AA), ca);
       AR = _mm_add_ps(AR, _mm_mul_ps(w, cr));
@@ -644,21 +734,28 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
 }
 
 static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0);
+  return lanes_run_t(b, ls, term_mask, taken, 0, 0);
 }
 static int32_t lanes_run_skip(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 1);
+  return lanes_run_t(b, ls, term_mask, taken, 1, 0);
+}
+static int32_t lanes_run_shade(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 0, 1);
 }
 #if defined(__x86_64__) && defined(__GNUC__)
 /* The same code compiled for AVX2 (VEX three-operand encoding, no FMA: the
  * arithmetic and so the bits are the same), chosen at run time. */
 __attribute__((target("avx2"))) static int32_t lanes_run_avx2(const batch *b, lane_state *ls,
                                                               int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0);
+  return lanes_run_t(b, ls, term_mask, taken, 0, 0);
 }
 __attribute__((target("avx2"))) static int32_t lanes_run_skip_avx2(const batch *b, lane_state *ls,
                                                                    int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 1);
+  return lanes_run_t(b, ls, term_mask, taken, 1, 0);
+}
+__attribute__((target("avx2"))) static int32_t lanes_run_shade_avx2(const batch *b, lane_state *ls,
+                                                                    int *term_mask, uint64_t *taken) {
+  return lanes_run_t(b, ls, term_mask, taken, 0, 1);
 }
 #define RF__HAVE_AVX2_LANES 1
 #endif
@@ -667,23 +764,30 @@ __attribute__((target("avx2"))) static int32_t lanes_run_skip_avx2(const batch *
  * cell or terminates hands its ray back and takes the next one, so the
  * lanes stay full for the whole cell. */
 static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                          int *done) {
+                          int *done, const int shade) {
   enum { L = 4 };
-  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, x->g.cell_dim - 2, 0, NULL, 0};
+  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, shade, x->g.cell_dim - 2 - shade, 0, NULL,
+             NULL, 0};
   for (int a = 0; a < 3; a++)
     b.base[a] = (uint64_t)((int64_t)rays[0]->c[a] * x->g.cell - x->g.ghost + RF__FIX_BIAS)
                 << RF__FIX_BITS;
   uint8_t blk[RF__BLK_NMAX * RF__BLK_NMAX * RF__BLK_NMAX];
   uint64_t work = 0; /* samples the batch has in this cell */
-  for (int64_t i = 0; i < n && x->tf_zrun; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
+  for (int64_t i = 0; i < n; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
+  if (shade) { /* gradients once per voxel, not eight times per sample */
+    grad_field(x, cell, x->grad);
+    b.grad = x->grad;
+  }
   /* The mask reads every voxel once or so: worth it for a busy cell. */
-  if (x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX && work >= x->g.cell_values / 4) {
+  if (!shade && x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX && work >= x->g.cell_values / 4) {
     b.nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
     if (block_mask(x, cell, blk, b.nb) > 0) b.blk = blk;
   }
-  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) = b.blk ? lanes_run_skip : lanes_run;
+  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) =
+      shade ? lanes_run_shade : b.blk ? lanes_run_skip : lanes_run;
 #ifdef RF__HAVE_AVX2_LANES
-  if (__builtin_cpu_supports("avx2")) run = b.blk ? lanes_run_skip_avx2 : lanes_run_avx2;
+  if (__builtin_cpu_supports("avx2"))
+    run = shade ? lanes_run_shade_avx2 : b.blk ? lanes_run_skip_avx2 : lanes_run_avx2;
 #endif
   lane_state ls;
   ls.active = 0;
@@ -708,7 +812,19 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
   }
   return b.samples;
 }
-#define RF__RAYS_FLAT(x, cell, rays, n, done) rays_sse2(x, cell, rays, n, done)
+#define RF__RAYS_FLAT(x, cell, rays, n, done) rays_sse2(x, cell, rays, n, done, 0)
+/* Shaded lanes need the gradient buffer and an integral shininess (powf
+ * has no lane-wise twin with the same bits), and a busy cell: the gradient
+ * field costs about as much as an eighth of its samples. */
+static int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
+  int e = (int)x->light_shine;
+  if (!x->grad || (float)e != x->light_shine || e < 0 || e > 64) return 0;
+  uint64_t work = 0;
+  for (int64_t i = 0; i < n; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
+  return work >= x->g.cell_values / 16;
+}
+#define RF__RAYS_SHADED(x, cell, rays, n, done) \
+  (shade_fast(x, rays, n) ? rays_sse2(x, cell, rays, n, done, 1) : rays_lanes(x, cell, rays, n, done))
 #endif
 
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
@@ -747,6 +863,7 @@ uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *ra
   if (n <= 0) return 0;
 #ifdef RF__RAYS_FLAT
   if (!x->s->shading) return RF__RAYS_FLAT(x, cell, rays, n, done);
+  return RF__RAYS_SHADED(x, cell, rays, n, done);
 #endif
   return rays_lanes(x, cell, rays, n, done);
 }

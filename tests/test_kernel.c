@@ -59,6 +59,7 @@ static void kfix_open(kfix *k, rf_dtype dt, int cell, int shading, float thr, in
   x->light_ks = 0.35f;
   x->light_shine = 24.0f;
   size_t cv = x->g.cell_values;
+  if (shading) x->grad = malloc(3 * cv * sizeof *x->grad); /* the shaded lanes' field */
   k->cells = malloc((size_t)x->g.cells_total * cv * sizeof(float));
   for (int64_t c = 0; c < x->g.cells_total; c++)
     assert_int_equal(rf_cell_extract(&x->g, in->dtype, rf_volume_cdata(k->vol), 0, in->dims[2],
@@ -67,6 +68,7 @@ static void kfix_open(kfix *k, rf_dtype dt, int cell, int shading, float thr, in
 }
 
 static void kfix_close(kfix *k) {
+  free(k->x.grad);
   free(k->cells);
   rf_tf_close(&k->tf);
   rf_volume_close(&k->vol);
