@@ -30,6 +30,7 @@ typedef struct sweep {
   int *arrived;       /* scratch for poll */
   int64_t next_req;   /* next FTBL position to consider requesting */
   rf__ray **batch;    /* the rays of the active cell (per ray of the phase) */
+  rf__ray **batch_tmp;
   int32_t *batch_id;
   int *batch_done;
   int nfree;
@@ -48,6 +49,7 @@ static void sweep_free(sweep *sw) {
   free(sw->slot_of);
   free(sw->arrived);
   free(sw->batch);
+  free(sw->batch_tmp);
   free(sw->batch_id);
   free(sw->batch_done);
 }
@@ -81,9 +83,10 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   size_t cap = (size_t)nf * (size_t)w->nrows * (size_t)W;
   sw->rays = malloc((cap ? cap : 1) * sizeof *sw->rays);
   sw->batch = malloc((cap ? cap : 1) * sizeof *sw->batch);
+  sw->batch_tmp = malloc((cap ? cap : 1) * sizeof *sw->batch_tmp);
   sw->batch_id = malloc((cap ? cap : 1) * sizeof *sw->batch_id);
   sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
-  if (!sw->rays || !sw->batch || !sw->batch_id || !sw->batch_done) return RF_ENOMEM;
+  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_id || !sw->batch_done) return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
@@ -193,6 +196,25 @@ static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
   sw->first_ray[c] = -1;
   if (n == 0) return RF_OK;
   rf__tally_sampled(&w->tally, c);
+  /* Order the batch by samples left in the cell, so lanes that run together
+   * leave together (the kernel refills a lane each time one leaves). */
+  {
+    enum { NB = 64 };
+    int64_t cnt[NB + 1] = {0};
+    for (int64_t i = 0; i < n; i++) {
+      int32_t len = sw->batch[i]->kend - sw->batch[i]->k;
+      cnt[NB - 1 - (len < NB - 1 ? len : NB - 1) + 1]++;
+    }
+    for (int b = 0; b < NB; b++) cnt[b + 1] += cnt[b];
+    for (int64_t i = 0; i < n; i++) {
+      int32_t len = sw->batch[i]->kend - sw->batch[i]->k;
+      sw->batch_tmp[cnt[NB - 1 - (len < NB - 1 ? len : NB - 1)]++] = sw->batch[i];
+    }
+    for (int64_t i = 0; i < n; i++) {
+      sw->batch[i] = sw->batch_tmp[i];
+      sw->batch_id[i] = (int32_t)(sw->batch[i] - sw->rays);
+    }
+  }
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
   for (int64_t i = 0; s == RF_OK && i < n; i++) s = retire(sw, a, sw->batch_id[i], sw->batch_done[i]);
   return s;
