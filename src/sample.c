@@ -457,6 +457,7 @@ typedef struct lane_state {
   int32_t rem[4], taken[4];
   int64_t who[4];
   int active; /* bit l: lane l holds a ray */
+  uint64_t zeros; /* lane-samples of zero opacity seen so far */
 } lane_state;
 
 typedef struct batch {
@@ -553,6 +554,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
                sign = _mm_set1_ps(-0.0f), ka = _mm_set1_ps(x->light_ka),
                kd = _mm_set1_ps(x->light_kd), ks = _mm_set1_ps(x->light_ks);
   const int shine = shade ? (int)x->light_shine : 0;
+  uint64_t zeros = 0; /* lane-samples of zero opacity (not skipping) */
   __m128 AR = _mm_loadu_ps(ls->acc[0]), AG = _mm_loadu_ps(ls->acc[1]), AB = _mm_loadu_ps(ls->acc[2]),
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
@@ -560,8 +562,9 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   /* Chunks of CH samples: first every sample's value and table position
    * (independent work, pipelined), then the compositing chain. Samples
    * past a termination are computed and dropped. */
-  while (n < m && !term) {
-    const int cnt = m - n < CH ? m - n : CH;
+  /* chunks grow from 4: a ray that terminates early wastes little */
+  for (int ch = 4; n < m && !term; ch = ch < CH ? 2 * ch : CH) {
+    const int cnt = m - n < ch ? m - n : ch;
     __m128 frs[CH];
     int32_t tis[CH][L];
     int nz[CH];
@@ -695,6 +698,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
           *cc[c] = _mm_or_ps(_mm_and_ps(ok, v), _mm_andnot_ps(ok, *cc[c]));
         }
       }
+      if (!skip) zeros += (uint64_t)__builtin_popcount((unsigned)(_mm_movemask_ps(_mm_cmple_ps(ca, zero)) & ls->active));
       /* composite */
       __m128 w = _mm_mul_ps(_mm_sub_ps(one, AA), ca);
       AR = _mm_add_ps(AR, _mm_mul_ps(w, cr));
@@ -730,6 +734,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   _mm_storeu_ps(ls->acc[3], AA);
   *term_mask = term;
   *taken = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)ls->active);
+  ls->zeros += zeros;
   return n;
 }
 
@@ -758,6 +763,10 @@ __attribute__((target("avx2"))) static int32_t lanes_run_shade_avx2(const batch 
   return lanes_run_t(b, ls, term_mask, taken, 0, 1);
 }
 #define RF__HAVE_AVX2_LANES 1
+#else
+#define lanes_run_avx2 lanes_run
+#define lanes_run_skip_avx2 lanes_run_skip
+#define lanes_run_shade_avx2 lanes_run_shade
 #endif
 
 /* Every ray of the batch through the fast lanes: a lane that leaves the
@@ -772,32 +781,44 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
     b.base[a] = (uint64_t)((int64_t)rays[0]->c[a] * x->g.cell - x->g.ghost + RF__FIX_BIAS)
                 << RF__FIX_BITS;
   uint8_t blk[RF__BLK_NMAX * RF__BLK_NMAX * RF__BLK_NMAX];
-  uint64_t work = 0; /* samples the batch has in this cell */
-  for (int64_t i = 0; i < n; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
   if (shade) { /* gradients once per voxel, not eight times per sample */
     grad_field(x, cell, x->grad);
     b.grad = x->grad;
   }
-  /* The mask reads every voxel once or so: worth it for a busy cell. */
-  if (!shade && x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX && work >= x->g.cell_values / 4) {
-    b.nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
-    if (block_mask(x, cell, blk, b.nb) > 0) b.blk = blk;
-  }
-  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) =
-      shade ? lanes_run_shade : b.blk ? lanes_run_skip : lanes_run;
+  int avx2 = 0;
 #ifdef RF__HAVE_AVX2_LANES
-  if (__builtin_cpu_supports("avx2"))
-    run = shade ? lanes_run_shade_avx2 : b.blk ? lanes_run_skip_avx2 : lanes_run_avx2;
+  avx2 = __builtin_cpu_supports("avx2");
 #endif
+  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) =
+      shade ? (avx2 ? lanes_run_shade_avx2 : lanes_run_shade) : avx2 ? lanes_run_avx2 : lanes_run;
+  /* Sub-cell skipping pays when the cell is busy and mostly transparent:
+   * the mask reads every voxel once or so. Sample a while, then decide
+   * (skipping changes no bit, so when to start is free). */
+  int may_skip = !shade && x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX;
+  uint64_t left = 0; /* samples the batch still has in this cell */
+  for (int64_t i = 0; i < n && may_skip; i++) left += (uint64_t)(rays[i]->kend - rays[i]->k);
   lane_state ls;
   ls.active = 0;
+  ls.zeros = 0;
   for (int l = 0; l < L; l++) lane_fill(&b, &ls, l);
   const float thr = x->s->opacity_threshold;
+  uint64_t seen = 0;
   while (ls.active) {
     int term = 0, act = ls.active;
     uint64_t taken = 0;
+    if (may_skip && seen >= 256) {
+      may_skip = 0;
+      if (2 * ls.zeros > seen && left - seen >= x->g.cell_values / 4) {
+        b.nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
+        if (block_mask(x, cell, blk, b.nb) > 0) {
+          b.blk = blk;
+          run = avx2 ? lanes_run_skip_avx2 : lanes_run_skip;
+        }
+      }
+    }
     int32_t t = run(&b, &ls, &term, &taken);
     b.samples += taken;
+    seen += taken;
     for (int l = 0; l < L; l++) {
       if (!(act & (1 << l))) continue;
       ls.rem[l] -= t;
