@@ -113,8 +113,49 @@ int rf__ray_step(const rf__ctx *x, rf__ray *r);
 /* Move to the first cell at or after the current one that owns at least one
  * sample and is not skipped. 0 if there is none. */
 int rf__ray_seek(const rf__ctx *x, rf__ray *r);
+/* rf_grid_cell_id, inline. */
+static inline int64_t rf__cell_id(const rf__ctx *x, const int32_t c[3]) {
+  return (int64_t)c[0] + (int64_t)x->g.ncells[0] * ((int64_t)c[1] + (int64_t)x->g.ncells[1] * c[2]);
+}
 static inline int64_t rf__ray_cell(const rf__ctx *x, const rf__ray *r) {
-  return rf_grid_cell_id(&x->g, r->c[0], r->c[1], r->c[2]);
+  return rf__cell_id(x, r->c);
+}
+
+/* The cell walk on explicit state (c, tnext, k, kend) of ray r: the ray's
+ * own fields (rf__ray_step, rf__ray_seek) or a copy that runs ahead of the
+ * ray (the ray-front's marking cursor), so both see the same cells and the
+ * same sample ranges. One face crossing: the nearest face (ties to the lower
+ * axis), chosen without branches; its t is recomputed from the face's index,
+ * never accumulated, so it is a pure function of the cell. */
+static inline int rf__walk_step(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                int32_t *k, int32_t *kend) {
+  const double t0 = tn[0], t1 = tn[1], t2 = tn[2];
+  int a = t1 < t0;
+  double tm = a ? t1 : t0;
+  a = t2 < tm ? 2 : a;
+  tm = t2 < tm ? t2 : tm;
+  if (tm >= r->texit) return 0; /* also every axis with d == 0 (tnext DBL_MAX) */
+  const int s = r->step[a];
+  const int32_t ca = c[a] + s;
+  if ((uint32_t)ca >= (uint32_t)x->g.ncells[a]) return 0;
+  c[a] = ca;
+  tn[a] = ((double)(ca + (s > 0)) * x->cw[a] - r->o[a]) * r->inv_d[a];
+  double t = r->texit;
+  t = tn[0] < t ? tn[0] : t;
+  t = tn[1] < t ? tn[1] : t;
+  t = tn[2] < t ? tn[2] : t;
+  *k = *kend;
+  *kend = rf__kb(x, t);
+  return 1;
+}
+
+/* Step until a cell owns a sample and is not skipped; 0 if none is left. */
+static inline int rf__walk_seek(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                int32_t *k, int32_t *kend) {
+  for (;;) {
+    if (*kend > *k && !(x->empty && x->empty[rf__cell_id(x, c)])) return 1;
+    if (!rf__walk_step(x, r, c, tn, k, kend)) return 0;
+  }
 }
 
 /* ---- the sampling kernel (sample.c) ---- */

@@ -186,21 +186,9 @@ int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double 
 }
 
 int rf__ray_step(const rf__ctx *x, rf__ray *r) {
-  int a = 0;
-  if (r->tnext[1] < r->tnext[a]) a = 1;
-  if (r->tnext[2] < r->tnext[a]) a = 2;
-  if (r->tnext[a] >= r->texit) return 0;
-  r->c[a] += r->step[a];
-  if (r->c[a] < 0 || r->c[a] >= x->g.ncells[a]) return 0;
-  r->tnext[a] = face_t(x, r, a);
-  r->k = r->kend;
-  set_span(x, r);
-  return 1;
+  return rf__walk_step(x, r, r->c, r->tnext, &r->k, &r->kend);
 }
 
 int rf__ray_seek(const rf__ctx *x, rf__ray *r) {
-  for (;;) {
-    if (r->kend > r->k && !(x->empty && x->empty[rf__ray_cell(x, r)])) return 1;
-    if (!rf__ray_step(x, r)) return 0;
-  }
+  return rf__walk_seek(x, r, r->c, r->tnext, &r->k, &r->kend);
 }
