@@ -6,22 +6,40 @@
  * C cells ahead of the active one and dropped once it is done, so no cell is
  * loaded twice in a phase and at most C are held, whatever C is.
  *
- * Each cell also counts the live rays that will still visit it (reach). A ray
- * that terminates early gives up the rest of its path, so cells hidden behind
- * opaque matter drop to zero and are never requested at all. */
+ * A non-home cell is requested only if a live ray will still sample it, so
+ * cells hidden behind opaque matter are never requested at all. That is
+ * decided lazily, by a second front that runs ahead of the rays: every ray
+ * has a marking cursor, a copy of its cell walk waiting in the pending list
+ * of the first cell of its remaining path not yet decided. Deciding a cell
+ * (in FTBL order, as the request window reaches it) moves every cursor
+ * waiting there on to its next cell; the cell is needed iff one of them
+ * belongs to a live ray. A ray that terminates just drops its cursor, so a
+ * path is walked ahead only as far as requests look, and never walked back.
+ * Invariant: every live ray's remaining path beyond the decided positions
+ * starts at its cursor, which is at a position not yet decided. */
 #include <stdlib.h>
 
 #include "engine.h"
 
 enum { SLOT_FREE = 0, SLOT_INFLIGHT = 1, SLOT_READY = 2 };
 
+/* A ray's marking cursor: its cell walk, ahead of the ray itself. */
+typedef struct cursor {
+  double tnext[3];
+  int32_t c[3];
+  int32_t k, kend;
+  int32_t next; /* pending-list link */
+} cursor;
+
 typedef struct sweep {
   rf__worker *w;
   rf__ray *rays;
+  cursor *cur;        /* per ray */
+  uint8_t *live;      /* per ray: not yet terminated or left the volume */
   int64_t nrays;
   int32_t *first_ray; /* per cell */
+  int32_t *pending;   /* per cell: cursors waiting for the cell's decision */
   uint8_t *mark;      /* per cell: in this worker's FTBL */
-  uint32_t *reach;    /* per cell: live rays that will still sample it */
   rf__ftbl ftbl;
   int C;
   float **slot_buf;
@@ -34,9 +52,11 @@ typedef struct sweep {
 
 static void sweep_free(sweep *sw) {
   free(sw->rays);
+  free(sw->cur);
+  free(sw->live);
   free(sw->first_ray);
+  free(sw->pending);
   free(sw->mark);
-  free(sw->reach);
   rf__ftbl_free(&sw->ftbl);
   if (sw->slot_buf)
     for (int i = 0; i < sw->C; i++) free(sw->slot_buf[i]);
@@ -46,25 +66,53 @@ static void sweep_free(sweep *sw) {
   free(sw->arrived);
 }
 
-/* Mark every cell the ray will sample (ignoring termination): the FTBL. */
-static void mark_path(const rf__ctx *x, rf__ray r, uint8_t *mark, uint32_t *reach) {
-  do {
-    int64_t c = rf__ray_cell(x, &r);
-    mark[c] = 1;
-    reach[c]++;
-  } while (rf__ray_step(x, &r) && rf__ray_seek(x, &r));
-}
-
-/* A ray terminated early: it will not visit the rest of its path. */
-static void forget_path(const rf__ctx *x, rf__ray r, uint32_t *reach) {
-  while (rf__ray_step(x, &r) && rf__ray_seek(x, &r)) reach[rf__ray_cell(x, &r)]--;
-}
-
 static void link_ray(sweep *sw, int64_t id) {
   rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
   r->next = sw->first_ray[c];
   sw->first_ray[c] = (int32_t)id;
+}
+
+/* Start ray id's cursor at the ray's first cell. */
+static void cursor_start(sweep *sw, int64_t id) {
+  const rf__ray *r = &sw->rays[id];
+  cursor *u = &sw->cur[id];
+  int64_t c = rf__ray_cell(&sw->w->x, r);
+  memcpy(u->tnext, r->tnext, sizeof u->tnext);
+  memcpy(u->c, r->c, sizeof u->c);
+  u->k = r->k;
+  u->kend = r->kend;
+  u->next = sw->pending[c];
+  sw->pending[c] = (int32_t)id;
+  sw->live[id] = 1;
+}
+
+/* Decide the cell at FTBL position p: move every cursor waiting there on to
+ * the next cell of its ray's path; *needed tells whether a live ray will
+ * still sample the cell. Cursors of dead rays are dropped. */
+static rf_status decide(sweep *sw, int64_t p, int *needed) {
+  const rf__ctx *x = &sw->w->x;
+  int64_t c = sw->ftbl.cells[p];
+  int32_t id = sw->pending[c];
+  *needed = 0;
+  sw->pending[c] = -1;
+  while (id >= 0) {
+    cursor *u = &sw->cur[id];
+    int32_t nxt = u->next;
+    if (sw->live[id]) {
+      const rf__ray *r = &sw->rays[id];
+      *needed = 1;
+      if (rf__walk_step(x, r, u->c, u->tnext, &u->k, &u->kend) &&
+          rf__walk_seek(x, r, u->c, u->tnext, &u->k, &u->kend)) {
+        int64_t cn = rf__cell_id(x, u->c);
+        if (sw->ftbl.pos[cn] <= p) return RF_EPROVIDER; /* FTBL broken */
+        u->next = sw->pending[cn];
+        sw->pending[cn] = id;
+      }
+    }
+    id = nxt;
+  }
+  return RF_OK;
 }
 
 /* Set up every ray of frames [f0, f0+nf) at this worker. */
@@ -74,7 +122,9 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   int W = x->s->width;
   size_t cap = (size_t)nf * (size_t)w->nrows * (size_t)W;
   sw->rays = malloc((cap ? cap : 1) * sizeof *sw->rays);
-  if (!sw->rays) return RF_ENOMEM;
+  sw->cur = malloc((cap ? cap : 1) * sizeof *sw->cur);
+  sw->live = malloc(cap ? cap : 1);
+  if (!sw->rays || !sw->cur || !sw->live) return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
@@ -94,8 +144,8 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
           rf__progress(w, 1);
           continue;
         }
-        mark_path(x, *r, sw->mark, sw->reach);
-        link_ray(sw, sw->nrays++);
+        link_ray(sw, sw->nrays);
+        cursor_start(sw, sw->nrays++);
       }
     }
   }
@@ -124,8 +174,11 @@ static int take_free_slot(sweep *sw) {
 static rf_status request_ahead(sweep *sw) {
   rf__worker *w = sw->w;
   while (sw->nfree > 0 && sw->next_req < sw->ftbl.n) {
-    int64_t c = sw->ftbl.cells[sw->next_req++];
-    if (w->home[c] || sw->reach[c] == 0) continue; /* resident, or no ray left */
+    int needed;
+    int64_t c = sw->ftbl.cells[sw->next_req];
+    rf_status s = decide(sw, sw->next_req++, &needed);
+    if (s != RF_OK) return s;
+    if (w->home[c] || !needed) continue; /* resident, or no ray left */
     int slot = take_free_slot(sw);
     if (!sw->slot_buf[slot]) {
       sw->slot_buf[slot] = malloc(w->x.g.cell_values * sizeof(float));
@@ -137,7 +190,7 @@ static rf_status request_ahead(sweep *sw) {
     if (++w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
     w->st->fetches++;
     rf__tally_load(&w->tally, c);
-    rf_status s = rf__prov_request(w->prov, c, slot, sw->slot_buf[slot]);
+    s = rf__prov_request(w->prov, c, slot, sw->slot_buf[slot]);
     if (s != RF_OK) return s;
   }
   return RF_OK;
@@ -159,12 +212,11 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   rf__worker *w = sw->w;
   const rf__ctx *x = &w->x;
   rf__ray *r = &sw->rays[id];
-  sw->reach[sw->ftbl.cells[a]]--;
-  if (done && w->remote_cells) forget_path(x, *r, sw->reach); /* all home: nothing to save */
   if (!done && rf__ray_step(x, r) && rf__ray_seek(x, r)) {
     if (sw->ftbl.pos[rf__ray_cell(x, r)] <= a) return RF_EPROVIDER; /* FTBL broken */
     link_ray(sw, id);
   } else {
+    sw->live[id] = 0; /* its cursor is dropped when next met */
     rf__write_pixel(w, r);
     rf__progress(w, 1);
   }
@@ -248,16 +300,22 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->C = w->x.s->cache_cells;
   sw->nfree = sw->C;
   sw->first_ray = malloc((size_t)n * sizeof *sw->first_ray);
-  sw->mark = calloc((size_t)n, 1);
-  sw->reach = calloc((size_t)n, sizeof *sw->reach);
+  sw->pending = malloc((size_t)n * sizeof *sw->pending);
+  sw->mark = malloc((size_t)n);
   sw->slot_of = malloc((size_t)n * sizeof *sw->slot_of);
   sw->slot_buf = calloc((size_t)sw->C, sizeof *sw->slot_buf);
   sw->slot_state = calloc((size_t)sw->C, sizeof *sw->slot_state);
   sw->arrived = calloc((size_t)sw->C, sizeof *sw->arrived);
-  if (!sw->first_ray || !sw->mark || !sw->reach || !sw->slot_of || !sw->slot_buf || !sw->slot_state ||
-      !sw->arrived)
+  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->slot_of || !sw->slot_buf ||
+      !sw->slot_state || !sw->arrived)
     return RF_ENOMEM;
-  for (int64_t c = 0; c < n; c++) sw->first_ray[c] = sw->slot_of[c] = -1;
+  for (int64_t c = 0; c < n; c++) {
+    sw->first_ray[c] = sw->slot_of[c] = sw->pending[c] = -1;
+    /* The FTBL: every cell a ray could sample. A superset does no harm (a
+     * cell no ray reaches is decided unneeded and activated with no rays),
+     * and costs no walk. */
+    sw->mark[c] = !(w->x.empty && w->x.empty[c]);
+  }
   return RF_OK;
 }
 
