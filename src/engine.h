@@ -14,6 +14,7 @@
 #ifndef RAYFRONT_ENGINE_H
 #define RAYFRONT_ENGINE_H
 
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -108,6 +109,16 @@ static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(
 /* Clip to the volume box and position the walk at the entry cell. Returns 0
  * if the ray misses the box (or takes no sample). */
 int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]);
+/* What rf__ray_start derives from the direction alone (the same for every
+ * ray of a parallel view): rf__ray_start is rf__ray_dir then
+ * rf__ray_start_dir, so splitting them changes no bit. */
+typedef struct rf__raydir {
+  double d[3], inv_d[3]; /* inv_d: 1 / d, 0 where d is 0 */
+  int64_t du[3];         /* fixed-point step per sample */
+  int8_t step[3];
+} rf__raydir;
+void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
+int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
 /* Move to the next cell; 0 when the ray has left the volume. */
 int rf__ray_step(const rf__ctx *x, rf__ray *r);
 /* Move to the first cell at or after the current one that owns at least one
@@ -123,29 +134,59 @@ static inline int64_t rf__ray_cell(const rf__ctx *x, const rf__ray *r) {
 
 /* The cell walk on explicit state (c, tnext, k, kend) of ray r: the ray's
  * own fields (rf__ray_step, rf__ray_seek) or a copy that runs ahead of the
- * ray (the ray-front's marking cursor), so both see the same cells and the
- * same sample ranges. One face crossing: the nearest face (ties to the lower
- * axis), chosen without branches; its t is recomputed from the face's index,
- * never accumulated, so it is a pure function of the cell. */
-static inline int rf__walk_step(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
-                                int32_t *k, int32_t *kend) {
+ * ray (the ray-front's marking cursor), so both see the same cells. One face
+ * crossing: the nearest face (ties to the lower axis), chosen without
+ * branches; the face's t is recomputed from its index, never accumulated, so
+ * it is a pure function of the cell. Sets *tcross to the t of the crossing;
+ * 0 when the ray leaves the volume instead. */
+static inline int rf__walk_cross_at(const rf__ctx *x, const double o[3], const double inv_d[3],
+                                    const int8_t step[3], double texit, int32_t c[3],
+                                    double tn[3], double *tcross) {
   const double t0 = tn[0], t1 = tn[1], t2 = tn[2];
   int a = t1 < t0;
   double tm = a ? t1 : t0;
   a = t2 < tm ? 2 : a;
   tm = t2 < tm ? t2 : tm;
-  if (tm >= r->texit) return 0; /* also every axis with d == 0 (tnext DBL_MAX) */
-  const int s = r->step[a];
+  if (tm >= texit) return 0; /* also every axis with d == 0 (tnext DBL_MAX) */
+  const int s = step[a];
   const int32_t ca = c[a] + s;
   if ((uint32_t)ca >= (uint32_t)x->g.ncells[a]) return 0;
   c[a] = ca;
-  tn[a] = ((double)(ca + (s > 0)) * x->cw[a] - r->o[a]) * r->inv_d[a];
-  double t = r->texit;
+  tn[a] = ((double)(ca + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
+  *tcross = tm;
+  return 1;
+}
+
+/* t of the face through which ray r leaves cell c along axis a (DBL_MAX if
+ * it never does): what rf__walk_cross keeps in tn[a]. */
+static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
+  const int s = r->step[a];
+  if (s == 0) return DBL_MAX;
+  return ((double)(c[a] + (s > 0)) * x->cw[a] - r->o[a]) * r->inv_d[a];
+}
+
+/* The same, with the ray's constants taken from the ray. */
+static inline int rf__walk_cross(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                 double *tcross) {
+  return rf__walk_cross_at(x, r->o, r->inv_d, r->step, r->texit, c, tn, tcross);
+}
+
+/* t where the walk leaves its current cell: the nearest face or the box. */
+static inline double rf__walk_tout(double texit, const double tn[3]) {
+  double t = texit;
   t = tn[0] < t ? tn[0] : t;
   t = tn[1] < t ? tn[1] : t;
-  t = tn[2] < t ? tn[2] : t;
+  return tn[2] < t ? tn[2] : t;
+}
+
+/* Move to the next cell; its samples are [k, kend): k is the previous kend,
+ * which is rf__kb of the crossing's t. */
+static inline int rf__walk_step(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                int32_t *k, int32_t *kend) {
+  double tc;
+  if (!rf__walk_cross(x, r, c, tn, &tc)) return 0;
   *k = *kend;
-  *kend = rf__kb(x, t);
+  *kend = rf__kb(x, rf__walk_tout(r->texit, tn));
   return 1;
 }
 

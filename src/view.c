@@ -110,15 +110,15 @@ int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b) {
 }
 
 /* Slab clip against [0, box]; returns 0 on a miss. */
-static int clip_box(const rf__ctx *x, const double o[3], const double d[3], double *t0,
+static int clip_box(const rf__ctx *x, const double o[3], const rf__raydir *rd, double *t0,
                     double *t1) {
   double lo = 0.0, hi = DBL_MAX;
   for (int a = 0; a < 3; a++) {
-    if (d[a] == 0.0) {
+    if (rd->d[a] == 0.0) {
       if (o[a] < 0.0 || o[a] > x->box[a]) return 0;
       continue;
     }
-    double inv = 1.0 / d[a];
+    double inv = rd->inv_d[a];
     double ta = (0.0 - o[a]) * inv, tb = (x->box[a] - o[a]) * inv;
     if (ta > tb) {
       double t = ta;
@@ -133,11 +133,6 @@ static int clip_box(const rf__ctx *x, const double o[3], const double d[3], doub
   return lo < hi;
 }
 
-static double face_t(const rf__ctx *x, const rf__ray *r, int a) {
-  if (r->step[a] == 0) return DBL_MAX;
-  double plane = (double)(r->c[a] + (r->step[a] > 0)) * x->cw[a];
-  return (plane - r->o[a]) * r->inv_d[a]; /* a product: no division per step */
-}
 
 static void set_span(const rf__ctx *x, rf__ray *r) {
   double t = r->texit;
@@ -157,32 +152,59 @@ static void fix_setup(const rf__ctx *x, rf__ray *r) {
     u = u > 0.0 ? u : 0.0; /* only a sample-less ray can fall below */
     u = u < 0x1p30 ? u : 0x1p30;
     r->u0[a] = (uint64_t)(u * one);
-    r->du[a] = (int64_t)llrint(x->dt * r->d[a] * x->inv_sp[a] * one);
   }
 }
 
-int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]) {
+void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd) {
+  const double one = 4294967296.0; /* 2^RF__FIX_BITS */
+  for (int a = 0; a < 3; a++) {
+    rd->d[a] = d[a];
+    rd->inv_d[a] = d[a] != 0.0 ? 1.0 / d[a] : 0.0;
+    rd->step[a] = (int8_t)(d[a] > 0 ? 1 : d[a] < 0 ? -1 : 0);
+    rd->du[a] = (int64_t)llrint(x->dt * d[a] * x->inv_sp[a] * one);
+  }
+}
+
+/* floor(q) as an integer, without a call: exact for |q| < 2^63. */
+static inline int64_t ifloor(double q) {
+  int64_t i = (int64_t)q;
+  return i - ((double)i > q);
+}
+
+int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd) {
   double t0, t1;
-  memset(r, 0, sizeof *r);
-  if (!clip_box(x, o, d, &t0, &t1)) return 0;
+  if (!clip_box(x, o, rd, &t0, &t1)) {
+    memset(r, 0, sizeof *r);
+    return 0;
+  }
   for (int a = 0; a < 3; a++) {
     r->o[a] = o[a];
-    r->d[a] = d[a];
-    double p = o[a] + t0 * d[a];
-    int64_t c = (int64_t)floor(p / x->cw[a]);
+    r->d[a] = rd->d[a];
+    double p = o[a] + t0 * rd->d[a];
+    int64_t c = ifloor(p / x->cw[a]);
     if (c < 0) c = 0;
     if (c >= x->g.ncells[a]) c = x->g.ncells[a] - 1;
     r->c[a] = (int32_t)c;
-    r->step[a] = (int8_t)(d[a] > 0 ? 1 : d[a] < 0 ? -1 : 0);
-    r->inv_d[a] = d[a] != 0.0 ? 1.0 / d[a] : 0.0;
+    r->step[a] = rd->step[a];
+    r->inv_d[a] = rd->inv_d[a];
+    r->du[a] = rd->du[a];
+    r->rgba[a] = 0.0f;
   }
+  r->rgba[3] = 0.0f;
+  r->pixel = r->frame = 0;
   r->texit = t1;
-  for (int a = 0; a < 3; a++) r->tnext[a] = face_t(x, r, a);
+  for (int a = 0; a < 3; a++) r->tnext[a] = rf__face_t(x, r, r->c, a);
   r->k = r->k0 = rf__kb(x, t0);
   fix_setup(x, r);
   set_span(x, r);
   r->next = -1;
   return rf__kb(x, t1) > r->k;
+}
+
+int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]) {
+  rf__raydir rd;
+  rf__ray_dir(x, d, &rd);
+  return rf__ray_start_dir(x, r, o, &rd);
 }
 
 int rf__ray_step(const rf__ctx *x, rf__ray *r) {
