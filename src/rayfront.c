@@ -15,19 +15,22 @@
  * waiting there on to its next cell; the cell is needed iff one of them
  * belongs to a live ray. A ray that terminates just drops its cursor, so a
  * path is walked ahead only as far as requests look, and never walked back.
- * Invariant: every live ray's remaining path beyond the decided positions
- * starts at its cursor, which is at a position not yet decided. */
+ * Invariant: every live ray's cursor waits at the first cell of its path at
+ * an FTBL position not yet decided. (Cursors stop at home cells too: going
+ * on to the next non-home cell saves visits but costs a mispredicted branch
+ * per cell, home cells being random; measured slower.) */
 #include <stdlib.h>
 
 #include "engine.h"
 
 enum { SLOT_FREE = 0, SLOT_INFLIGHT = 1, SLOT_READY = 2 };
 
-/* A ray's marking cursor: its cell walk, ahead of the ray itself. */
+/* A ray's marking cursor: the cell its walk ahead of the ray has reached.
+ * The rest of the walk's state (the face t values) is a pure function of
+ * the cell, so it is recomputed, which keeps the cursors small enough to
+ * stay in cache. */
 typedef struct cursor {
-  double tnext[3];
   int32_t c[3];
-  int32_t k, kend;
   int32_t next; /* pending-list link */
 } cursor;
 
@@ -48,6 +51,7 @@ typedef struct sweep {
   int *arrived;       /* scratch for poll */
   int64_t next_req;   /* next FTBL position to consider requesting */
   int nfree;
+  double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
 } sweep;
 
 static void sweep_free(sweep *sw) {
@@ -73,41 +77,62 @@ static void link_ray(sweep *sw, int64_t id) {
   sw->first_ray[c] = (int32_t)id;
 }
 
-/* Start ray id's cursor at the ray's first cell. */
+/* Move a cursor on to the next cell of its ray's path, *cell: the walk of
+ * rf__ray_step and rf__ray_seek, cell for cell, keeping a cell that owns a
+ * sample, rf__kb(t_out) > rf__kb(t_in), and is not skipped. A cell the ray
+ * crosses over more than a step (and not so far out that rounding could
+ * matter) owns one for certain, so most cells cost no division. 0 if the
+ * path has no such cell left. */
+static int cursor_next(const sweep *sw, const rf__ray *r, cursor *u, int64_t *cell) {
+  const rf__ctx *x = &sw->w->x;
+  const uint8_t *empty = x->empty;
+  double tn[3], tin;
+  for (int a = 0; a < 3; a++) tn[a] = rf__face_t(x, r, u->c, a);
+  while (rf__walk_cross(x, r, u->c, tn, &tin)) {
+    double tout = rf__walk_tout(r->texit, tn);
+    if (!((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)))
+      continue;
+    int64_t c = rf__cell_id(x, u->c);
+    if (!(empty && empty[c])) {
+      *cell = c;
+      return 1;
+    }
+  }
+  return 0;
+}
+
+static void cursor_link(sweep *sw, int32_t id, int64_t c) {
+  sw->cur[id].next = sw->pending[c];
+  sw->pending[c] = id;
+}
+
+/* Start ray id's cursor at the ray's first cell. With every cell home no
+ * decision is ever asked for: no cursor at all. */
 static void cursor_start(sweep *sw, int64_t id) {
   const rf__ray *r = &sw->rays[id];
-  cursor *u = &sw->cur[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
-  memcpy(u->tnext, r->tnext, sizeof u->tnext);
-  memcpy(u->c, r->c, sizeof u->c);
-  u->k = r->k;
-  u->kend = r->kend;
-  u->next = sw->pending[c];
-  sw->pending[c] = (int32_t)id;
   sw->live[id] = 1;
+  if (!sw->w->remote_cells) return;
+  memcpy(sw->cur[id].c, r->c, sizeof r->c);
+  cursor_link(sw, (int32_t)id, c);
 }
 
 /* Decide the cell at FTBL position p: move every cursor waiting there on to
  * the next cell of its ray's path; *needed tells whether a live ray will
  * still sample the cell. Cursors of dead rays are dropped. */
 static rf_status decide(sweep *sw, int64_t p, int *needed) {
-  const rf__ctx *x = &sw->w->x;
   int64_t c = sw->ftbl.cells[p];
   int32_t id = sw->pending[c];
   *needed = 0;
   sw->pending[c] = -1;
   while (id >= 0) {
-    cursor *u = &sw->cur[id];
-    int32_t nxt = u->next;
+    int32_t nxt = sw->cur[id].next;
+    int64_t cn;
     if (sw->live[id]) {
-      const rf__ray *r = &sw->rays[id];
       *needed = 1;
-      if (rf__walk_step(x, r, u->c, u->tnext, &u->k, &u->kend) &&
-          rf__walk_seek(x, r, u->c, u->tnext, &u->k, &u->kend)) {
-        int64_t cn = rf__cell_id(x, u->c);
+      if (cursor_next(sw, &sw->rays[id], &sw->cur[id], &cn)) {
         if (sw->ftbl.pos[cn] <= p) return RF_EPROVIDER; /* FTBL broken */
-        u->next = sw->pending[cn];
-        sw->pending[cn] = id;
+        cursor_link(sw, id, cn);
       }
     }
     id = nxt;
@@ -128,6 +153,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
+    rf__raydir rd; /* a parallel view's rays share their direction */
     rf__frame_camera(x->s, f, &cam);
     rf__view_setup(&v, &cam, &x->g, W, x->s->height);
     for (int ri = 0; ri < w->nrows; ri++) {
@@ -135,7 +161,8 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
         double o[3], d[3];
         rf__ray *r = &sw->rays[sw->nrays];
         rf__view_ray(&v, px, w->rows[ri], o, d);
-        int hit = rf__ray_start(x, r, o, d);
+        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, &rd);
+        int hit = rf__ray_start_dir(x, r, o, &rd);
         r->pixel = w->rows[ri] * W + px;
         r->frame = f;
         if (hit) w->st->rays++;
@@ -299,6 +326,10 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->w = w;
   sw->C = w->x.s->cache_cells;
   sw->nfree = sw->C;
+  /* fl(t/dt) is within 2^-52 t/dt of t/dt: below 2^33 steps, t_out - t_in >
+   * dt (1 + 2^-16) puts the two quotients more than 1 apart. */
+  sw->dt_sure = w->x.dt * (1.0 + 0x1p-16);
+  sw->t_sure = w->x.dt * 0x1p33;
   sw->first_ray = malloc((size_t)n * sizeof *sw->first_ray);
   sw->pending = malloc((size_t)n * sizeof *sw->pending);
   sw->mark = malloc((size_t)n);
