@@ -190,6 +190,33 @@ static inline int rf__walk_step(const rf__ctx *x, const rf__ray *r, int32_t c[3]
   return 1;
 }
 
+/* rf__ray_step then rf__ray_seek, inline, in one loop: the same cells and
+ * the same [k, kend) on success (on 0 the walk state is left unspecified).
+ * A skipped cell needs no rf__kb: the next kept cell's k is rf__kb of the
+ * t where it is entered, which is what the skipped cells' kend chain ends
+ * with. */
+static inline int rf__ray_advance(const rf__ctx *x, rf__ray *r) {
+  int32_t k = r->kend;
+  int k_valid = 1; /* k is rf__kb of the next crossing's t */
+  double tin;
+  while (rf__walk_cross(x, r, r->c, r->tnext, &tin)) {
+    if (x->empty && x->empty[rf__cell_id(x, r->c)]) {
+      k_valid = 0;
+      continue;
+    }
+    if (!k_valid) k = rf__kb(x, tin);
+    int32_t kend = rf__kb(x, rf__walk_tout(r->texit, r->tnext));
+    if (kend > k) {
+      r->k = k;
+      r->kend = kend;
+      return 1;
+    }
+    k = kend;
+    k_valid = 1;
+  }
+  return 0;
+}
+
 /* Step until a cell owns a sample and is not skipped; 0 if none is left. */
 static inline int rf__walk_seek(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
                                 int32_t *k, int32_t *kend) {

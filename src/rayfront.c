@@ -239,7 +239,7 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   rf__worker *w = sw->w;
   const rf__ctx *x = &w->x;
   rf__ray *r = &sw->rays[id];
-  if (!done && rf__ray_step(x, r) && rf__ray_seek(x, r)) {
+  if (!done && rf__ray_advance(x, r)) {
     if (sw->ftbl.pos[rf__ray_cell(x, r)] <= a) return RF_EPROVIDER; /* FTBL broken */
     link_ray(sw, id);
   } else {

@@ -128,7 +128,7 @@ static rf_status cast_ray(rf__worker *w, rf__lru *l, rf__ray *r) {
     if (s != RF_OK) return s;
     rf__tally_sampled(&w->tally, c);
     w->st->samples += rf__sample_cell(x, data, r, &done);
-    if (!done && !(rf__ray_step(x, r) && rf__ray_seek(x, r))) break;
+    if (!done && !rf__ray_advance(x, r)) break;
   }
   return RF_OK;
 }
@@ -147,11 +147,13 @@ rf_status rf__baseline_frame(rf__worker *w, rf__lru *l, int frame) {
   rf__view v;
   rf__frame_camera(x->s, frame, &cam);
   rf__view_setup(&v, &cam, &x->g, W, H);
+  rf__raydir rd; /* a parallel view's rays share their direction */
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
     double o[3], d[3];
     rf__ray r;
     rf__view_ray(&v, order[i] % W, order[i] / W, o, d);
-    int hit = rf__ray_start(x, &r, o, d);
+    if (v.perspective || i == 0) rf__ray_dir(x, d, &rd);
+    int hit = rf__ray_start_dir(x, &r, o, &rd);
     r.pixel = order[i];
     r.frame = frame;
     if (hit) w->st->rays++;
