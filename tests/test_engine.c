@@ -171,6 +171,64 @@ static void test_ftbl_order_random_views(void **state) {
   }
 }
 
+/* The fast walks give the same bits as the plain ones: rf__ray_advance is
+ * rf__ray_step then rf__ray_seek (cells, tnext, k, kend), with cells skipped
+ * at random, and rf__ray_dir + rf__ray_start_dir is rf__ray_start. */
+static void test_walk_fast_paths(void **state) {
+  (void)state;
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.width = 21;
+  s.height = 17;
+  uint64_t seed = 7;
+  rf_volume_info in = {{37, 29, 41}, {1.0, 1.3, 0.8}, RF_DTYPE_UINT8};
+  int64_t moves = 0;
+  for (int i = 0; i < 40; i++) {
+    s.step = i % 3 ? 0.37 + 0.01 * i : 0.5;
+    s.camera.projection = i % 2 ? RF_PROJECTION_PERSPECTIVE : RF_PROJECTION_PARALLEL;
+    s.camera.azimuth = (double)(rf__splitmix64(&seed) % 36000) / 100.0 - 180.0;
+    s.camera.elevation = (double)(rf__splitmix64(&seed) % 17800) / 100.0 - 89.0;
+    s.camera.zoom = 0.6 + (double)(rf__splitmix64(&seed) % 300) / 100.0;
+    rf__ctx x;
+    ctx_for(&x, &s, &in, 3 + i % 6);
+    uint8_t *empty = malloc((size_t)x.g.cells_total);
+    for (int64_t c = 0; c < x.g.cells_total; c++) empty[c] = rf__splitmix64(&seed) % 3 == 0;
+    x.empty = i % 4 ? empty : NULL;
+    rf__view v;
+    rf__view_setup(&v, &s.camera, &x.g, s.width, s.height);
+    for (int y = 0; y < s.height; y++)
+      for (int px = 0; px < s.width; px++) {
+        double o[3], d[3];
+        rf__ray a, b;
+        rf__raydir rd;
+        rf__view_ray(&v, px, y, o, d);
+        rf__ray_dir(&x, d, &rd);
+        int ha = rf__ray_start(&x, &a, o, d), hb = rf__ray_start_dir(&x, &b, o, &rd);
+        assert_int_equal(ha, hb);
+        if (!ha) continue;
+        assert_memory_equal(&a.u0, &b.u0, sizeof a.u0);
+        assert_memory_equal(&a.du, &b.du, sizeof a.du);
+        assert_memory_equal(&a.tnext, &b.tnext, sizeof a.tnext);
+        assert_memory_equal(&a.c, &b.c, sizeof a.c);
+        assert_true(a.k0 == b.k0 && a.k == b.k && a.kend == b.kend && a.texit == b.texit);
+        if (!rf__ray_seek(&x, &a)) continue;
+        b = a;
+        for (;;) {
+          int ma = rf__ray_step(&x, &a) && rf__ray_seek(&x, &a), mb = rf__ray_advance(&x, &b);
+          assert_int_equal(ma, mb);
+          if (!ma) break;
+          moves++;
+          assert_memory_equal(&a.c, &b.c, sizeof a.c);
+          assert_memory_equal(&a.tnext, &b.tnext, sizeof a.tnext);
+          assert_int_equal(a.k, b.k);
+          assert_int_equal(a.kend, b.kend);
+        }
+      }
+    free(empty);
+  }
+  assert_true(moves > 20000);
+}
+
 static void test_phases(void **state) {
   (void)state;
   rf_render_settings s;
@@ -223,6 +281,7 @@ int main(void) {
       cmocka_unit_test(test_cell_extract_ghosts),
       cmocka_unit_test(test_home_balanced_deterministic),
       cmocka_unit_test(test_ftbl_order_random_views),
+      cmocka_unit_test(test_walk_fast_paths),
       cmocka_unit_test(test_phases),
       cmocka_unit_test(test_traversal_orders),
   };
