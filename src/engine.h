@@ -217,6 +217,13 @@ static inline int rf__ray_advance(const rf__ctx *x, rf__ray *r) {
   return 0;
 }
 
+/* rf__ray_seek, inline: stay if the current cell owns a sample and is not
+ * skipped, else rf__ray_advance (which is step then seek). */
+static inline int rf__ray_seek_fast(const rf__ctx *x, rf__ray *r) {
+  if (r->kend > r->k && !(x->empty && x->empty[rf__ray_cell(x, r)])) return 1;
+  return rf__ray_advance(x, r);
+}
+
 /* Step until a cell owns a sample and is not skipped; 0 if none is left. */
 static inline int rf__walk_seek(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
                                 int32_t *k, int32_t *kend) {

@@ -89,11 +89,10 @@ static int cursor_next(const sweep *sw, const rf__ray *r, cursor *u, int64_t *ce
   double tn[3], tin;
   for (int a = 0; a < 3; a++) tn[a] = rf__face_t(x, r, u->c, a);
   while (rf__walk_cross(x, r, u->c, tn, &tin)) {
-    double tout = rf__walk_tout(r->texit, tn);
-    if (!((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)))
-      continue;
     int64_t c = rf__cell_id(x, u->c);
-    if (!(empty && empty[c])) {
+    if (empty && empty[c]) continue;
+    double tout = rf__walk_tout(r->texit, tn);
+    if ((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)) {
       *cell = c;
       return 1;
     }
@@ -166,7 +165,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
         r->pixel = w->rows[ri] * W + px;
         r->frame = f;
         if (hit) w->st->rays++;
-        if (!hit || !rf__ray_seek(x, r)) {
+        if (!hit || !rf__ray_seek_fast(x, r)) {
           rf__write_pixel(w, r);
           rf__progress(w, 1);
           continue;

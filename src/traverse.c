@@ -157,7 +157,7 @@ rf_status rf__baseline_frame(rf__worker *w, rf__lru *l, int frame) {
     r.pixel = order[i];
     r.frame = frame;
     if (hit) w->st->rays++;
-    if (hit && rf__ray_seek(x, &r)) s = cast_ray(w, l, &r);
+    if (hit && rf__ray_seek_fast(x, &r)) s = cast_ray(w, l, &r);
     rf__write_pixel(w, &r);
     rf__progress(w, 1);
     /* Nothing is in flight between rays; the poll lets a provider that

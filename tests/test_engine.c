@@ -173,7 +173,8 @@ static void test_ftbl_order_random_views(void **state) {
 
 /* The fast walks give the same bits as the plain ones: rf__ray_advance is
  * rf__ray_step then rf__ray_seek (cells, tnext, k, kend), with cells skipped
- * at random, and rf__ray_dir + rf__ray_start_dir is rf__ray_start. */
+ * at random, rf__ray_seek_fast is rf__ray_seek, and rf__ray_dir +
+ * rf__ray_start_dir is rf__ray_start. */
 static void test_walk_fast_paths(void **state) {
   (void)state;
   rf_render_settings s;
@@ -211,8 +212,13 @@ static void test_walk_fast_paths(void **state) {
         assert_memory_equal(&a.tnext, &b.tnext, sizeof a.tnext);
         assert_memory_equal(&a.c, &b.c, sizeof a.c);
         assert_true(a.k0 == b.k0 && a.k == b.k && a.kend == b.kend && a.texit == b.texit);
-        if (!rf__ray_seek(&x, &a)) continue;
         b = a;
+        int sa = rf__ray_seek(&x, &a), sb = rf__ray_seek_fast(&x, &b);
+        assert_int_equal(sa, sb);
+        if (!sa) continue;
+        assert_memory_equal(&a.c, &b.c, sizeof a.c);
+        assert_int_equal(a.k, b.k);
+        assert_int_equal(a.kend, b.kend);
         for (;;) {
           int ma = rf__ray_step(&x, &a) && rf__ray_seek(&x, &a), mb = rf__ray_advance(&x, &b);
           assert_int_equal(ma, mb);
