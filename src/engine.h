@@ -107,7 +107,8 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
 static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(t / x->dt); }
 
 /* Clip to the volume box and position the walk at the entry cell. Returns 0
- * if the ray misses the box (or takes no sample). */
+ * if the ray misses the box (then only rgba, which is clear, k0, k, kend,
+ * pixel, frame and next are set) or takes no sample. */
 int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]);
 /* What rf__ray_start derives from the direction alone (the same for every
  * ray of a parallel view): rf__ray_start is rf__ray_dir then

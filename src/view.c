@@ -173,8 +173,11 @@ static inline int64_t ifloor(double q) {
 
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd) {
   double t0, t1;
-  if (!clip_box(x, o, rd, &t0, &t1)) {
-    memset(r, 0, sizeof *r);
+  if (!clip_box(x, o, rd, &t0, &t1)) { /* what a missed ray is used for: its (clear) pixel */
+    for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
+    r->k0 = r->k = r->kend = 0;
+    r->pixel = r->frame = 0;
+    r->next = -1;
     return 0;
   }
   for (int a = 0; a < 3; a++) {
