@@ -6,22 +6,43 @@
  * C cells ahead of the active one and dropped once it is done, so no cell is
  * loaded twice in a phase and at most C are held, whatever C is.
  *
- * Each cell also counts the live rays that will still visit it (reach). A ray
- * that terminates early gives up the rest of its path, so cells hidden behind
- * opaque matter drop to zero and are never requested at all. */
+ * A non-home cell is requested only if a live ray will still sample it, so
+ * cells hidden behind opaque matter are never requested at all. That is
+ * decided lazily, by a second front that runs ahead of the rays: every ray
+ * has a marking cursor, a copy of its cell walk waiting in the pending list
+ * of the first cell of its remaining path not yet decided. Deciding a cell
+ * (in FTBL order, as the request window reaches it) moves every cursor
+ * waiting there on to its next cell; the cell is needed iff one of them
+ * belongs to a live ray. A ray that terminates just drops its cursor, so a
+ * path is walked ahead only as far as requests look, and never walked back.
+ * Invariant: every live ray's cursor waits at the first cell of its path at
+ * an FTBL position not yet decided. (Cursors stop at home cells too: going
+ * on to the next non-home cell saves visits but costs a mispredicted branch
+ * per cell, home cells being random; measured slower.) */
 #include <stdlib.h>
 
 #include "engine.h"
 
 enum { SLOT_FREE = 0, SLOT_INFLIGHT = 1, SLOT_READY = 2 };
 
+/* A ray's marking cursor: the cell its walk ahead of the ray has reached.
+ * The rest of the walk's state (the face t values) is a pure function of
+ * the cell, so it is recomputed, which keeps the cursors small enough to
+ * stay in cache. */
+typedef struct cursor {
+  int32_t c[3];
+  int32_t next; /* pending-list link */
+} cursor;
+
 typedef struct sweep {
   rf__worker *w;
   rf__ray *rays;
+  cursor *cur;        /* per ray */
+  uint8_t *live;      /* per ray: not yet terminated or left the volume */
   int64_t nrays;
   int32_t *first_ray; /* per cell */
+  int32_t *pending;   /* per cell: cursors waiting for the cell's decision */
   uint8_t *mark;      /* per cell: in this worker's FTBL */
-  uint32_t *reach;    /* per cell: live rays that will still sample it */
   rf__ftbl ftbl;
   int C;
   float **slot_buf;
@@ -34,13 +55,16 @@ typedef struct sweep {
   int32_t *batch_id;
   int *batch_done;
   int nfree;
+  double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
 } sweep;
 
 static void sweep_free(sweep *sw) {
   free(sw->rays);
+  free(sw->cur);
+  free(sw->live);
   free(sw->first_ray);
+  free(sw->pending);
   free(sw->mark);
-  free(sw->reach);
   rf__ftbl_free(&sw->ftbl);
   if (sw->slot_buf)
     for (int i = 0; i < sw->C; i++) free(sw->slot_buf[i]);
@@ -54,25 +78,73 @@ static void sweep_free(sweep *sw) {
   free(sw->batch_done);
 }
 
-/* Mark every cell the ray will sample (ignoring termination): the FTBL. */
-static void mark_path(const rf__ctx *x, rf__ray r, uint8_t *mark, uint32_t *reach) {
-  do {
-    int64_t c = rf__ray_cell(x, &r);
-    mark[c] = 1;
-    reach[c]++;
-  } while (rf__ray_step(x, &r) && rf__ray_seek(x, &r));
-}
-
-/* A ray terminated early: it will not visit the rest of its path. */
-static void forget_path(const rf__ctx *x, rf__ray r, uint32_t *reach) {
-  while (rf__ray_step(x, &r) && rf__ray_seek(x, &r)) reach[rf__ray_cell(x, &r)]--;
-}
-
 static void link_ray(sweep *sw, int64_t id) {
   rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
   r->next = sw->first_ray[c];
   sw->first_ray[c] = (int32_t)id;
+}
+
+/* Move a cursor on to the next cell of its ray's path, *cell: the walk of
+ * rf__ray_step and rf__ray_seek, cell for cell, keeping a cell that owns a
+ * sample, rf__kb(t_out) > rf__kb(t_in), and is not skipped. A cell the ray
+ * crosses over more than a step (and not so far out that rounding could
+ * matter) owns one for certain, so most cells cost no division. 0 if the
+ * path has no such cell left. */
+static int cursor_next(const sweep *sw, const rf__ray *r, cursor *u, int64_t *cell) {
+  const rf__ctx *x = &sw->w->x;
+  const uint8_t *empty = x->empty;
+  double tn[3], tin;
+  for (int a = 0; a < 3; a++) tn[a] = rf__face_t(x, r, u->c, a);
+  while (rf__walk_cross(x, r, u->c, tn, &tin)) {
+    int64_t c = rf__cell_id(x, u->c);
+    if (empty && empty[c]) continue;
+    double tout = rf__walk_tout(r->texit, tn);
+    if ((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)) {
+      *cell = c;
+      return 1;
+    }
+  }
+  return 0;
+}
+
+static void cursor_link(sweep *sw, int32_t id, int64_t c) {
+  sw->cur[id].next = sw->pending[c];
+  sw->pending[c] = id;
+}
+
+/* Start ray id's cursor at the ray's first cell. With every cell home no
+ * decision is ever asked for: no cursor at all. */
+static void cursor_start(sweep *sw, int64_t id) {
+  const rf__ray *r = &sw->rays[id];
+  int64_t c = rf__ray_cell(&sw->w->x, r);
+  sw->live[id] = 1;
+  if (!sw->w->remote_cells) return;
+  memcpy(sw->cur[id].c, r->c, sizeof r->c);
+  cursor_link(sw, (int32_t)id, c);
+}
+
+/* Decide the cell at FTBL position p: move every cursor waiting there on to
+ * the next cell of its ray's path; *needed tells whether a live ray will
+ * still sample the cell. Cursors of dead rays are dropped. */
+static rf_status decide(sweep *sw, int64_t p, int *needed) {
+  int64_t c = sw->ftbl.cells[p];
+  int32_t id = sw->pending[c];
+  *needed = 0;
+  sw->pending[c] = -1;
+  while (id >= 0) {
+    int32_t nxt = sw->cur[id].next;
+    int64_t cn;
+    if (sw->live[id]) {
+      *needed = 1;
+      if (cursor_next(sw, &sw->rays[id], &sw->cur[id], &cn)) {
+        if (sw->ftbl.pos[cn] <= p) return RF_EPROVIDER; /* FTBL broken */
+        cursor_link(sw, id, cn);
+      }
+    }
+    id = nxt;
+  }
+  return RF_OK;
 }
 
 /* Set up every ray of frames [f0, f0+nf) at this worker. */
@@ -86,10 +158,15 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   sw->batch_tmp = malloc((cap ? cap : 1) * sizeof *sw->batch_tmp);
   sw->batch_id = malloc((cap ? cap : 1) * sizeof *sw->batch_id);
   sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
-  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_id || !sw->batch_done) return RF_ENOMEM;
+  sw->cur = malloc((cap ? cap : 1) * sizeof *sw->cur);
+  sw->live = malloc(cap ? cap : 1);
+  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_id || !sw->batch_done || !sw->cur ||
+      !sw->live)
+    return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
+    rf__raydir rd; /* a parallel view's rays share their direction */
     rf__frame_camera(x->s, f, &cam);
     rf__view_setup(&v, &cam, &x->g, W, x->s->height);
     for (int ri = 0; ri < w->nrows; ri++) {
@@ -97,17 +174,18 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
         double o[3], d[3];
         rf__ray *r = &sw->rays[sw->nrays];
         rf__view_ray(&v, px, w->rows[ri], o, d);
-        int hit = rf__ray_start(x, r, o, d);
+        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, &rd);
+        int hit = rf__ray_start_dir(x, r, o, &rd);
         r->pixel = w->rows[ri] * W + px;
         r->frame = f;
         if (hit) w->st->rays++;
-        if (!hit || !rf__ray_seek(x, r)) {
+        if (!hit || !rf__ray_seek_fast(x, r)) {
           rf__write_pixel(w, r);
           rf__progress(w, 1);
           continue;
         }
-        mark_path(x, *r, sw->mark, sw->reach);
-        link_ray(sw, sw->nrays++);
+        link_ray(sw, sw->nrays);
+        cursor_start(sw, sw->nrays++);
       }
     }
   }
@@ -136,8 +214,11 @@ static int take_free_slot(sweep *sw) {
 static rf_status request_ahead(sweep *sw) {
   rf__worker *w = sw->w;
   while (sw->nfree > 0 && sw->next_req < sw->ftbl.n) {
-    int64_t c = sw->ftbl.cells[sw->next_req++];
-    if (w->home[c] || sw->reach[c] == 0) continue; /* resident, or no ray left */
+    int needed;
+    int64_t c = sw->ftbl.cells[sw->next_req];
+    rf_status s = decide(sw, sw->next_req++, &needed);
+    if (s != RF_OK) return s;
+    if (w->home[c] || !needed) continue; /* resident, or no ray left */
     int slot = take_free_slot(sw);
     if (!sw->slot_buf[slot]) {
       sw->slot_buf[slot] = malloc(w->x.g.cell_values * sizeof(float));
@@ -149,7 +230,7 @@ static rf_status request_ahead(sweep *sw) {
     if (++w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
     w->st->fetches++;
     rf__tally_load(&w->tally, c);
-    rf_status s = rf__prov_request(w->prov, c, slot, sw->slot_buf[slot]);
+    s = rf__prov_request(w->prov, c, slot, sw->slot_buf[slot]);
     if (s != RF_OK) return s;
   }
   return RF_OK;
@@ -171,12 +252,11 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   rf__worker *w = sw->w;
   const rf__ctx *x = &w->x;
   rf__ray *r = &sw->rays[id];
-  sw->reach[sw->ftbl.cells[a]]--;
-  if (done && w->remote_cells) forget_path(x, *r, sw->reach); /* all home: nothing to save */
-  if (!done && rf__ray_step(x, r) && rf__ray_seek(x, r)) {
+  if (!done && rf__ray_advance(x, r)) {
     if (sw->ftbl.pos[rf__ray_cell(x, r)] <= a) return RF_EPROVIDER; /* FTBL broken */
     link_ray(sw, id);
   } else {
+    sw->live[id] = 0; /* its cursor is dropped when next met */
     rf__write_pixel(w, r);
     rf__progress(w, 1);
   }
@@ -261,17 +341,27 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->w = w;
   sw->C = w->x.s->cache_cells;
   sw->nfree = sw->C;
+  /* fl(t/dt) is within 2^-52 t/dt of t/dt: below 2^33 steps, t_out - t_in >
+   * dt (1 + 2^-16) puts the two quotients more than 1 apart. */
+  sw->dt_sure = w->x.dt * (1.0 + 0x1p-16);
+  sw->t_sure = w->x.dt * 0x1p33;
   sw->first_ray = malloc((size_t)n * sizeof *sw->first_ray);
-  sw->mark = calloc((size_t)n, 1);
-  sw->reach = calloc((size_t)n, sizeof *sw->reach);
+  sw->pending = malloc((size_t)n * sizeof *sw->pending);
+  sw->mark = malloc((size_t)n);
   sw->slot_of = malloc((size_t)n * sizeof *sw->slot_of);
   sw->slot_buf = calloc((size_t)sw->C, sizeof *sw->slot_buf);
   sw->slot_state = calloc((size_t)sw->C, sizeof *sw->slot_state);
   sw->arrived = calloc((size_t)sw->C, sizeof *sw->arrived);
-  if (!sw->first_ray || !sw->mark || !sw->reach || !sw->slot_of || !sw->slot_buf || !sw->slot_state ||
-      !sw->arrived)
+  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->slot_of || !sw->slot_buf ||
+      !sw->slot_state || !sw->arrived)
     return RF_ENOMEM;
-  for (int64_t c = 0; c < n; c++) sw->first_ray[c] = sw->slot_of[c] = -1;
+  for (int64_t c = 0; c < n; c++) {
+    sw->first_ray[c] = sw->slot_of[c] = sw->pending[c] = -1;
+    /* The FTBL: every cell a ray could sample. A superset does no harm (a
+     * cell no ray reaches is decided unneeded and activated with no rays),
+     * and costs no walk. */
+    sw->mark[c] = !(w->x.empty && w->x.empty[c]);
+  }
   return RF_OK;
 }
 
