@@ -318,28 +318,29 @@ static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, in
   return u < top && u + (uint64_t)last * du < top;
 }
 
-/* The central-difference gradient of every voxel a shaded sample's corners
- * can be (1 .. D-2 per axis), as RF__GATHER computes it per corner: the same
- * subtraction and product, so the same bits. g holds 3 D^3 floats (x, y, z
- * planes). */
-static void grad_field(const rf__ctx *x, const float *cell, float *g) {
+/* The central-difference gradient of the voxels [lo, hi] per axis (within
+ * 1 .. D-2, where a shaded sample's corners can be), as RF__GATHER computes
+ * it per corner: the same subtraction and product, so the same bits. g holds
+ * 3 D^3 floats (x, y, z planes). */
+static void grad_field(const rf__ctx *x, const float *cell, float *g, const int lo[3],
+                       const int hi[3]) {
   const int D = x->g.cell_dim;
   const ptrdiff_t DD = (ptrdiff_t)D * D, V = DD * D;
   const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
               hz = (float)(0.5 * x->inv_sp[2]);
   const __m128 vx = _mm_set1_ps(hx), vy = _mm_set1_ps(hy), vz = _mm_set1_ps(hz);
-  for (int k = 1; k < D - 1; k++)
-    for (int j = 1; j < D - 1; j++) {
+  for (int k = lo[2]; k <= hi[2]; k++)
+    for (int j = lo[1]; j <= hi[1]; j++) {
       const ptrdiff_t o = DD * k + (ptrdiff_t)D * j;
       const float *c = cell + o;
       float *gx = g + o, *gy = g + V + o, *gz = g + 2 * V + o;
-      int i = 1;
-      for (; i + 4 <= D - 1; i += 4) {
+      int i = lo[0];
+      for (; i + 4 <= hi[0] + 1; i += 4) {
         _mm_storeu_ps(gx + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + 1), _mm_loadu_ps(c + i - 1)), vx));
         _mm_storeu_ps(gy + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + D), _mm_loadu_ps(c + i - D)), vy));
         _mm_storeu_ps(gz + i, _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(c + i + DD), _mm_loadu_ps(c + i - DD)), vz));
       }
-      for (; i < D - 1; i++) {
+      for (; i <= hi[0]; i++) {
         gx[i] = (c[i + 1] - c[i - 1]) * hx;
         gy[i] = (c[i + D] - c[i - D]) * hy;
         gz[i] = (c[i + DD] - c[i - DD]) * hz;
@@ -782,7 +783,23 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
                 << RF__FIX_BITS;
   uint8_t blk[RF__BLK_NMAX * RF__BLK_NMAX * RF__BLK_NMAX];
   if (shade) { /* gradients once per voxel, not eight times per sample */
-    grad_field(x, cell, x->grad);
+    int lo[3] = {x->g.cell_dim, x->g.cell_dim, x->g.cell_dim}, hi[3] = {0, 0, 0};
+    for (int64_t i = 0; i < n; i++) { /* the corners the batch's spans cover */
+      const rf__ray *r = rays[i];
+      if (r->kend <= r->k) continue;
+      for (int a = 0; a < 3; a++) {
+        int64_t c0 = (int64_t)((rf__fix_at(r, a, r->k) - b.base[a]) >> RF__FIX_BITS),
+                c1 = (int64_t)((rf__fix_at(r, a, r->kend - 1) - b.base[a]) >> RF__FIX_BITS);
+        if (c0 > c1) {
+          int64_t t = c0;
+          c0 = c1;
+          c1 = t;
+        }
+        if (c0 < lo[a]) lo[a] = (int)(c0 < 1 ? 1 : c0);
+        if (c1 + 1 > hi[a]) hi[a] = (int)(c1 + 1 > x->g.cell_dim - 2 ? x->g.cell_dim - 2 : c1 + 1);
+      }
+    }
+    grad_field(x, cell, x->grad, lo, hi);
     b.grad = x->grad;
   }
   int avx2 = 0;
@@ -835,14 +852,15 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
 }
 #define RF__RAYS_FLAT(x, cell, rays, n, done) rays_sse2(x, cell, rays, n, done, 0)
 /* Shaded lanes need the gradient buffer and an integral shininess (powf
- * has no lane-wise twin with the same bits), and a busy cell: the gradient
- * field costs about as much as an eighth of its samples. */
+ * has no lane-wise twin with the same bits), and a cell with some work: the
+ * gradient field of the batch's box costs about what a hundred scalar shaded
+ * samples do (measured break-even; the threshold is D^3 / 64). */
 static int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
   int e = (int)x->light_shine;
   if (!x->grad || (float)e != x->light_shine || e < 0 || e > 64) return 0;
   uint64_t work = 0;
   for (int64_t i = 0; i < n; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
-  return work >= x->g.cell_values / 16;
+  return work >= x->g.cell_values / 64;
 }
 #define RF__RAYS_SHADED(x, cell, rays, n, done) \
   (shade_fast(x, rays, n) ? rays_sse2(x, cell, rays, n, done, 1) : rays_lanes(x, cell, rays, n, done))
