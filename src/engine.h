@@ -77,7 +77,6 @@ typedef struct rf__ray {
   float rgba[4];
   double tnext[3]; /* t of the next cell-face crossing on each axis */
   double texit;    /* t where the ray leaves the volume box */
-  int32_t next;    /* ray-list link (first_ray / next_ray) */
   int32_t pixel;   /* y * width + x */
   int32_t frame;
   int8_t step[3];

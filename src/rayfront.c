@@ -41,6 +41,8 @@ typedef struct sweep {
   uint8_t *live;      /* per ray: not yet terminated or left the volume */
   int64_t nrays;
   int32_t *first_ray; /* per cell */
+  int32_t *next_ray;  /* per ray: the list link (apart from the rays, so a
+                       * cell's list is walked without touching them) */
   int32_t *pending;   /* per cell: cursors waiting for the cell's decision */
   uint8_t *mark;      /* per cell: in this worker's FTBL */
   rf__ftbl ftbl;
@@ -63,6 +65,7 @@ static void sweep_free(sweep *sw) {
   free(sw->cur);
   free(sw->live);
   free(sw->first_ray);
+  free(sw->next_ray);
   free(sw->pending);
   free(sw->mark);
   rf__ftbl_free(&sw->ftbl);
@@ -81,7 +84,7 @@ static void sweep_free(sweep *sw) {
 static void link_ray(sweep *sw, int64_t id) {
   rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
-  r->next = sw->first_ray[c];
+  sw->next_ray[id] = sw->first_ray[c];
   sw->first_ray[c] = (int32_t)id;
 }
 
@@ -159,9 +162,10 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   sw->batch_id = malloc((cap ? cap : 1) * sizeof *sw->batch_id);
   sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
   sw->cur = malloc((cap ? cap : 1) * sizeof *sw->cur);
+  sw->next_ray = malloc((cap ? cap : 1) * sizeof *sw->next_ray);
   sw->live = malloc(cap ? cap : 1);
   if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_id || !sw->batch_done || !sw->cur ||
-      !sw->live)
+      !sw->live || !sw->next_ray)
     return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
@@ -269,7 +273,7 @@ static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
   rf__worker *w = sw->w;
   int64_t c = sw->ftbl.cells[a], n = 0;
   rf_status s = RF_OK;
-  for (int32_t id = sw->first_ray[c]; id >= 0; id = sw->rays[id].next) {
+  for (int32_t id = sw->first_ray[c]; id >= 0; id = sw->next_ray[id]) {
     sw->batch_id[n] = id;
     sw->batch[n++] = &sw->rays[id];
   }

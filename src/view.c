@@ -177,7 +177,6 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
     for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
     r->k0 = r->k = r->kend = 0;
     r->pixel = r->frame = 0;
-    r->next = -1;
     return 0;
   }
   for (int a = 0; a < 3; a++) {
@@ -200,7 +199,6 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   r->k = r->k0 = rf__kb(x, t0);
   fix_setup(x, r);
   set_span(x, r);
-  r->next = -1;
   return rf__kb(x, t1) > r->k;
 }
 
