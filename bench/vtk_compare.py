@@ -263,6 +263,8 @@ def run_rf(args, volume, spec, shading, stats, png_pattern):
            f"--elevation={args.elevation}", f"--zoom={args.zoom}",
            f"--opacity-threshold={args.opacity_threshold:.4f}", f"--cell={args.cell}",
            f"--stats={stats}", f"--output={png_pattern}", "--quiet"]
+    if args.stripe:
+        cmd.append(f"--stripe={args.stripe}")
     if spec.startswith("ramp:"):
         cmd.append("--range=0,255")
     if shading:
@@ -308,6 +310,8 @@ def main():
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2,
                     help="rf-render workers and VTK threads (number of cores)")
     ap.add_argument("--cell", type=int, default=16, help="rf-render cell edge (16)")
+    ap.add_argument("--stripe", type=int, default=0,
+                    help="rf-render rows per screen stripe (default: rf-render's, 8)")
     ap.add_argument("--azimuth", type=float, default=30.0)
     ap.add_argument("--elevation", type=float, default=20.0)
     ap.add_argument("--zoom", type=float, default=1.0)
