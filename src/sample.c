@@ -286,20 +286,24 @@ static uint32_t lanes_flat(const rf__ctx *x, const float *cell, rf__ray *const *
 
 #if defined(__SSE2__) && defined(__GNUC__) && RF__LANES == 4
 #include <emmintrin.h>
-/* The unshaded lanes in SSE2, structure of arrays: register lane l is ray l
- * throughout, the same operations as lanes_flat in the same order, so the
- * same bits. What makes it faster:
+/* ---- the batch kernel: a cell's rays through four SSE2 lanes ----
+ * Structure of arrays: register lane l is one ray throughout, with the
+ * one-ray kernel's operations in its order, so the same bits. What makes it
+ * fast:
+ *  - a lane that leaves the cell or terminates takes the batch's next ray,
+ *    so the lanes stay full for the whole cell (rays_sse2);
  *  - positions are kept relative to the cell's first stored voxel, so the
- *    high word of the fixed-point value is the local corner index; the
- *    span's first and last samples are checked against the cell once (the
- *    position is linear in k, exactly), so no sample needs a clamp;
- *  - the corner offset i + D j + D^2 k is one pmaddwd (D^2 < 2^15);
+ *    high word of the fixed-point value is the local corner index; a span's
+ *    first and last samples are checked against the cell once (the position
+ *    is linear in k, exactly), so no sample needs a clamp;
+ *  - the corner offset i + D j + D^2 k is one pmaddwd (when D^2 < 2^15);
  *  - the eight corners arrive as four 8-byte pairs (x, x+1) per ray, two
  *    rays per register, split into even/odd corners with one shuffle each;
  *    the table's two entries likewise, as (r, g) and (b, a) pairs;
- *  - transfer function and compositing stay in four-ray registers.
- * Spans that would need a clamp, or cells too large for pmaddwd, take
- * lanes_flat. */
+ *  - values and table positions of a chunk of samples first (independent
+ *    work), then the compositing chain;
+ *  - shading from the cell's gradient field, computed once per batch.
+ * A ray whose span would need a clamp is sampled by rf__sample_cell. */
 static inline __m128 pair2(const float *a, const float *b) {
   __m128 v = _mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)a));
   return _mm_loadh_pi(v, (const __m64 *)(const void *)b);
@@ -310,8 +314,9 @@ static inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
   return _mm_add_ps(a, _mm_mul_ps(t, _mm_sub_ps(b, a)));
 }
 
-/* Local fixed-point coordinate u of a ray's sample lies in [0, lim + 1)
- * voxels as an unsigned value (a negative one wraps to huge). */
+/* A span of last + 1 samples from local fixed-point coordinate u, stepping
+ * du, keeps its corner in [low, lim] (as unsigned values: a negative one
+ * wraps to huge). */
 static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
   const uint64_t top = (uint64_t)(lim - low + 1) << RF__FIX_BITS;
   u -= (uint64_t)low << RF__FIX_BITS;
@@ -504,9 +509,9 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
     ls->active |= 1 << l;
     return;
   }
-  /* No ray left: an idle lane at the cell's first voxel, masked out. */
+  /* No ray left: an idle lane at corner (low, low, low), masked out. */
   for (int a = 0; a < 3; a++) {
-    ls->u[a][l] = ls->du[a][l] = (uint64_t)b->low << RF__FIX_BITS;
+    ls->u[a][l] = (uint64_t)b->low << RF__FIX_BITS;
     ls->du[a][l] = 0;
     ls->dir[a][l] = 0.0f;
   }
@@ -516,8 +521,10 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
 }
 
 /* Run the active lanes in lockstep until one leaves the cell or one
- * terminates; returns the iterations taken and sets *term to the lanes that
- * reached the threshold. Idle lanes compute on voxel 0 and are ignored. */
+ * terminates; returns the iterations taken, sets *term_mask to the lanes
+ * that reached the threshold and *taken to the lane-samples. Idle lanes
+ * compute on a valid corner and are ignored. skip: use the sub-cell mask;
+ * shade: shading (the two are not combined). */
 static inline __attribute__((always_inline)) int32_t
 lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int skip,
             const int shade) {
