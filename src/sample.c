@@ -576,7 +576,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     __m128 frs[CH];
     int32_t tis[CH][L];
     int nz[CH];
-    __m128 g0s[shade ? CH : 1], g1s[shade ? CH : 1], g2s[shade ? CH : 1];
+    __m128 g0s[CH], g1s[CH], g2s[CH]; /* shading only */
     for (int j = 0; j < cnt; j++) {
       if (skip) {
         nz[j] = 0;
