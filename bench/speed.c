@@ -3,6 +3,9 @@
  *   kernel    samples/s per core (one worker) on dense u8 and u16 volumes:
  *             every ray crosses the whole volume, nothing is skipped or
  *             terminated, so the time is the sampling kernel plus the sweep;
+ *             then the kernel alone: one stored cell's rays served as the
+ *             ray-front serves a cell (rf__sample_rays), without the walk,
+ *             ray set-up or fetching;
  *   frames    per-frame time for a 256^3 volume at 256^2, step 0.5, on all
  *             cores: dense, sparse (spheres), early-terminating, head (shaded);
  *   uni       ray-front vs scan-line on one worker, 128^3 .. 512^3, image N^2
@@ -16,6 +19,7 @@
  *   rf-speed-bench [--quick] [--reps=R] [--workers=N] [--cell=E (16)] [--shading=on|off]
  *                  [--only=kernel|frames|uni|scaling] [--case=dense|sparse|early-term|head-shaded]
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,6 +27,7 @@
 
 #include "rayfront/rayfront.h"
 #include "shm/rf_shm.h"
+#include "engine.h" /* the kernel alone (internal: this links the static library) */
 
 typedef struct bench_opts {
   int quick, reps, workers, cell;
@@ -137,6 +142,75 @@ static int want(const bench_opts *o, const char *part) {
   return !o->only || strcmp(o->only, part) == 0;
 }
 
+/* The rays of one parallel view (the frames' direction) that sample the
+ * grid's middle cell, positioned at their entry into it. */
+static int64_t cell_rays(const rf__ctx *x, const int tc[3], rf__ray *out, int64_t cap) {
+  const double d0[3] = {0.62, 0.37, 0.69};
+  double n = sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), d[3], e1[3], e2[3], ctr[3];
+  for (int a = 0; a < 3; a++) d[a] = d0[a] / n;
+  /* e1 = d x z, e2 = d x e1: the view plane */
+  e1[0] = d[1], e1[1] = -d[0], e1[2] = 0;
+  n = sqrt(e1[0] * e1[0] + e1[1] * e1[1]);
+  for (int a = 0; a < 3; a++) e1[a] /= n;
+  e2[0] = d[1] * e1[2] - d[2] * e1[1], e2[1] = d[2] * e1[0] - d[0] * e1[2],
+  e2[2] = d[0] * e1[1] - d[1] * e1[0];
+  for (int a = 0; a < 3; a++) ctr[a] = ((double)tc[a] + 0.5) * x->cw[a];
+  double half = x->cw[0] * 1.0, h = x->cw[0] / 64.0; /* a 128 x 128 grid of rays */
+  int64_t m = 0;
+  for (double u = -half; u < half && m < cap; u += h)
+    for (double v = -half; v < half && m < cap; v += h) {
+      double o[3];
+      for (int a = 0; a < 3; a++) o[a] = ctr[a] + u * e1[a] + v * e2[a] - 4.0 * x->cw[a] * d[a];
+      rf__ray r;
+      if (!rf__ray_start(x, &r, o, d) || !rf__ray_seek(x, &r)) continue;
+      while (r.c[0] != tc[0] || r.c[1] != tc[1] || r.c[2] != tc[2])
+        if (!rf__ray_step(x, &r) || !rf__ray_seek(x, &r)) break;
+      if (r.c[0] == tc[0] && r.c[1] == tc[1] && r.c[2] == tc[2] && r.kend > r.k) out[m++] = r;
+    }
+  return m;
+}
+
+/* Msamples per CPU-second of rf__sample_rays over one cell's rays. */
+static double kernel_alone(const rf_volume *vol, rf_tf *tf, int cell, int shading) {
+  rf_render_settings s;
+  settings(&s, tf, 256, 1);
+  s.shading = shading;
+  rf__ctx x;
+  memset(&x, 0, sizeof x);
+  const rf_volume_info *in = rf_volume_get_info(vol);
+  rf_status st = rf_grid_init(&x.g, in, cell);
+  if (st == RF_OK) st = rf__ctx_init(&x, &s);
+  if (st != RF_OK) die("kernel context", st);
+  int tc[3] = {x.g.ncells[0] / 2, x.g.ncells[1] / 2, x.g.ncells[2] / 2};
+  float *data = malloc(x.g.cell_values * sizeof *data);
+  if (shading) x.grad = malloc(3 * x.g.cell_values * sizeof *x.grad);
+  enum { CAP = 16384 };
+  rf__ray *rays = malloc(CAP * sizeof *rays), *work = malloc(CAP * sizeof *work);
+  rf__ray **ptr = malloc(CAP * sizeof *ptr);
+  int *done = malloc(CAP * sizeof *done);
+  if (!data || !rays || !work || !ptr || !done || (shading && !x.grad)) die("kernel", RF_ENOMEM);
+  st = rf_cell_extract(&x.g, in->dtype, rf_volume_cdata(vol), 0, in->dims[2],
+                       rf_grid_cell_id(&x.g, tc[0], tc[1], tc[2]), data);
+  if (st != RF_OK) die("cell", st);
+  int64_t n = cell_rays(&x, tc, rays, CAP);
+  uint64_t samples = 0;
+  double t = 0;
+  for (int rep = 0; t < 0.4 && rep < 100000; rep++) {
+    memcpy(work, rays, (size_t)n * sizeof *work);
+    for (int64_t i = 0; i < n; i++) ptr[i] = &work[i];
+    double c0 = cpu_s();
+    samples += rf__sample_rays(&x, data, ptr, n, done);
+    t += cpu_s() - c0;
+  }
+  free(data);
+  free(x.grad);
+  free(rays);
+  free(work);
+  free(ptr);
+  free(done);
+  return 1e-6 * (double)samples / t;
+}
+
 static void bench_kernel(const bench_opts *o) {
   int n = 128;
   rf_volume *v8 = dataset(RF_DATASET_TRANSPARENT, n), *v16 = to_u16(v8);
@@ -154,6 +228,12 @@ static void bench_kernel(const bench_opts *o) {
              shade ? "on" : "off", (unsigned long long)r.samples, r.kernel_s,
              1e-6 * (double)r.samples / r.kernel_s, 1e-6 * (double)r.samples / r.cpu_s);
     }
+  printf("\nkernel alone (rf__sample_rays on the rays of the middle cell, cell %d):\n", o->cell);
+  printf("%-10s %-8s %16s\n", "dtype", "shading", "Msamples/cpu-s");
+  for (int shade = 0; shade < 2; shade++)
+    for (int d = 0; d < 2 && (o->shading < 0 || o->shading == shade); d++)
+      printf("%-10s %-8s %16.1f\n", d ? "uint16" : "uint8", shade ? "on" : "off",
+             kernel_alone(d ? v16 : v8, d ? t16 : t8, o->cell, shade));
   rf_tf_close(&t8);
   rf_tf_close(&t16);
   rf_volume_close(&v8);
