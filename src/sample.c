@@ -299,7 +299,8 @@ static uint32_t lanes_flat(const rf__ctx *x, const float *cell, rf__ray *const *
  *  - the corner offset i + D j + D^2 k is one pmaddwd (when D^2 < 2^15);
  *  - the eight corners arrive as four 8-byte pairs (x, x+1) per ray, two
  *    rays per register, split into even/odd corners with one shuffle each;
- *    the table's two entries likewise, as (r, g) and (b, a) pairs;
+ *    each ray's colour is interpolated between its two table entries and
+ *    the four transposed into four-ray registers;
  *  - values and table positions of a chunk of samples first (independent
  *    work), then the compositing chain;
  *  - shading from the cell's gradient field, computed once per batch.
@@ -674,15 +675,14 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       }
       const float *t0 = tab + tis[j][0], *t1 = tab + tis[j][1], *t2 = tab + tis[j][2],
                   *t3 = tab + tis[j][3];
-      __m128 rg01 = pair2(t0, t1), rg23 = pair2(t2, t3), ba01 = pair2(t0 + 2, t1 + 2),
-             ba23 = pair2(t2 + 2, t3 + 2);
-      __m128 RG01 = pair2(t0 + 4, t1 + 4), RG23 = pair2(t2 + 4, t3 + 4),
-             BA01 = pair2(t0 + 6, t1 + 6), BA23 = pair2(t2 + 6, t3 + 6);
+      /* each ray's (r, g, b, a) lerp between its two entries, then a 4x4
+       * transpose to four-ray registers */
       const __m128 fr = frs[j];
-      __m128 cr = lerp4(even4(rg01, rg23), even4(RG01, RG23), fr);
-      __m128 cg = lerp4(odd4(rg01, rg23), odd4(RG01, RG23), fr);
-      __m128 cb = lerp4(even4(ba01, ba23), even4(BA01, BA23), fr);
-      __m128 ca = lerp4(odd4(ba01, ba23), odd4(BA01, BA23), fr);
+      __m128 cr = lerp4(_mm_loadu_ps(t0), _mm_loadu_ps(t0 + 4), _mm_shuffle_ps(fr, fr, 0x00));
+      __m128 cg = lerp4(_mm_loadu_ps(t1), _mm_loadu_ps(t1 + 4), _mm_shuffle_ps(fr, fr, 0x55));
+      __m128 cb = lerp4(_mm_loadu_ps(t2), _mm_loadu_ps(t2 + 4), _mm_shuffle_ps(fr, fr, 0xaa));
+      __m128 ca = lerp4(_mm_loadu_ps(t3), _mm_loadu_ps(t3 + 4), _mm_shuffle_ps(fr, fr, 0xff));
+      _MM_TRANSPOSE4_PS(cr, cg, cb, ca);
       if (shade) { /* shade(), lane-wise; only where it runs: opaque, not flat */
         const __m128 n0 = g0s[j], n1 = g1s[j], n2 = g2s[j];
         __m128 nn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, n0), _mm_mul_ps(n1, n1)), _mm_mul_ps(n2, n2));
