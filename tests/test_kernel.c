@@ -265,6 +265,21 @@ static void test_lanes_skipping(void **state) {
   lanes_match_skipping(RF_DTYPE_FLOAT32, 7, 0.4f, 1);
 }
 
+/* A cell too large for the pmaddwd corner offsets (D^2 >= 2^15: the scalar
+ * offsets), the whole volume in one cell. */
+static void test_lanes_big_cell(void **state) {
+  (void)state;
+  kfix k;
+  kfix_open(&k, RF_DTYPE_UINT16, 180, 0, 0.5f, 0);
+  assert_true((long)k.x.g.cell_dim * k.x.g.cell_dim >= 32768 && k.x.g.cells_total == 1);
+  rf__ray *v = malloc(MAXV * sizeof *v);
+  uint64_t rng = 11;
+  int n = collect(&k, v, &rng);
+  check_cell(&k, v, n, 0);
+  free(v);
+  kfix_close(&k);
+}
+
 static void test_lanes_unshaded(void **state) {
   (void)state;
   lanes_match(RF_DTYPE_UINT8, 8, 0, 0.99f, 0);
@@ -319,6 +334,7 @@ int main(void) {
       cmocka_unit_test(test_lanes_nan_inf),
       cmocka_unit_test(test_block_mask),
       cmocka_unit_test(test_lanes_skipping),
+      cmocka_unit_test(test_lanes_big_cell),
       cmocka_unit_test(test_fixed_point_exact),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
