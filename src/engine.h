@@ -95,9 +95,6 @@ typedef struct rf__ctx {
   const float *tf_tab;
   float tf_lo, tf_inv;
   uint8_t *empty;      /* per cell: 1 if skipped (NULL: none) */
-  /* Per table entry, how many entries from it on have zero opacity (NULL:
-   * no sub-cell skipping, or the table has no zero entry). */
-  const uint16_t *tf_zrun;
   float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
   float light_ka, light_kd, light_ks, light_shine;
 } rf__ctx;
@@ -106,8 +103,6 @@ typedef struct rf__ctx {
  * sizes, the box, the prepared tf table, the lights. RF_ERANGE if sample
  * indices could overflow. Shared by the engine and the reference caster. */
 rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
-/* The prepared table's zero-opacity runs, NULL if no entry is zero (tf.c). */
-const uint16_t *rf__tf_zero_runs(const rf_tf *tf);
 
 static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(t / x->dt); }
 
@@ -264,13 +259,6 @@ static inline float rf__fix_frac(uint64_t u) {
  * same bits as from rf__sample_cell; returns the samples taken. */
 #define RF__LANES 4
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done);
-
-/* Sub-cell skipping's mask of a stored cell (sample.c): blk[(bz nb + by) nb
- * + bx] = 0 where every sample whose corner lies in block (bx, by, bz) of
- * 4^3 corners has zero opacity. Returns the number of such blocks, or -1
- * when sub-cell skipping does not apply (no zero entry in the table, or the
- * cell is too large; blk then untouched). blk holds up to 1000 bytes. */
-int rf__cell_block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int *nb);
 
 /* Sample every ray of rays[0, n), all waiting in the same cell, from its k to
  * the end of its span there or to its termination (done[i] set): the work of

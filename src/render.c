@@ -194,7 +194,6 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
     return RF_ERANGE; /* sample indices would overflow */
   x->tf_tab = rf_tf_table(s->tf);
   rf_tf_scale(s->tf, &x->tf_lo, &x->tf_inv);
-  x->tf_zrun = s->skip_empty ? rf__tf_zero_runs(s->tf) : NULL;
   x->grad = NULL;
   x->light_ka = 0.25f;
   x->light_kd = 0.75f;

@@ -354,106 +354,6 @@ static void grad_field(const rf__ctx *x, const float *cell, float *g, const int 
     }
 }
 
-/* ---- sub-cell skipping ----
- * A cell is cut into blocks of RF__BLK^3 sample corners. A block is empty
- * when every value its samples can interpolate, the range of its voxels
- * (corners 4b .. 4b+4 per axis), maps to zero opacity with a margin of one
- * table entry either side (covering any rounding of the interpolation); a
- * non-finite voxel makes its block's range everything. A sample whose corner
- * lies in an empty block adds exactly nothing to its ray (zero opacity never
- * terminates either), so the lanes skip it. Skipped samples still count in
- * the samples figure (it counts sample positions in the cells visited, the
- * same whichever way a cell is served). Only unshaded cells of up to
- * RF__BLK_DMAX stored voxels a side, and only busy ones: the mask reads the
- * cell's every voxel. */
-enum { RF__BLK = 4, RF__BLK_DMAX = 40, RF__BLK_NMAX = (RF__BLK_DMAX - 1 + RF__BLK - 1) / RF__BLK };
-
-static inline int range_empty(const rf__ctx *x, float vlo, float vhi) {
-  float s0 = (vlo - x->tf_lo) * x->tf_inv, s1 = (vhi - x->tf_lo) * x->tf_inv;
-  s0 = s0 > 0.0f ? (s0 < 1.0f ? s0 : 1.0f) : 0.0f;
-  s1 = s1 > 0.0f ? (s1 < 1.0f ? s1 : 1.0f) : 0.0f;
-  int i0 = (int)(s0 * (float)(RF_TF_TABLE - 1)) - 1, i1 = (int)(s1 * (float)(RF_TF_TABLE - 1)) + 2;
-  if (i0 < 0) i0 = 0;
-  if (i1 > RF_TF_TABLE - 1) i1 = RF_TF_TABLE - 1;
-  return x->tf_zrun[i0] > i1 - i0;
-}
-
-/* blk[(bz nb + by) nb + bx] = 1 where a sample may have opacity; returns the
- * number of empty blocks (0: nothing to skip). */
-static int block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int nb) {
-  const int D = x->g.cell_dim, DV = D & ~3;
-  const ptrdiff_t DD = (ptrdiff_t)D * D;
-  float cm[RF__BLK_DMAX * RF__BLK_DMAX], cM[RF__BLK_DMAX * RF__BLK_DMAX];
-  const __m128 ninf = _mm_set1_ps(-INFINITY), pinf = _mm_set1_ps(INFINITY);
-  int empty = 0;
-  for (int bz = 0; bz < nb; bz++) {
-    const int z0 = RF__BLK * bz, z1 = z0 + RF__BLK < D - 1 ? z0 + RF__BLK : D - 1;
-    /* min and max over the block's z range, for every (y, x) */
-    for (int y = 0; y < D; y++) {
-      const float *row = cell + DD * z0 + (ptrdiff_t)D * y;
-      int xi = 0;
-      for (; xi < DV; xi += 4) {
-        __m128 v = _mm_loadu_ps(row + xi), mn = v, mx = v, d = _mm_sub_ps(v, v);
-        __m128 bad = _mm_cmpunord_ps(d, d);
-        for (int z = z0 + 1; z <= z1; z++) {
-          v = _mm_loadu_ps(row + DD * (z - z0) + xi);
-          mn = _mm_min_ps(v, mn);
-          mx = _mm_max_ps(v, mx);
-          d = _mm_sub_ps(v, v);
-          bad = _mm_or_ps(bad, _mm_cmpunord_ps(d, d));
-        }
-        mn = _mm_or_ps(_mm_and_ps(bad, ninf), _mm_andnot_ps(bad, mn));
-        mx = _mm_or_ps(_mm_and_ps(bad, pinf), _mm_andnot_ps(bad, mx));
-        _mm_storeu_ps(cm + D * y + xi, mn);
-        _mm_storeu_ps(cM + D * y + xi, mx);
-      }
-      for (; xi < D; xi++) {
-        float mn = row[xi], mx = mn;
-        int bad = !isfinite(mn);
-        for (int z = z0 + 1; z <= z1; z++) {
-          float v = row[DD * (z - z0) + xi];
-          bad |= !isfinite(v);
-          mn = v < mn ? v : mn;
-          mx = v > mx ? v : mx;
-        }
-        cm[D * y + xi] = bad ? -INFINITY : mn;
-        cM[D * y + xi] = bad ? INFINITY : mx;
-      }
-    }
-    for (int by = 0; by < nb; by++) {
-      const int y0 = RF__BLK * by, y1 = y0 + RF__BLK < D - 1 ? y0 + RF__BLK : D - 1;
-      float rm[RF__BLK_DMAX], rM[RF__BLK_DMAX];
-      for (int xi = 0; xi < D; xi++) {
-        float mn = cm[D * y0 + xi], mx = cM[D * y0 + xi];
-        for (int y = y0 + 1; y <= y1; y++) {
-          mn = cm[D * y + xi] < mn ? cm[D * y + xi] : mn;
-          mx = cM[D * y + xi] > mx ? cM[D * y + xi] : mx;
-        }
-        rm[xi] = mn;
-        rM[xi] = mx;
-      }
-      for (int bx = 0; bx < nb; bx++) {
-        const int x0 = RF__BLK * bx, x1 = x0 + RF__BLK < D - 1 ? x0 + RF__BLK : D - 1;
-        float mn = rm[x0], mx = rM[x0];
-        for (int xi = x0 + 1; xi <= x1; xi++) {
-          mn = rm[xi] < mn ? rm[xi] : mn;
-          mx = rM[xi] > mx ? rM[xi] : mx;
-        }
-        int e = range_empty(x, mn, mx);
-        blk[(bz * nb + by) * nb + bx] = (uint8_t)!e;
-        empty += e;
-      }
-    }
-  }
-  return empty;
-}
-
-int rf__cell_block_mask(const rf__ctx *x, const float *cell, uint8_t *blk, int *nb) {
-  if (!x->tf_zrun || x->g.cell_dim > RF__BLK_DMAX) return -1;
-  *nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
-  return block_mask(x, cell, blk, *nb);
-}
-
 /* Lanes kept in memory between runs: local fixed-point positions and steps,
  * colours (acc[channel][lane]), samples left in the cell and taken so far,
  * and which ray of the batch each lane holds. */
@@ -464,7 +364,6 @@ typedef struct lane_state {
   int32_t rem[4], taken[4];
   int64_t who[4];
   int active; /* bit l: lane l holds a ray */
-  uint64_t zeros; /* lane-samples of zero opacity seen so far */
 } lane_state;
 
 typedef struct batch {
@@ -477,8 +376,6 @@ typedef struct batch {
   int low, lim;      /* corner range: [0, D-2], shaded [1, D-3] */
   uint64_t samples;
   const float *grad; /* shading: grad_field of the cell */
-  const uint8_t *blk; /* sub-cell mask (NULL: no skipping) */
-  int nb;             /* blocks per axis */
 } batch;
 
 /* Put the next ray of the batch that the fast lanes can take into lane l;
@@ -524,11 +421,9 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
 /* Run the active lanes in lockstep until one leaves the cell or one
  * terminates; returns the iterations taken, sets *term_mask to the lanes
  * that reached the threshold and *taken to the lane-samples. Idle lanes
- * compute on a valid corner and are ignored. skip: use the sub-cell mask;
- * shade: shading (the two are not combined). */
+ * compute on a valid corner and are ignored. shade: with shading. */
 static inline __attribute__((always_inline)) int32_t
-lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int skip,
-            const int shade) {
+lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int shade) {
   enum { L = 4, CH = 16 };
   const rf__ctx *x = b->x;
   const float *cell = b->cell;
@@ -552,8 +447,6 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   const __m128i imax = _mm_set1_epi32(RF_TF_TABLE - 2);
   const float *tab = x->tf_tab;
   const ptrdiff_t off[4] = {0, D, DD, DD + D};
-  const uint8_t *blk = b->blk;
-  const ptrdiff_t nb = b->nb;
   const int madd = DD < 32768; /* corner offsets fit pmaddwd's 16-bit words */
   const __m128i dmul = _mm_set1_epi32(D | (int)(DD << 16));
   const ptrdiff_t V = DD * D;
@@ -563,7 +456,6 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
                sign = _mm_set1_ps(-0.0f), ka = _mm_set1_ps(x->light_ka),
                kd = _mm_set1_ps(x->light_kd), ks = _mm_set1_ps(x->light_ks);
   const int shine = shade ? (int)x->light_shine : 0;
-  uint64_t zeros = 0; /* lane-samples of zero opacity (not skipping) */
   __m128 AR = _mm_loadu_ps(ls->acc[0]), AG = _mm_loadu_ps(ls->acc[1]), AB = _mm_loadu_ps(ls->acc[2]),
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
@@ -576,26 +468,8 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     const int cnt = m - n < ch ? m - n : ch;
     __m128 frs[CH];
     int32_t tis[CH][L];
-    int nz[CH];
     __m128 g0s[CH], g1s[CH], g2s[CH]; /* shading only */
     for (int j = 0; j < cnt; j++) {
-      if (skip) {
-        nz[j] = 0;
-        for (int l = 0; l < L; l++)
-          nz[j] |= blk[(ptrdiff_t)(u[0][l] >> (RF__FIX_BITS + 2)) +
-                       nb * ((ptrdiff_t)(u[1][l] >> (RF__FIX_BITS + 2)) +
-                             nb * (ptrdiff_t)(u[2][l] >> (RF__FIX_BITS + 2)))]
-                   << l;
-        nz[j] &= ls->active;
-        if (!nz[j]) { /* every lane's sample is empty: only move on */
-          for (int a = 0; a < 3; a++) {
-            U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
-            U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
-            for (int l = 0; l < L; l++) u[a][l] += du[a][l];
-          }
-          continue;
-        }
-      }
       __m128 f[3];
       __m128i Up[3][2];
       for (int a = 0; a < 3; a++) {
@@ -621,7 +495,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
                  (ptrdiff_t)D * (ptrdiff_t)(u[1][l] >> RF__FIX_BITS) +
                  DD * (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
       }
-      if (!madd || skip)
+      if (!madd)
         for (int l = 0; l < L; l++)
           for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
       __m128 v[8];
@@ -669,10 +543,6 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     }
     int j = 0;
     while (j < cnt) {
-      if (skip && !nz[j]) {
-        j++;
-        continue;
-      }
       const float *t0 = tab + tis[j][0], *t1 = tab + tis[j][1], *t2 = tab + tis[j][2],
                   *t3 = tab + tis[j][3];
       /* each ray's (r, g, b, a) lerp between its two entries, then a 4x4
@@ -706,7 +576,6 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
           *cc[c] = _mm_or_ps(_mm_and_ps(ok, v), _mm_andnot_ps(ok, *cc[c]));
         }
       }
-      if (!skip) zeros += (uint64_t)__builtin_popcount((unsigned)(_mm_movemask_ps(_mm_cmple_ps(ca, zero)) & ls->active));
       /* composite */
       __m128 w = _mm_mul_ps(_mm_sub_ps(one, AA), ca);
       AR = _mm_add_ps(AR, _mm_mul_ps(w, cr));
@@ -717,7 +586,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       if ((term = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active)) break;
     }
     /* the positions ran cnt samples ahead: wind back to n + j */
-    if (!madd || skip) {
+    if (!madd) {
       if (j < cnt)
         for (int l = 0; l < L; l++)
           for (int a = 0; a < 3; a++) u[a][l] -= (uint64_t)(cnt - j) * du[a][l];
@@ -731,7 +600,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     }
     n += j;
   }
-  if (!madd || skip)
+  if (!madd)
     memcpy(ls->u, u, sizeof u);
   else
     for (int a = 0; a < 3; a++)
@@ -742,38 +611,29 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   _mm_storeu_ps(ls->acc[3], AA);
   *term_mask = term;
   *taken = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)ls->active);
-  ls->zeros += zeros;
   return n;
 }
 
 static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0, 0);
-}
-static int32_t lanes_run_skip(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 1, 0);
+  return lanes_run_t(b, ls, term_mask, taken, 0);
 }
 static int32_t lanes_run_shade(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0, 1);
+  return lanes_run_t(b, ls, term_mask, taken, 1);
 }
 #if defined(__x86_64__) && defined(__GNUC__)
 /* The same code compiled for AVX2 (VEX three-operand encoding, no FMA: the
  * arithmetic and so the bits are the same), chosen at run time. */
 __attribute__((target("avx2"))) static int32_t lanes_run_avx2(const batch *b, lane_state *ls,
                                                               int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0, 0);
-}
-__attribute__((target("avx2"))) static int32_t lanes_run_skip_avx2(const batch *b, lane_state *ls,
-                                                                   int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 1, 0);
+  return lanes_run_t(b, ls, term_mask, taken, 0);
 }
 __attribute__((target("avx2"))) static int32_t lanes_run_shade_avx2(const batch *b, lane_state *ls,
                                                                     int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0, 1);
+  return lanes_run_t(b, ls, term_mask, taken, 1);
 }
 #define RF__HAVE_AVX2_LANES 1
 #else
 #define lanes_run_avx2 lanes_run
-#define lanes_run_skip_avx2 lanes_run_skip
 #define lanes_run_shade_avx2 lanes_run_shade
 #endif
 
@@ -783,12 +643,10 @@ __attribute__((target("avx2"))) static int32_t lanes_run_shade_avx2(const batch 
 static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
                           int *done, const int shade) {
   enum { L = 4 };
-  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, shade, x->g.cell_dim - 2 - shade, 0, NULL,
-             NULL, 0};
+  batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, shade, x->g.cell_dim - 2 - shade, 0, NULL};
   for (int a = 0; a < 3; a++)
     b.base[a] = (uint64_t)((int64_t)rays[0]->c[a] * x->g.cell - x->g.ghost + RF__FIX_BIAS)
                 << RF__FIX_BITS;
-  uint8_t blk[RF__BLK_NMAX * RF__BLK_NMAX * RF__BLK_NMAX];
   if (shade) { /* gradients once per voxel, not eight times per sample */
     int lo[3] = {x->g.cell_dim, x->g.cell_dim, x->g.cell_dim}, hi[3] = {0, 0, 0};
     for (int64_t i = 0; i < n; i++) { /* the corners the batch's spans cover */
@@ -815,34 +673,15 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
 #endif
   int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) =
       shade ? (avx2 ? lanes_run_shade_avx2 : lanes_run_shade) : avx2 ? lanes_run_avx2 : lanes_run;
-  /* Sub-cell skipping pays when the cell is busy and mostly transparent:
-   * the mask reads every voxel once or so. Sample a while, then decide
-   * (skipping changes no bit, so when to start is free). */
-  int may_skip = !shade && x->tf_zrun && x->g.cell_dim <= RF__BLK_DMAX;
-  uint64_t left = 0; /* samples the batch still has in this cell */
-  for (int64_t i = 0; i < n && may_skip; i++) left += (uint64_t)(rays[i]->kend - rays[i]->k);
   lane_state ls;
   ls.active = 0;
-  ls.zeros = 0;
   for (int l = 0; l < L; l++) lane_fill(&b, &ls, l);
   const float thr = x->s->opacity_threshold;
-  uint64_t seen = 0;
   while (ls.active) {
     int term = 0, act = ls.active;
     uint64_t taken = 0;
-    if (may_skip && seen >= 256) {
-      may_skip = 0;
-      if (2 * ls.zeros > seen && left - seen >= x->g.cell_values / 4) {
-        b.nb = (x->g.cell_dim - 1 + RF__BLK - 1) / RF__BLK;
-        if (block_mask(x, cell, blk, b.nb) > 0) {
-          b.blk = blk;
-          run = avx2 ? lanes_run_skip_avx2 : lanes_run_skip;
-        }
-      }
-    }
     int32_t t = run(&b, &ls, &term, &taken);
     b.samples += taken;
-    seen += taken;
     for (int l = 0; l < L; l++) {
       if (!(act & (1 << l))) continue;
       ls.rem[l] -= t;

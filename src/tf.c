@@ -20,7 +20,6 @@
 
 #include "rf_internal.h"
 #include "tf_internal.h"
-#include "engine.h"
 
 #define RF__TF_MAX_POINTS 256
 #define RF__TF_MAX_FILE (16 << 20) /* largest JSON file read */
@@ -35,8 +34,6 @@ struct rf_tf {
   int prepared;
   float base[RF_TF_TABLE * 4];   /* uncorrected: alpha per world unit */
   float table[RF_TF_TABLE * 4];  /* prepared: alpha per sample */
-  uint16_t zrun[RF_TF_TABLE];    /* prepared: zero-alpha entries from i on */
-  int has_zero;                  /* prepared: some entry has zero alpha */
 };
 
 /* ---- control points -> table ---- */
@@ -417,21 +414,11 @@ rf_status rf_tf_prepare(rf_tf *tf, double dt) {
     memcpy(&tf->table[4 * i], &tf->base[4 * i], 3 * sizeof(float));
     tf->table[4 * i + 3] = alpha_correct(tf->base[4 * i + 3], dt);
   }
-  tf->has_zero = 0;
-  for (int i = RF_TF_TABLE - 1; i >= 0; i--) {
-    int z = tf->table[4 * i + 3] == 0.0f;
-    tf->zrun[i] = (uint16_t)(z ? (i + 1 < RF_TF_TABLE ? tf->zrun[i + 1] : 0) + 1 : 0);
-    tf->has_zero |= z;
-  }
   tf->prepared = 1;
   return RF_OK;
 }
 
 const float *rf_tf_table(const rf_tf *tf) { return tf->prepared ? tf->table : NULL; }
-
-const uint16_t *rf__tf_zero_runs(const rf_tf *tf) {
-  return tf && tf->prepared && tf->has_zero ? tf->zrun : NULL;
-}
 
 void rf_tf_scale(const rf_tf *tf, float *lo, float *inv_range) {
   if (lo) *lo = (float)tf->lo;

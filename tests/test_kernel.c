@@ -185,86 +185,6 @@ static void lanes_match(rf_dtype dt, int cell, int shading, float thr, int poiso
   kfix_close(&k);
 }
 
-/* Sub-cell skipping: every sample whose corner lies in a block the mask
- * calls empty has exactly zero opacity (checked at 12^3 positions per block
- * through the one-ray kernel's own interpolation and table), and a cell's
- * batch served with skipping gets the bits of the one-ray kernel. */
-static void block_mask_exact(rf_dtype dt, int cell, int poison) {
-  kfix k;
-  kfix_open(&k, dt, cell, 0, 0.99f, poison);
-  rf__ctx *x = &k.x;
-  x->tf_zrun = rf__tf_zero_runs(k.tf);
-  assert_non_null(x->tf_zrun);
-  const int D = x->g.cell_dim;
-  int64_t empty_total = 0, checked = 0;
-  for (int64_t c = 0; c < x->g.cells_total; c++) {
-    const float *data = k.cells + (size_t)c * x->g.cell_values;
-    uint8_t blk[1000];
-    int nb = 0, e = rf__cell_block_mask(x, data, blk, &nb);
-    assert_true(e >= 0 && nb == (D - 1 + 3) / 4);
-    empty_total += e;
-    for (int b = 0; b < nb * nb * nb; b++) {
-      if (blk[b]) continue;
-      int bi[3] = {b % nb, (b / nb) % nb, b / (nb * nb)};
-      for (int s = 0; s < 12 * 12 * 12; s++) {
-        int li[3];
-        float f[3];
-        for (int a = 0; a < 3; a++) {
-          int t = a == 0 ? s % 12 : a == 1 ? (s / 12) % 12 : s / 144;
-          li[a] = 4 * bi[a] + t / 3; /* corners 4b .. 4b+3 */
-          f[a] = (float)(t % 3) * 0.499f + (t % 3 == 2 ? 0.0015f : 0.0f);
-        }
-        if (li[0] > D - 2 || li[1] > D - 2 || li[2] > D - 2) continue;
-        const float *p = data + li[0] + (ptrdiff_t)D * li[1] + (ptrdiff_t)D * D * li[2];
-        float v8[8];
-        for (int q = 0; q < 8; q++)
-          v8[q] = p[(q & 1) + (ptrdiff_t)D * ((q >> 1) & 1) + (ptrdiff_t)D * D * (q >> 2)];
-        float rgba[4] = {0.1f, 0.2f, 0.3f, 0.4f}, before[4];
-        memcpy(before, rgba, sizeof before);
-        rf__ray r;
-        memset(&r, 0, sizeof r);
-        rf__shade_composite(x, &r, rf__trilerp(v8, f), NULL, NULL, NULL, f, rgba);
-        assert_memory_equal(rgba, before, sizeof rgba); /* nothing added */
-        checked++;
-      }
-    }
-  }
-  assert_true(empty_total > 0 && checked > 0);
-  kfix_close(&k);
-}
-
-static void test_block_mask(void **state) {
-  (void)state;
-  block_mask_exact(RF_DTYPE_UINT8, 8, 0);
-  block_mask_exact(RF_DTYPE_UINT16, 16, 0);
-  block_mask_exact(RF_DTYPE_FLOAT32, 7, 1);
-}
-
-static void lanes_match_skipping(rf_dtype dt, int cell, float thr, int poison) {
-  kfix k;
-  kfix_open(&k, dt, cell, 0, thr, poison);
-  k.x.tf_zrun = rf__tf_zero_runs(k.tf);
-  rf__ray *v = malloc(MAXV * sizeof *v), *mine = malloc(MAXV * sizeof *mine);
-  uint64_t rng = 7 + (uint64_t)cell;
-  int n = collect(&k, v, &rng);
-  for (int64_t c = 0; c < k.x.g.cells_total; c++) {
-    int m = 0;
-    for (int i = 0; i < n; i++)
-      if (rf__ray_cell(&k.x, &v[i]) == c) mine[m++] = v[i];
-    if (m) check_cell(&k, mine, m, c);
-  }
-  free(v);
-  free(mine);
-  kfix_close(&k);
-}
-
-static void test_lanes_skipping(void **state) {
-  (void)state;
-  lanes_match_skipping(RF_DTYPE_UINT8, 8, 0.99f, 0);
-  lanes_match_skipping(RF_DTYPE_UINT16, 6, 0.3f, 0);
-  lanes_match_skipping(RF_DTYPE_FLOAT32, 7, 0.4f, 1);
-}
-
 /* A cell too large for the pmaddwd corner offsets (D^2 >= 2^15: the scalar
  * offsets), the whole volume in one cell. */
 static void test_lanes_big_cell(void **state) {
@@ -332,8 +252,6 @@ int main(void) {
       cmocka_unit_test(test_lanes_unshaded),
       cmocka_unit_test(test_lanes_shaded),
       cmocka_unit_test(test_lanes_nan_inf),
-      cmocka_unit_test(test_block_mask),
-      cmocka_unit_test(test_lanes_skipping),
       cmocka_unit_test(test_lanes_big_cell),
       cmocka_unit_test(test_fixed_point_exact),
   };
