@@ -53,8 +53,7 @@ typedef struct sweep {
   int *arrived;       /* scratch for poll */
   int64_t next_req;   /* next FTBL position to consider requesting */
   rf__ray **batch;    /* the rays of the active cell (per ray of the phase) */
-  rf__ray **batch_tmp;
-  int32_t *batch_id;
+  rf__ray **batch_tmp; /* the batch sorted by samples left (swapped with batch) */
   int *batch_done;
   int nfree;
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
@@ -77,7 +76,6 @@ static void sweep_free(sweep *sw) {
   free(sw->arrived);
   free(sw->batch);
   free(sw->batch_tmp);
-  free(sw->batch_id);
   free(sw->batch_done);
 }
 
@@ -159,12 +157,11 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   sw->rays = malloc((cap ? cap : 1) * sizeof *sw->rays);
   sw->batch = malloc((cap ? cap : 1) * sizeof *sw->batch);
   sw->batch_tmp = malloc((cap ? cap : 1) * sizeof *sw->batch_tmp);
-  sw->batch_id = malloc((cap ? cap : 1) * sizeof *sw->batch_id);
   sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
   sw->cur = malloc((cap ? cap : 1) * sizeof *sw->cur);
   sw->next_ray = malloc((cap ? cap : 1) * sizeof *sw->next_ray);
   sw->live = malloc(cap ? cap : 1);
-  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_id || !sw->batch_done || !sw->cur ||
+  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done || !sw->cur ||
       !sw->live || !sw->next_ray)
     return RF_ENOMEM;
   for (int f = f0; f < f0 + nf; f++) {
@@ -267,6 +264,13 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   return poll_once(sw);
 }
 
+/* A ray's bucket in a cell's batch: longest span first (64 and up together). */
+enum { LEN_BUCKETS = 64 };
+static inline int len_bucket(const rf__ray *r) {
+  int32_t len = r->kend - r->k;
+  return LEN_BUCKETS - 1 - (len < LEN_BUCKETS - 1 ? len : LEN_BUCKETS - 1);
+}
+
 /* Advance every ray waiting for the active cell at FTBL position a (the
  * kernel keeps its lanes full across the whole list), then retire each. */
 static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
@@ -274,7 +278,6 @@ static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
   int64_t c = sw->ftbl.cells[a], n = 0;
   rf_status s = RF_OK;
   for (int32_t id = sw->first_ray[c]; id >= 0; id = sw->next_ray[id]) {
-    sw->batch_id[n] = id;
     sw->batch[n++] = &sw->rays[id];
   }
   sw->first_ray[c] = -1;
@@ -282,25 +285,16 @@ static rf_status serve_cell(sweep *sw, int64_t a, const float *data) {
   rf__tally_sampled(&w->tally, c);
   /* Order the batch by samples left in the cell, so lanes that run together
    * leave together (the kernel refills a lane each time one leaves). */
-  {
-    enum { NB = 64 };
-    int64_t cnt[NB + 1] = {0};
-    for (int64_t i = 0; i < n; i++) {
-      int32_t len = sw->batch[i]->kend - sw->batch[i]->k;
-      cnt[NB - 1 - (len < NB - 1 ? len : NB - 1) + 1]++;
-    }
-    for (int b = 0; b < NB; b++) cnt[b + 1] += cnt[b];
-    for (int64_t i = 0; i < n; i++) {
-      int32_t len = sw->batch[i]->kend - sw->batch[i]->k;
-      sw->batch_tmp[cnt[NB - 1 - (len < NB - 1 ? len : NB - 1)]++] = sw->batch[i];
-    }
-    for (int64_t i = 0; i < n; i++) {
-      sw->batch[i] = sw->batch_tmp[i];
-      sw->batch_id[i] = (int32_t)(sw->batch[i] - sw->rays);
-    }
-  }
+  int64_t cnt[LEN_BUCKETS + 1] = {0};
+  for (int64_t i = 0; i < n; i++) cnt[len_bucket(sw->batch[i]) + 1]++;
+  for (int b = 0; b < LEN_BUCKETS; b++) cnt[b + 1] += cnt[b];
+  for (int64_t i = 0; i < n; i++) sw->batch_tmp[cnt[len_bucket(sw->batch[i])]++] = sw->batch[i];
+  rf__ray **sorted = sw->batch_tmp;
+  sw->batch_tmp = sw->batch;
+  sw->batch = sorted;
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
-  for (int64_t i = 0; s == RF_OK && i < n; i++) s = retire(sw, a, sw->batch_id[i], sw->batch_done[i]);
+  for (int64_t i = 0; s == RF_OK && i < n; i++)
+    s = retire(sw, a, (int32_t)(sw->batch[i] - sw->rays), sw->batch_done[i]);
   return s;
 }
 

@@ -1,9 +1,10 @@
 /* The sampling kernel: trilinear interpolation inside a stored cell, the
  * transfer-function lookup, optional headlight Blinn-Phong shading on the
  * central-difference gradient, and front-to-back emission-absorption
- * compositing with early ray termination. Every traversal samples through
- * rf__sample_cell; the reference caster shares rf__shade_composite and
- * RF__GATHER, so the images agree to the bit. */
+ * compositing with early ray termination. The baselines sample through
+ * rf__sample_cell, the ray-front a cell's whole batch through
+ * rf__sample_rays (the same operations, lane by lane); the reference caster
+ * shares rf__shade_composite and RF__GATHER, so the images agree to the bit. */
 #include "engine.h"
 
 static inline void tf_eval(const rf__ctx *x, float val, float out[4]) {
