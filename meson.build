@@ -67,6 +67,12 @@ pkg.generate(librayfront.get_shared_lib(), name: 'rayfront',
   description: 'Parallel out-of-core volume ray casting with an advancing ray-front',
   subdirs: ['.', 'rayfront'])
 
+# librayfront-mpi, over the core (transports/mpi/meson.build).
+rayfront_mpi_dep = disabler()
+if mpi_dep.found()
+  subdir('transports/mpi')
+endif
+
 subdir('tools')
 subdir('bench')
 if get_option('tests') and cmocka_dep.found()
@@ -76,7 +82,7 @@ elif get_option('fuzz')
 endif
 
 summary({
-  'mpi provider': mpi_dep.found(),
+  'librayfront-mpi (mpi provider)': mpi_dep.found(),
   'tests': get_option('tests') and cmocka_dep.found(),
   'slow tests': get_option('slow_tests'),
   'fuzz targets': get_option('fuzz'),

@@ -1,6 +1,7 @@
 # The engine. One concept per file; see each file's opening comment.
 rf_src += files(
   'status.c',
+  'base.c',
   'util.c',
   'grid.c',
   'provider.c',
@@ -19,3 +20,4 @@ rf_src += files(
   'gen.c',
 )
 subdir('readers')
+subdir('store')

@@ -65,7 +65,7 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
   return RF_OK;
 }
 
-int rf__stripe_rows(const rf_render_settings *s, int worker, int32_t *rows) {
+int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows) {
   int n = 0;
   for (int y = 0; y < s->height; y++)
     if ((y / s->stripe) % s->workers == worker) {
@@ -79,7 +79,7 @@ static int max_frames_per_phase(const rf_render_settings *s) {
   if (s->frames_per_phase > 0) return s->frames_per_phase;
   int most = 0;
   for (int w = 0; w < s->workers && w < s->height; w++) {
-    int n = rf__stripe_rows(s, w, NULL);
+    int n = rf_render_stripe_rows(s, w, NULL);
     if (n > most) most = n;
   }
   uint64_t per_frame = (uint64_t)most * (uint64_t)s->width * sizeof(rf__ray);
@@ -312,12 +312,12 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   st = ctx_init(&w, s);
   if (st == RF_OK) st = cells_init(&w);
   if (st == RF_OK) st = rf__tally_init(&w.tally, w.x.g.cells_total);
-  w.nrows = rf__stripe_rows(s, worker, NULL);
+  w.nrows = rf_render_stripe_rows(s, worker, NULL);
   w.rows = rf__malloc(((size_t)w.nrows + 1) * sizeof *w.rows);
   phase_of = rf__malloc((size_t)s->frames * sizeof *phase_of);
   if (st == RF_OK && (!w.rows || !phase_of)) st = RF_ENOMEM;
   if (st == RF_OK) {
-    rf__stripe_rows(s, worker, w.rows);
+    rf_render_stripe_rows(s, worker, w.rows);
     w.progress_total = (uint64_t)s->frames * (uint64_t)w.nrows * (uint64_t)s->width;
     stats->phases = (uint64_t)rf_render_phases(s, &w.x.g, phase_of);
     st = run_frames(&w, phase_of);

@@ -24,11 +24,6 @@
 rf_status rf__errf(char *errbuf, size_t errlen, rf_status s, const char *fmt, ...)
     RF__PRINTF(4, 5);
 
-/* The rows of worker `worker`'s screen stripes (stripes of s->stripe rows
- * dealt cyclically to s->workers workers), into rows if not NULL; returns
- * how many. The engine and the MPI gather must agree on this. */
-int rf__stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
-
 /* Monotonic seconds. */
 double rf__now(void);
 
@@ -37,7 +32,7 @@ double rf__now(void);
  * the writer and provider paths go through this table, so a test can inject
  * ENOSPC, EIO, a failing fsync or rename, or an allocation failure after N
  * calls, without linker tricks. The disk back-end has its own per-object
- * seam (rf_disk_io); this one is process-wide and test-only: rf__sys_set may
+ * seam (rf_store_io); this one is process-wide and test-only: rf__sys_set may
  * only be called while no other thread is inside the library. A NULL table
  * restores the C library; a NULL member means the C library's function.
  * Memory from the allocators must be freeable with free(). */

@@ -1,7 +1,7 @@
-/* Small services the library's files share: error lines, the clock,
- * crash-safe output files (write a temporary, fsync, rename) and the
- * system-call/allocator seam they and the writers go through (rf__sys: the
- * C library unless a test installs its own functions). */
+/* Small services the library's files share: crash-safe output files (write
+ * a temporary, fsync, rename) and the system-call/allocator seam they and
+ * the writers go through (rf__sys: the C library unless a test installs its
+ * own functions). Error lines and the clock are in base.c. */
 #include <errno.h>
 #include <fcntl.h>
 #include <stdarg.h>
@@ -12,22 +12,6 @@
 #include <unistd.h>
 
 #include "rf_internal.h"
-
-rf_status rf__errf(char *errbuf, size_t errlen, rf_status s, const char *fmt, ...) {
-  if (errbuf && errlen > 0) {
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(errbuf, errlen, fmt, ap);
-    va_end(ap);
-  }
-  return s;
-}
-
-double rf__now(void) {
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static int sys_fclose(FILE *f) { return fclose(f); }
 static FILE *sys_fopen(const char *p, const char *m) { return fopen(p, m); }

@@ -74,12 +74,12 @@ static inline int rfd_write_file(const char *path, const void *b, size_t n) {
 
 /* Write vol to path with cell edge cell, level 3 and threads threads. */
 static inline rf_status rfd_store(const char *path, const rf_volume *vol, int cell, int threads) {
-  rf_disk_writer_settings s;
+  rf_store_writer_settings s;
   char err[512];
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings_default(&s);
   s.cell = cell;
   s.threads = threads;
-  rf_status st = rf_disk_write_volume(path, vol, &s, err, sizeof err);
+  rf_status st = rf_store_write_volume(path, vol, &s, err, sizeof err);
   if (st != RF_OK) fprintf(stderr, "rfd_store: %s\n", err);
   return st;
 }

@@ -110,13 +110,13 @@ if mpi_dep.found()
   # The installed header on its own, as C and (if there is a C++ compiler) C++.
   mpi_hdr_inc = include_directories('../include', '../transports/mpi')
   test('header_rf_mpi', executable('header_rf_mpi', 'header_mpi.c',
-      include_directories: mpi_hdr_inc, link_with: librayfront.get_shared_lib(),
+      include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi.get_shared_lib()],
       dependencies: mpi_dep), suite: ['unit', 'headers', 'mpi'])
   if add_languages('cpp', required: false, native: false)
     # (MPI's own deprecated C++ bindings are left out: they do not compile warning-free.)
     mpi_hdr_cpp = configure_file(input: 'header_mpi.c', output: 'header_mpi.cpp', copy: true)
     test('header_rf_mpi_cxx', executable('header_rf_mpi_cxx', mpi_hdr_cpp,
-        include_directories: mpi_hdr_inc, link_with: librayfront.get_shared_lib(),
+        include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi.get_shared_lib()],
         dependencies: mpi_dep, override_options: ['cpp_std=c++11'],
         cpp_args: ['-pedantic', '-DOMPI_SKIP_MPICXX', '-DMPICH_SKIP_MPICXX']),
       suite: ['unit', 'headers', 'mpi'])
@@ -129,11 +129,11 @@ if mpi_dep.found()
     mpi_env.set('OMPI_MCA_rmaps_base_oversubscribe', '1')
     mpi_env.set('RF_TOOLS_DIR', meson.project_build_root() / 'tools')
     mpi_fetch_exe = executable('test_mpi_fetch', 'test_mpi_fetch.c',
-      include_directories: inc, dependencies: [rayfront_dep, mpi_dep])
+      include_directories: inc, dependencies: [rayfront_mpi_dep])
     mpi_render_exe = executable('test_mpi_render', 'test_mpi_render.c',
-      include_directories: inc, dependencies: [rayfront_dep, mpi_dep])
+      include_directories: inc, dependencies: [rayfront_mpi_dep])
     mpi_store_exe = executable('test_mpi_store', 'test_mpi_store.c',
-      include_directories: inc, dependencies: [rayfront_dep, mpi_dep])
+      include_directories: inc, dependencies: [rayfront_mpi_dep])
     foreach np : ['1', '2', '3', '4']
       test('mpi_store_np' + np, mpirun,
         args: ['--oversubscribe', '-np', np, mpi_store_exe],
@@ -174,7 +174,7 @@ endif
 # --- reliability under MPI: a stopped or killed rank ends the job ---
 if mpi_dep.found() and find_program('mpirun', 'mpiexec', required: false).found()
   mpi_peer_exe = executable('test_mpi_peer', 'test_mpi_peer.c',
-    include_directories: inc, dependencies: [rayfront_dep, mpi_dep])
+    include_directories: inc, dependencies: [rayfront_mpi_dep])
   mpi_peer_env = environment()
   mpi_peer_env.set('OMPI_ALLOW_RUN_AS_ROOT', '1')
   mpi_peer_env.set('OMPI_ALLOW_RUN_AS_ROOT_CONFIRM', '1')

@@ -12,7 +12,7 @@
 #include <sys/wait.h>
 #include <cmocka.h>
 
-#include "disk/disk_internal.h"
+#include "store/store_internal.h"
 #include "disk_test_util.h"
 
 static char *dir;
@@ -190,18 +190,18 @@ static void bad_stores_one_line_each(void **state) {
     }
   }
   /* A corrupt cell: verify names it; the render fails naming it too. */
-  rf_disk *d = NULL;
-  assert_int_equal(rf_disk_open(&d, good, NULL, NULL, 0), RF_OK);
-  int64_t cell = rf_disk_grid(d)->cells_total / 2; /* the centre: inside the head */
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open(&d, good, NULL, NULL, 0), RF_OK);
+  int64_t cell = rf_store_grid(d)->cells_total / 2; /* the centre: inside the head */
   float lo, hi;
-  rf_disk_cell_range(d, cell, &lo, &hi);
+  rf_store_cell_range(d, cell, &lo, &hi);
   assert_true(hi > 0);
-  const rf__disk_entry *e = rf__disk_entry_at(d, cell);
+  const rf__store_entry *e = rf__store_entry_at(d, cell);
   char want[64];
   snprintf(want, sizeof want, "cell %lld (offset %llu", (long long)cell,
            (unsigned long long)e->offset);
   bytes[e->offset + e->csize - 1] ^= 1;
-  rf_disk_close(&d);
+  rf_store_close(&d);
   assert_int_equal(rfd_write_file(bad, bytes, n), 0);
   run("rf-brick", "info D/bad.rfb", &r);
   assert_int_equal(r.rc, 0); /* header and index are sound */

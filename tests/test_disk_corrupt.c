@@ -4,7 +4,7 @@
  * truncation fails to open; missing, empty, wrong-magic, future-version,
  * over-promising and over-long files each give their own status; a header
  * whose fields are consistent nonsense never crashes; I/O faults injected
- * through the rf_disk_io seam surface as RF_EIO.
+ * through the rf_store_io seam surface as RF_EIO.
  */
 #include <errno.h>
 #include <setjmp.h>
@@ -12,7 +12,7 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "disk/disk_internal.h"
+#include "store/store_internal.h"
 #include "disk_test_util.h"
 
 static char *dir, good[600], bad[600];
@@ -25,19 +25,19 @@ static int is_open_failure(rf_status s) {
 }
 
 /* The cell whose frame holds byte off, -1 if off is in header or index. */
-static int64_t cell_at(const rf_disk *d, size_t off) {
-  for (int64_t c = 0; c < rf_disk_grid(d)->cells_total; c++) {
-    const rf__disk_entry *e = rf__disk_entry_at(d, c);
+static int64_t cell_at(const rf_store *d, size_t off) {
+  for (int64_t c = 0; c < rf_store_grid(d)->cells_total; c++) {
+    const rf__store_entry *e = rf__store_entry_at(d, c);
     if (off >= e->offset && off < e->offset + e->csize) return c;
   }
   return -1;
 }
 
 /* Every cell of the store at path: all but `broken` read back exactly. */
-static void check_flip_caught(const rf_disk *ref, size_t off) {
+static void check_flip_caught(const rf_store *ref, size_t off) {
   char err[512], want[64];
-  rf_disk *d = NULL;
-  rf_status s = rf_disk_open(&d, bad, NULL, err, sizeof err);
+  rf_store *d = NULL;
+  rf_status s = rf_store_open(&d, bad, NULL, err, sizeof err);
   int64_t broken = cell_at(ref, off);
   if (s != RF_OK) {
     if (!is_open_failure(s) || !strstr(err, "offset"))
@@ -46,10 +46,10 @@ static void check_flip_caught(const rf_disk *ref, size_t off) {
     return;
   }
   assert_true(broken >= 0); /* header and index flips never open */
-  const rf_grid *g = rf_disk_grid(d);
+  const rf_grid *g = rf_store_grid(d);
   float *a = malloc(g->cell_values * sizeof(float)), *b = malloc(g->cell_values * sizeof(float));
   for (int64_t c = 0; c < g->cells_total; c++) {
-    s = rf_disk_read_cell(d, c, a, err, sizeof err);
+    s = rf_store_read_cell(d, c, a, err, sizeof err);
     if (c != broken) {
       assert_int_equal(s, RF_OK);
       assert_int_equal(rf_cell_extract(g, RF_DTYPE_UINT16, rf_volume_cdata(vol), 0, g->dims[2],
@@ -59,23 +59,23 @@ static void check_flip_caught(const rf_disk *ref, size_t off) {
     }
     if (s != RF_ECORRUPT) fail_msg("flip at %zu: cell %lld read gave %s", off, (long long)c, rf_status_name(s));
     snprintf(want, sizeof want, "cell %lld (offset %llu", (long long)c,
-             (unsigned long long)rf__disk_entry_at(ref, c)->offset);
+             (unsigned long long)rf__store_entry_at(ref, c)->offset);
     if (!strstr(err, want)) fail_msg("flip at %zu: message '%s' lacks '%s'", off, err, want);
   }
   int64_t nbad = 0;
-  assert_int_equal(rf_disk_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_ECORRUPT);
+  assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_ECORRUPT);
   assert_int_equal(nbad, 1);
   free(a);
   free(b);
-  rf_disk_close(&d);
+  rf_store_close(&d);
 }
 
 static void every_flipped_byte_is_caught(void **state) {
   (void)state;
   const uint8_t masks[] = {0x01, 0x80, 0xff};
-  rf_disk *ref = NULL;
+  rf_store *ref = NULL;
   uint8_t *buf = malloc(orig_n);
-  assert_int_equal(rf_disk_open(&ref, good, NULL, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_open(&ref, good, NULL, NULL, 0), RF_OK);
   for (size_t m = 0; m < 3; m++)
     for (size_t off = 0; off < orig_n; off++) {
       memcpy(buf, orig, orig_n);
@@ -83,7 +83,7 @@ static void every_flipped_byte_is_caught(void **state) {
       assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
       check_flip_caught(ref, off);
     }
-  rf_disk_close(&ref);
+  rf_store_close(&ref);
   free(buf);
 }
 
@@ -91,36 +91,36 @@ static void every_truncation_fails(void **state) {
   (void)state;
   char err[512];
   for (size_t n = 0; n < orig_n; n++) {
-    rf_disk *d = NULL;
+    rf_store *d = NULL;
     assert_int_equal(rfd_write_file(bad, orig, n), 0);
-    rf_status s = rf_disk_open(&d, bad, NULL, err, sizeof err);
+    rf_status s = rf_store_open(&d, bad, NULL, err, sizeof err);
     if (s != RF_ETRUNC) fail_msg("truncated to %zu: %s: %s", n, rf_status_name(s), err);
     assert_null(d);
   }
 }
 
 /* Rewrite the header of the good store with f applied and a valid CRC. */
-static void write_with_header(void (*f)(rf__disk_header *h), size_t extra) {
-  rf__disk_header h;
+static void write_with_header(void (*f)(rf__store_header *h), size_t extra) {
+  rf__store_header h;
   uint8_t *buf = calloc(1, orig_n + extra);
   memcpy(buf, orig, orig_n);
-  rf__disk_header_decode(buf, &h);
+  rf__store_header_decode(buf, &h);
   f(&h);
-  rf__disk_header_encode(&h, buf);
+  rf__store_header_encode(&h, buf);
   assert_int_equal(rfd_write_file(bad, buf, orig_n + extra), 0);
   free(buf);
 }
 
-static void future_version(rf__disk_header *h) { h->version = RF_DISK_FORMAT_VERSION + 1; }
-static void promise_more(rf__disk_header *h) { h->file_size += 100; }
-static void identity(rf__disk_header *h) { (void)h; }
-static void bigger_dims(rf__disk_header *h) { h->dims[0] = 1000000; }
-static void other_ghost(rf__disk_header *h) { h->ghost = 1; }
+static void future_version(rf__store_header *h) { h->version = RF_STORE_FORMAT_VERSION + 1; }
+static void promise_more(rf__store_header *h) { h->file_size += 100; }
+static void identity(rf__store_header *h) { (void)h; }
+static void bigger_dims(rf__store_header *h) { h->dims[0] = 1000000; }
+static void other_ghost(rf__store_header *h) { h->ghost = 1; }
 
 static rf_status open_bad(char *err, size_t n) {
-  rf_disk *d = NULL;
-  rf_status s = rf_disk_open(&d, bad, NULL, err, n);
-  rf_disk_close(&d);
+  rf_store *d = NULL;
+  rf_status s = rf_store_open(&d, bad, NULL, err, n);
+  rf_store_close(&d);
   return s;
 }
 
@@ -128,8 +128,8 @@ static void bad_files_each_say_why(void **state) {
   (void)state;
   char err[512], missing[640];
   snprintf(missing, sizeof missing, "%s/missing.rfb", dir);
-  rf_disk *d = NULL;
-  assert_int_equal(rf_disk_open(&d, missing, NULL, err, sizeof err), RF_ENOENT);
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open(&d, missing, NULL, err, sizeof err), RF_ENOENT);
   assert_non_null(strstr(err, "missing.rfb"));
   assert_int_equal(rfd_write_file(bad, "", 0), 0);
   assert_int_equal(open_bad(err, sizeof err), RF_ETRUNC);
@@ -149,7 +149,7 @@ static void bad_files_each_say_why(void **state) {
   assert_int_equal(open_bad(err, sizeof err), RF_EFORMAT);
   write_with_header(other_ghost, 0);
   assert_int_equal(open_bad(err, sizeof err), RF_EFORMAT);
-  assert_int_equal(rf_disk_open(&d, dir, NULL, err, sizeof err), RF_EFORMAT);
+  assert_int_equal(rf_store_open(&d, dir, NULL, err, sizeof err), RF_EFORMAT);
 }
 
 /* An index whose CRC is recomputed after changing a cell's recorded range
@@ -158,25 +158,25 @@ static void index_range_is_checked_against_data(void **state) {
   (void)state;
   char err[512];
   uint8_t *buf = malloc(orig_n);
-  rf__disk_entry e;
+  rf__store_entry e;
   memcpy(buf, orig, orig_n);
-  uint8_t *ix = buf + RF__DISK_HEADER_SIZE;
-  rf__disk_entry_decode(ix + 5 * RF__DISK_ENTRY_SIZE, &e);
+  uint8_t *ix = buf + RF__STORE_HEADER_SIZE;
+  rf__store_entry_decode(ix + 5 * RF__STORE_ENTRY_SIZE, &e);
   e.hi += 1;
-  rf__disk_entry_encode(&e, ix + 5 * RF__DISK_ENTRY_SIZE);
-  size_t ixn = (size_t)rf__disk_index_bytes(12) - 4;
-  uint32_t crc = rf__disk_crc(ix, ixn);
+  rf__store_entry_encode(&e, ix + 5 * RF__STORE_ENTRY_SIZE);
+  size_t ixn = (size_t)rf__store_index_bytes(12) - 4;
+  uint32_t crc = rf__store_crc(ix, ixn);
   for (int i = 0; i < 4; i++) ix[ixn + (size_t)i] = (uint8_t)(crc >> (8 * i));
   assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
-  rf_disk *d = NULL;
-  assert_int_equal(rf_disk_open(&d, bad, NULL, NULL, 0), RF_OK);
-  float *cell = malloc(rf_disk_grid(d)->cell_values * sizeof(float));
-  assert_int_equal(rf_disk_read_cell(d, 5, cell, err, sizeof err), RF_ECORRUPT);
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open(&d, bad, NULL, NULL, 0), RF_OK);
+  float *cell = malloc(rf_store_grid(d)->cell_values * sizeof(float));
+  assert_int_equal(rf_store_read_cell(d, 5, cell, err, sizeof err), RF_ECORRUPT);
   assert_non_null(strstr(err, "cell 5 (offset"));
   assert_non_null(strstr(err, "differ"));
   free(cell);
   free(buf);
-  rf_disk_close(&d);
+  rf_store_close(&d);
 }
 
 /* Random header fields with a valid CRC: a clean failure or a clean open. */
@@ -192,16 +192,16 @@ static void consistent_nonsense_headers(void **state) {
     int bits = (int)(v % 4);
     uint32_t val = bits == 0 ? (uint32_t)v : bits == 1 ? (uint32_t)(v % 5) : bits == 2 ? 0xffffffffu : (uint32_t)(v % 2048);
     for (int i = 0; i < 4; i++) buf[at + i] = (uint8_t)(val >> (8 * i));
-    uint32_t crc = rf__disk_crc(buf, RF__DISK_HEADER_CRC_AT);
-    for (int i = 0; i < 4; i++) buf[RF__DISK_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
+    uint32_t crc = rf__store_crc(buf, RF__STORE_HEADER_CRC_AT);
+    for (int i = 0; i < 4; i++) buf[RF__STORE_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
     assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
     char err[512];
-    rf_disk *d = NULL;
-    rf_status s = rf_disk_open(&d, bad, NULL, err, sizeof err);
+    rf_store *d = NULL;
+    rf_status s = rf_store_open(&d, bad, NULL, err, sizeof err);
     if (s == RF_OK) {
       int64_t nbad;
-      (void)rf_disk_verify(d, NULL, NULL, &nbad, NULL, 0);
-      rf_disk_close(&d);
+      (void)rf_store_verify(d, NULL, NULL, &nbad, NULL, 0);
+      rf_store_close(&d);
     } else {
       assert_true(is_open_failure(s));
     }
@@ -233,38 +233,38 @@ static ssize_t eintr_pread(int fd, void *b, size_t n, off_t off) {
 static void io_faults_surface(void **state) {
   (void)state;
   char err[512];
-  rf_disk_io io = {0};
-  rf_disk_open_settings os;
-  rf_disk *d = NULL;
-  rf_disk_open_settings_default(&os);
+  rf_store_io io = {0};
+  rf_store_open_settings os;
+  rf_store *d = NULL;
+  rf_store_open_settings_default(&os);
   os.io = &io;
   io.pread = faulty_pread;
   fault_errno = EIO;
   fault_after = 0; /* the header read */
-  assert_int_equal(rf_disk_open(&d, good, &os, err, sizeof err), RF_EIO);
+  assert_int_equal(rf_store_open(&d, good, &os, err, sizeof err), RF_EIO);
   assert_non_null(strstr(err, "header"));
   fault_after = 1; /* the index read */
-  assert_int_equal(rf_disk_open(&d, good, &os, err, sizeof err), RF_EIO);
+  assert_int_equal(rf_store_open(&d, good, &os, err, sizeof err), RF_EIO);
   assert_non_null(strstr(err, "index"));
   fault_after = 2; /* the first cell */
-  assert_int_equal(rf_disk_open(&d, good, &os, err, sizeof err), RF_OK);
-  float *cell = malloc(rf_disk_grid(d)->cell_values * sizeof(float));
-  assert_int_equal(rf_disk_read_cell(d, 3, cell, err, sizeof err), RF_EIO);
+  assert_int_equal(rf_store_open(&d, good, &os, err, sizeof err), RF_OK);
+  float *cell = malloc(rf_store_grid(d)->cell_values * sizeof(float));
+  assert_int_equal(rf_store_read_cell(d, 3, cell, err, sizeof err), RF_EIO);
   assert_non_null(strstr(err, "cell 3 (offset"));
-  assert_int_equal(rf_disk_read_cell(d, 3, cell, err, sizeof err), RF_OK);
-  rf_disk_close(&d);
+  assert_int_equal(rf_store_read_cell(d, 3, cell, err, sizeof err), RF_OK);
+  rf_store_close(&d);
   /* Short reads and EINTR are retried, never mistaken for the end. */
   io.pread = trickle_pread;
-  assert_int_equal(rf_disk_open(&d, good, &os, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_open(&d, good, &os, err, sizeof err), RF_OK);
   int64_t nbad = -1;
-  assert_int_equal(rf_disk_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_OK);
   assert_int_equal(nbad, 0);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   io.pread = eintr_pread;
   eintr_left = 5;
-  assert_int_equal(rf_disk_open(&d, good, &os, err, sizeof err), RF_OK);
-  assert_int_equal(rf_disk_read_cell(d, 0, cell, err, sizeof err), RF_OK);
-  rf_disk_close(&d);
+  assert_int_equal(rf_store_open(&d, good, &os, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_read_cell(d, 0, cell, err, sizeof err), RF_OK);
+  rf_store_close(&d);
   free(cell);
 }
 

@@ -29,9 +29,9 @@ static void base_settings(rf_render_settings *s) {
 
 static rf_status render_disk(const char *store_path, const rf_render_settings *s, int io_threads,
                              rf_image **img, rf_worker_stats *pw) {
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_provider *pv[4] = {0};
-  rf_status st = rf_disk_open(&d, store_path, NULL, NULL, 0);
+  rf_status st = rf_store_open(&d, store_path, NULL, NULL, 0);
   for (int w = 0; st == RF_OK && w < s->workers; w++) {
     rf_disk_config c;
     rf_disk_config_default(&c);
@@ -42,7 +42,7 @@ static rf_status render_disk(const char *store_path, const rf_render_settings *s
   if (st == RF_OK) st = rf_image_create(img, s->width, s->height, s->frames);
   if (st == RF_OK) st = rf_render_threads(s, pv, *img, pw);
   for (int w = 0; w < 4; w++) rf_provider_close(&pv[w]);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st;
 }
 
@@ -121,10 +121,10 @@ static void rayfront_decompresses_once_baselines_repeat(void **state) {
       assert_true(pw[0].decompressions > 2 * pw[0].cells_needed);
     }
     /* Bounded memory: one decompressed cell in the engine's slots. */
-    rf_disk *d = NULL;
-    assert_int_equal(rf_disk_open(&d, path, NULL, NULL, 0), RF_OK);
-    uint64_t cellb = rf_disk_grid(d)->cell_values * sizeof(float);
-    rf_disk_close(&d);
+    rf_store *d = NULL;
+    assert_int_equal(rf_store_open(&d, path, NULL, NULL, 0), RF_OK);
+    uint64_t cellb = rf_store_grid(d)->cell_values * sizeof(float);
+    rf_store_close(&d);
     assert_true(pw[0].peak_cache_bytes >= cellb);
     assert_true(pw[0].peak_cache_bytes <= cellb + (4u << 20)); /* + I/O-thread scratch */
     rf_image_close(&img);

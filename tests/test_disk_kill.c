@@ -36,15 +36,15 @@ static int killing_rename(const char *a, const char *b) {
 }
 
 static void child_write(int threads) {
-  rf_disk_io io = {.pwrite = killing_pwrite, .fsync = killing_fsync, .rename = killing_rename};
-  rf_disk_writer_settings s;
+  rf_store_io io = {.pwrite = killing_pwrite, .fsync = killing_fsync, .rename = killing_rename};
+  rf_store_writer_settings s;
   rf_volume *v = rft_volume(40, 36, 44, RF_DTYPE_UINT16, 1);
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings_default(&s);
   s.cell = 4;
   s.level = 5;
   s.threads = threads;
   s.io = &io;
-  _exit(rf_disk_write_volume(target, v, &s, NULL, 0) == RF_OK ? 0 : 3);
+  _exit(rf_store_write_volume(target, v, &s, NULL, 0) == RF_OK ? 0 : 3);
 }
 
 /* Nothing in dir opens as a valid store, except a complete target, and a
@@ -55,17 +55,17 @@ static int check_dir(int target_may_exist, int tmp_may_be_whole) {
   char path[1024];
   int opened = 0;
   while ((e = readdir(d))) {
-    rf_disk *s = NULL;
+    rf_store *s = NULL;
     if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
     snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
     int is_target = strcmp(path, target) == 0;
     if (is_target && !target_may_exist) fail_msg("%s exists after the kill", path);
-    if (rf_disk_open(&s, path, NULL, NULL, 0) == RF_OK) {
+    if (rf_store_open(&s, path, NULL, NULL, 0) == RF_OK) {
       int64_t bad = -1;
       if (!is_target && !tmp_may_be_whole) fail_msg("temporary %s opens as a store", path);
-      assert_int_equal(rf_disk_verify(s, NULL, NULL, &bad, NULL, 0), RF_OK);
+      assert_int_equal(rf_store_verify(s, NULL, NULL, &bad, NULL, 0), RF_OK);
       opened = 1;
-      rf_disk_close(&s);
+      rf_store_close(&s);
     } else if (is_target) {
       fail_msg("%s exists but is not a sound store", path);
     }
@@ -157,14 +157,14 @@ static int failing_rename(const char *a, const char *b) {
 }
 
 static void write_expect_failure(const char *needle) {
-  rf_disk_io io = {.pwrite = failing_pwrite, .fsync = failing_fsync, .rename = failing_rename};
-  rf_disk_writer_settings s;
+  rf_store_io io = {.pwrite = failing_pwrite, .fsync = failing_fsync, .rename = failing_rename};
+  rf_store_writer_settings s;
   char err[512] = "";
   rf_volume *v = rft_volume(12, 10, 14, RF_DTYPE_UINT8, 1);
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings_default(&s);
   s.cell = 4;
   s.io = &io;
-  assert_int_equal(rf_disk_write_volume(target, v, &s, err, sizeof err), RF_EWRITE);
+  assert_int_equal(rf_store_write_volume(target, v, &s, err, sizeof err), RF_EWRITE);
   if (!strstr(err, needle)) fail_msg("'%s' lacks '%s'", err, needle);
   assert_int_equal(rfd_count_files(dir), 0);
   rf_volume_close(&v);

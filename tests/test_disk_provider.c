@@ -9,12 +9,12 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "disk/disk_internal.h"
+#include "store/store_internal.h"
 #include "disk_test_util.h"
 
 static char *dir, path[600];
 static rf_volume *vol;
-static rf_disk *store;
+static rf_store *store;
 
 static rf_provider *open_prov(int threads) {
   rf_disk_config c;
@@ -34,12 +34,12 @@ static void describes_the_store(void **state) {
   rf_grid g;
   assert_string_equal(rf_provider_name(p), "disk");
   assert_int_equal(m->describe(s, &g), RF_OK);
-  assert_memory_equal(&g, rf_disk_grid(store), sizeof g);
+  assert_memory_equal(&g, rf_store_grid(store), sizeof g);
   float *lo = malloc((size_t)g.cells_total * sizeof(float)), *hi = malloc((size_t)g.cells_total * sizeof(float));
   assert_int_equal(m->cell_ranges(s, lo, hi), RF_OK);
   for (int64_t c = 0; c < g.cells_total; c++) {
     float a, b;
-    rf_disk_cell_range(store, c, &a, &b);
+    rf_store_cell_range(store, c, &a, &b);
     assert_true(lo[c] == a && hi[c] == b);
     assert_int_equal(m->is_home(s, c), 0);
   }
@@ -89,13 +89,13 @@ static void load_all(driver *d, int use_wait) {
 
 static void loads_every_cell_exactly(void **state) {
   (void)state;
-  rf_disk_info info;
-  rf_disk_get_info(store, &info);
+  rf_store_info info;
+  rf_store_get_info(store, &info);
   for (int threads = 1; threads <= 4; threads++)
     for (int C = 1; C <= 9; C += 4) {
       rf_provider *p = open_prov(threads);
       driver d = {.m = rf_provider_get_methods(p), .s = rf_provider_state(p),
-                  .g = rf_disk_grid(store), .C = C};
+                  .g = rf_store_grid(store), .C = C};
       d.buf = calloc((size_t)C, sizeof *d.buf);
       d.cell_of = malloc((size_t)C * sizeof *d.cell_of);
       d.want = malloc(d.g->cell_values * sizeof(float));
@@ -116,7 +116,7 @@ static void loads_every_cell_exactly(void **state) {
       /* Beyond the engine's slots: per thread one frame, one native cell, a DCtx. */
       assert_true(ctr.extra_bytes >= ps.scratch_bytes);
       assert_true(ps.scratch_bytes <= (uint64_t)threads * (info.max_frame_bytes +
-                                      rf__disk_raw_bytes(store) + (1u << 20)));
+                                      rf__store_raw_bytes(store) + (1u << 20)));
       int k;
       assert_int_equal(d.m->wait(d.s, (int[4]){0}, 4, &k), RF_EPROVIDER); /* none in flight */
       for (int i = 0; i < C; i++) free(d.buf[i]);
@@ -142,10 +142,10 @@ static void refuses_misuse(void **state) {
   p = open_prov(2);
   const rf_provider_methods *m = rf_provider_get_methods(p);
   void *s = rf_provider_state(p);
-  float *b = malloc(rf_disk_grid(store)->cell_values * sizeof(float));
+  float *b = malloc(rf_store_grid(store)->cell_values * sizeof(float));
   const float *home;
   assert_int_equal(m->request(s, -1, 0, b), RF_EINVAL);
-  assert_int_equal(m->request(s, rf_disk_grid(store)->cells_total, 0, b), RF_EINVAL);
+  assert_int_equal(m->request(s, rf_store_grid(store)->cells_total, 0, b), RF_EINVAL);
   assert_int_equal(m->request(s, 0, 0, NULL), RF_EINVAL);
   assert_int_equal(m->home_cell(s, 0, &home), RF_ENOTSUP);
   assert_int_equal(m->request(s, 0, 3, b), RF_OK);
@@ -170,12 +170,12 @@ static void corrupt_cell_fails_the_load(void **state) {
   size_t n;
   snprintf(bad, sizeof bad, "%s/bad.rfb", dir);
   uint8_t *bytes = rfd_read_file(path, &n);
-  const rf__disk_entry *e = rf__disk_entry_at(store, 11);
+  const rf__store_entry *e = rf__store_entry_at(store, 11);
   bytes[e->offset + e->csize / 2] ^= 0x10;
   assert_int_equal(rfd_write_file(bad, bytes, n), 0);
   free(bytes);
-  rf_disk *d = NULL;
-  assert_int_equal(rf_disk_open(&d, bad, NULL, NULL, 0), RF_OK);
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open(&d, bad, NULL, NULL, 0), RF_OK);
   rf_disk_config c;
   rf_provider *p = NULL;
   rf_disk_config_default(&c);
@@ -185,25 +185,25 @@ static void corrupt_cell_fails_the_load(void **state) {
   assert_int_equal(rf_provider_open(&p, &rf_disk_methods, &c), RF_OK);
   const rf_provider_methods *m = rf_provider_get_methods(p);
   void *s = rf_provider_state(p);
-  int64_t total = rf_disk_grid(d)->cells_total;
-  float *buf = malloc((size_t)total * rf_disk_grid(d)->cell_values * sizeof(float));
+  int64_t total = rf_store_grid(d)->cells_total;
+  float *buf = malloc((size_t)total * rf_store_grid(d)->cell_values * sizeof(float));
   rf_status st = RF_OK;
   for (int64_t cl = 0; cl < total && st == RF_OK; cl++)
-    st = m->request(s, cl, (int)cl, buf + (size_t)cl * rf_disk_grid(d)->cell_values);
+    st = m->request(s, cl, (int)cl, buf + (size_t)cl * rf_store_grid(d)->cell_values);
   int slots[64], k, got = 0;
   while (st == RF_OK && got < total) {
     st = m->wait(s, slots, 64, &k);
     got += k;
   }
   assert_int_equal(st, RF_ECORRUPT);
-  rf_disk_last_error(d, err, sizeof err);
+  rf_store_last_error(d, err, sizeof err);
   char want[64];
   snprintf(want, sizeof want, "cell 11 (offset %llu", (unsigned long long)e->offset);
   assert_non_null(strstr(err, want));
   assert_int_equal(m->poll(s, slots, 64, &k), RF_ECORRUPT); /* sticky */
   rf_provider_close(&p);
   free(buf);
-  rf_disk_close(&d);
+  rf_store_close(&d);
 }
 
 static int setup(void **state) {
@@ -213,12 +213,12 @@ static int setup(void **state) {
   snprintf(path, sizeof path, "%s/p.rfb", dir);
   vol = rft_volume(30, 27, 22, RF_DTYPE_INT16, 1); /* 5 x 5 x 4 cells of 6 */
   if (rfd_store(path, vol, 6, 2) != RF_OK) return -1;
-  return rf_disk_open(&store, path, NULL, NULL, 0) == RF_OK ? 0 : -1;
+  return rf_store_open(&store, path, NULL, NULL, 0) == RF_OK ? 0 : -1;
 }
 
 static int teardown(void **state) {
   (void)state;
-  rf_disk_close(&store);
+  rf_store_close(&store);
   rf_volume_close(&vol);
   rfd_rmtree(dir);
   return 0;

@@ -14,12 +14,12 @@
 static char *dir;
 
 static void check_cells(const char *path, const rf_volume *vol, int cell) {
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_grid g;
   char err[512];
-  assert_int_equal(rf_disk_open(&d, path, NULL, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_open(&d, path, NULL, err, sizeof err), RF_OK);
   assert_int_equal(rf_grid_init(&g, rf_volume_get_info(vol), cell), RF_OK);
-  assert_memory_equal(&g, rf_disk_grid(d), sizeof g);
+  assert_memory_equal(&g, rf_store_grid(d), sizeof g);
   float *want = malloc(g.cell_values * sizeof(float));
   float *got = malloc(g.cell_values * sizeof(float));
   for (int64_t c = 0; c < g.cells_total; c++) {
@@ -28,18 +28,18 @@ static void check_cells(const char *path, const rf_volume *vol, int cell) {
     assert_int_equal(rf_cell_extract(&g, in->dtype, rf_volume_cdata(vol), 0, in->dims[2], c,
                                      want), RF_OK);
     memset(got, 0xa5, g.cell_values * sizeof(float));
-    assert_int_equal(rf_disk_read_cell(d, c, got, err, sizeof err), RF_OK);
+    assert_int_equal(rf_store_read_cell(d, c, got, err, sizeof err), RF_OK);
     assert_memory_equal(want, got, g.cell_values * sizeof(float));
     rf_values_minmax(want, g.cell_values, &lo, &hi);
-    rf_disk_cell_range(d, c, &ilo, &ihi);
+    rf_store_cell_range(d, c, &ilo, &ihi);
     assert_true(lo == ilo && hi == ihi);
   }
   int64_t bad = -1;
-  assert_int_equal(rf_disk_verify(d, NULL, NULL, &bad, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_verify(d, NULL, NULL, &bad, err, sizeof err), RF_OK);
   assert_int_equal(bad, 0);
   free(want);
   free(got);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   assert_null(d);
 }
 
@@ -62,14 +62,14 @@ static void roundtrip_every_dtype_and_cell(void **state) {
 static void info_describes_the_store(void **state) {
   (void)state;
   char path[600];
-  rf_disk *d = NULL;
-  rf_disk_info in;
+  rf_store *d = NULL;
+  rf_store_info in;
   snprintf(path, sizeof path, "%s/info.rfb", dir);
   rf_volume *v = rft_volume(20, 17, 12, RF_DTYPE_UINT16, 0.5);
   assert_int_equal(rfd_store(path, v, 8, 2), RF_OK);
-  assert_int_equal(rf_disk_open(&d, path, NULL, NULL, 0), RF_OK);
-  rf_disk_get_info(d, &in);
-  assert_int_equal(in.version, RF_DISK_FORMAT_VERSION);
+  assert_int_equal(rf_store_open(&d, path, NULL, NULL, 0), RF_OK);
+  rf_store_get_info(d, &in);
+  assert_int_equal(in.version, RF_STORE_FORMAT_VERSION);
   assert_int_equal(in.volume.dtype, RF_DTYPE_UINT16);
   assert_int_equal(in.volume.dims[0], 20);
   assert_int_equal(in.volume.dims[2], 12);
@@ -86,7 +86,7 @@ static void info_describes_the_store(void **state) {
   double lo, hi;
   rf_volume_minmax(v, &lo, &hi);
   assert_true(in.value_lo == lo && in.value_hi == hi);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   rf_volume_close(&v);
 }
 
@@ -105,21 +105,21 @@ static void file_independent_of_feeding(void **state) {
   uint8_t *fa = rfd_read_file(a, &na);
   const int pieces[][4] = {{1, 1, 1, 1}, {3, 7, 2, 5}, {23, 0, 0, 0}, {5, 5, 5, 5}};
   for (int p = 0; p < 4; p++) {
-    rf_disk_writer *w = NULL;
-    rf_disk_writer_settings s;
-    rf_disk_writer_settings_default(&s);
+    rf_store_writer *w = NULL;
+    rf_store_writer_settings s;
+    rf_store_writer_settings_default(&s);
     s.cell = 4;
     s.threads = 1 + p % 3;
-    assert_int_equal(rf_disk_writer_open(&w, b, in, &s, NULL, 0), RF_OK);
+    assert_int_equal(rf_store_writer_open(&w, b, in, &s, NULL, 0), RF_OK);
     const uint8_t *src = rf_volume_cdata(v);
     for (int64_t z = 0, k = 0; z < 23; k++) {
       int64_t nz = pieces[p][k % 4] ? pieces[p][k % 4] : 1;
       if (nz > 23 - z) nz = 23 - z;
-      assert_int_equal(rf_disk_writer_put(w, src + (size_t)z * plane, nz, NULL, 0), RF_OK);
+      assert_int_equal(rf_store_writer_put(w, src + (size_t)z * plane, nz, NULL, 0), RF_OK);
       z += nz;
     }
-    assert_int_equal(rf_disk_writer_finish(w, NULL, 0), RF_OK);
-    rf_disk_writer_close(&w);
+    assert_int_equal(rf_store_writer_finish(w, NULL, 0), RF_OK);
+    rf_store_writer_close(&w);
     uint8_t *fb = rfd_read_file(b, &nb);
     assert_int_equal(na, nb);
     assert_memory_equal(fa, fb, na);
@@ -132,58 +132,58 @@ static void file_independent_of_feeding(void **state) {
 static void writer_rejects_bad_use(void **state) {
   (void)state;
   char path[600], err[512];
-  rf_disk_writer *w = NULL;
-  rf_disk_writer_settings s;
+  rf_store_writer *w = NULL;
+  rf_store_writer_settings s;
   rf_volume *v = rft_volume(8, 8, 8, RF_DTYPE_UINT8, 1);
   const rf_volume_info *in = rf_volume_get_info(v);
   snprintf(path, sizeof path, "%s/bad.rfb", dir);
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings_default(&s);
   s.cell = 1;
-  assert_int_equal(rf_disk_writer_open(&w, path, in, &s, err, sizeof err), RF_ERANGE);
+  assert_int_equal(rf_store_writer_open(&w, path, in, &s, err, sizeof err), RF_ERANGE);
   assert_non_null(strstr(err, "cell"));
   s.cell = 4;
   s.level = 1000;
-  assert_int_equal(rf_disk_writer_open(&w, path, in, &s, err, sizeof err), RF_ERANGE);
+  assert_int_equal(rf_store_writer_open(&w, path, in, &s, err, sizeof err), RF_ERANGE);
   s.level = 3;
   rf_volume_info bad = *in;
   bad.dtype = (rf_dtype)99;
-  assert_int_equal(rf_disk_writer_open(&w, path, &bad, &s, err, sizeof err), RF_EDTYPE);
+  assert_int_equal(rf_store_writer_open(&w, path, &bad, &s, err, sizeof err), RF_EDTYPE);
   assert_null(w);
   /* Too few planes: finish fails, nothing at path, no temporary left. */
   int before = rfd_count_files(dir);
-  assert_int_equal(rf_disk_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
-  assert_int_equal(rf_disk_writer_put(w, rf_volume_cdata(v), 5, NULL, 0), RF_OK);
-  assert_int_equal(rf_disk_writer_finish(w, err, sizeof err), RF_ETRUNC);
+  assert_int_equal(rf_store_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 5, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_writer_finish(w, err, sizeof err), RF_ETRUNC);
   assert_non_null(strstr(err, "5 of 8"));
-  rf_disk_writer_close(&w);
+  rf_store_writer_close(&w);
   assert_int_equal(access(path, F_OK), -1);
   assert_int_equal(rfd_count_files(dir), before);
   /* Too many planes. */
-  assert_int_equal(rf_disk_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
-  assert_int_equal(rf_disk_writer_put(w, rf_volume_cdata(v), 6, NULL, 0), RF_OK);
-  assert_int_equal(rf_disk_writer_put(w, rf_volume_cdata(v), 3, err, sizeof err), RF_ERANGE);
-  assert_int_equal(rf_disk_writer_finish(w, NULL, 0), RF_ERANGE); /* sticky */
-  rf_disk_writer_close(&w);
+  assert_int_equal(rf_store_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 6, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 3, err, sizeof err), RF_ERANGE);
+  assert_int_equal(rf_store_writer_finish(w, NULL, 0), RF_ERANGE); /* sticky */
+  rf_store_writer_close(&w);
   assert_int_equal(rfd_count_files(dir), before);
   /* An unwritable place. */
-  assert_int_equal(rf_disk_writer_open(&w, "/nonexistent-dir/x.rfb", in, &s, err, sizeof err),
+  assert_int_equal(rf_store_writer_open(&w, "/nonexistent-dir/x.rfb", in, &s, err, sizeof err),
                    RF_EWRITE);
   assert_non_null(strstr(err, "/nonexistent-dir/x.rfb"));
-  rf_disk_writer_close(&w); /* accepts NULL */
+  rf_store_writer_close(&w); /* accepts NULL */
   rf_volume_close(&v);
 }
 
-/* rf_disk_write_dataset streams the generator: same cells as the whole
+/* rf_store_write_dataset streams the generator: same cells as the whole
  * generated volume. */
 static void dataset_streams_into_store(void **state) {
   (void)state;
   char path[600];
   const int64_t dims[3] = {21, 18, 26};
-  rf_disk_writer_settings s;
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings s;
+  rf_store_writer_settings_default(&s);
   s.cell = 8;
   snprintf(path, sizeof path, "%s/gen.rfb", dir);
-  assert_int_equal(rf_disk_write_dataset(path, RF_DATASET_HEAD, dims, &s, NULL, 0), RF_OK);
+  assert_int_equal(rf_store_write_dataset(path, RF_DATASET_HEAD, dims, &s, NULL, 0), RF_OK);
   rf_volume_info in = {{21, 18, 26}, {1, 1, 1}, RF_DTYPE_UINT8};
   rf_volume *v = NULL;
   assert_int_equal(rf_volume_create(&v, &in), RF_OK);

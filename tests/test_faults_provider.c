@@ -148,16 +148,16 @@ static ssize_t failing_pread(int fd, void *b, size_t n, off_t off) {
 
 static rf_status render_disk(const rf_render_settings *s, long fail_read, int mode,
                              rf_image **img) {
-  rf_disk_io io = {0};
+  rf_store_io io = {0};
   io.pread = failing_pread;
-  rf_disk_open_settings os;
-  rf_disk_open_settings_default(&os);
+  rf_store_open_settings os;
+  rf_store_open_settings_default(&os);
   os.io = &io;
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_provider *pv[4] = {0};
   rf_worker_stats pw[4];
   atomic_store(&reads_left, -1); /* open reads never fail here */
-  rf_status st = rf_disk_open(&d, store, &os, NULL, 0);
+  rf_status st = rf_store_open(&d, store, &os, NULL, 0);
   for (int w = 0; st == RF_OK && w < s->workers; w++) {
     rf_disk_config c;
     rf_disk_config_default(&c);
@@ -172,11 +172,11 @@ static rf_status render_disk(const rf_render_settings *s, long fail_read, int mo
   atomic_store(&reads_left, -1);
   if (st != RF_OK) {
     char line[512];
-    rf_disk_last_error(d, line, sizeof line);
+    rf_store_last_error(d, line, sizeof line);
     if (!strstr(line, "cell")) fail_msg("no cell named in the store's error line: '%s'", line);
   }
   for (int w = 0; w < 4; w++) rf_provider_close(&pv[w]);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st;
 }
 
@@ -236,11 +236,11 @@ static rf_status op_render_shm(void *user) {
 
 static rf_status op_render_disk(void *user) {
   const rf_render_settings *s = user;
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_provider *pv[4] = {0};
   rf_image *img = NULL;
   rf_worker_stats pw[4];
-  rf_status st = rf_disk_open(&d, store, NULL, NULL, 0);
+  rf_status st = rf_store_open(&d, store, NULL, NULL, 0);
   for (int w = 0; st == RF_OK && w < s->workers; w++) {
     rf_disk_config c;
     rf_disk_config_default(&c);
@@ -251,7 +251,7 @@ static rf_status op_render_disk(void *user) {
   if (st == RF_OK) st = rf_render_threads(s, pv, img, pw);
   for (int w = 0; w < 4; w++) rf_provider_close(&pv[w]);
   rf_image_close(&img);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st;
 }
 
@@ -259,11 +259,11 @@ static rf_status op_write_store(void *user) {
   (void)user;
   char path[700];
   snprintf(path, sizeof path, "%s/w.rfb", dir);
-  rf_disk_writer_settings ws;
-  rf_disk_writer_settings_default(&ws);
+  rf_store_writer_settings ws;
+  rf_store_writer_settings_default(&ws);
   ws.cell = 5;
   ws.threads = 2;
-  rf_status st = rf_disk_write_volume(path, vol, &ws, NULL, 0);
+  rf_status st = rf_store_write_volume(path, vol, &ws, NULL, 0);
   /* Nothing but the finished store may be left: the temporary never. */
   int n = rfd_count_files(dir);
   if (n != (st == RF_OK ? 2 : 1)) fail_msg("%d files in %s after %s", n, dir, rf_status_name(st));
@@ -336,15 +336,15 @@ static void test_writer_close_failure(void **state) {
   (void)state;
   char path[700], err[512];
   snprintf(path, sizeof path, "%s/c.rfb", dir);
-  rf_disk_io io = {0};
+  rf_store_io io = {0};
   io.open = counting_open;
   io.close = failing_close;
-  rf_disk_writer_settings ws;
-  rf_disk_writer_settings_default(&ws);
+  rf_store_writer_settings ws;
+  rf_store_writer_settings_default(&ws);
   ws.cell = 6;
   ws.io = &io;
   memset(closes, 0, sizeof closes);
-  assert_int_equal(rf_disk_write_volume(path, vol, &ws, err, sizeof err), RF_EWRITE);
+  assert_int_equal(rf_store_write_volume(path, vol, &ws, err, sizeof err), RF_EWRITE);
   assert_non_null(strstr(err, "Input/output error"));
   assert_true(fail_close_fd >= 0);
   for (int fd = 0; fd < 1024; fd++)

@@ -9,7 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 #include "mpi/rf_mpi.h"
 #include "rf_test_util.h"
 
@@ -151,12 +151,12 @@ int main(int argc, char **argv) {
   rf_status st;
   CHECK(vol != NULL);
   if (g_rank == 0) {
-    rf_disk_writer_settings ws;
-    rf_disk_writer_settings_default(&ws);
+    rf_store_writer_settings ws;
+    rf_store_writer_settings_default(&ws);
     ws.cell = CELL;
     snprintf(path, sizeof path, "/tmp/rf-mpi-store-%d.rfb", (int)getpid());
     snprintf(bad, sizeof bad, "/tmp/rf-mpi-store-%d-bad.rfb", (int)getpid());
-    CHECK(rf_disk_write_volume(path, vol, &ws, err, sizeof err) == RF_OK);
+    CHECK(rf_store_write_volume(path, vol, &ws, err, sizeof err) == RF_OK);
     corrupt_copy(path, bad);
   }
   MPI_Bcast(path, sizeof path, MPI_CHAR, 0, MPI_COMM_WORLD);

@@ -9,7 +9,7 @@
 #include <stdio.h>
 #include <unistd.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 #include "rf_test_util.h"
 #include "slabs_check.h"
 
@@ -18,10 +18,10 @@ static void roundtrip(rf_dtype t, int cell) {
   assert_non_null(mkdtemp(dir));
   snprintf(path, sizeof path, "%s/v.rfb", dir);
   rf_volume *v = rft_volume(19, 14, 23, t, 0.8);
-  rf_disk_writer_settings ws;
-  rf_disk_writer_settings_default(&ws);
+  rf_store_writer_settings ws;
+  rf_store_writer_settings_default(&ws);
   ws.cell = cell;
-  assert_int_equal(rf_disk_write_volume(path, v, &ws, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_write_volume(path, v, &ws, err, sizeof err), RF_OK);
   rf_volume *back = NULL;
   assert_int_equal(rf_volume_read(path, NULL, &back, err, sizeof err), RF_OK);
   const rf_volume_info *a = rf_volume_get_info(v), *b = rf_volume_get_info(back);

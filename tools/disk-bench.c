@@ -55,14 +55,14 @@ static double peak_rss_mib(void) {
 }
 
 static int make(const char *path, const opts *o) {
-  rf_disk_writer_settings s;
+  rf_store_writer_settings s;
   char err[512];
   int64_t dims[3] = {o->size, o->size, o->size};
-  rf_disk_writer_settings_default(&s);
+  rf_store_writer_settings_default(&s);
   s.cell = o->cell;
   s.threads = o->threads;
   double t0 = rf_disk_bench_now();
-  rf_status st = rf_disk_write_dataset(path, RF_DATASET_HEAD, dims, &s, err, sizeof err);
+  rf_status st = rf_store_write_dataset(path, RF_DATASET_HEAD, dims, &s, err, sizeof err);
   if (st != RF_OK) return fprintf(stderr, "disk-bench: %s\n", err), 1;
   printf("make size=%lld cell=%d write_s=%.2f peak_rss_mib=%.1f\n", (long long)o->size, o->cell,
          rf_disk_bench_now() - t0, peak_rss_mib());
@@ -85,7 +85,7 @@ static void settings(rf_render_settings *s, const opts *o, const rf_tf *tf, int6
 }
 
 /* Open one provider per worker: disk on the store, or shm over the volume. */
-static rf_status open_provs(const opts *o, rf_disk *d, rf_shm *shm, rf_provider **pv) {
+static rf_status open_provs(const opts *o, rf_store *d, rf_shm *shm, rf_provider **pv) {
   rf_status st = RF_OK;
   for (int w = 0; st == RF_OK && w < o->workers; w++) {
     if (d) {
@@ -167,7 +167,7 @@ static void report_io(const opts *o, rf_provider **pv) {
 }
 
 static int render(int argc, char **argv, opts *o) {
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_shm *shm = NULL;
   rf_provider *pv[64] = {0};
   rf_worker_stats pw[64];
@@ -179,12 +179,12 @@ static int render(int argc, char **argv, opts *o) {
   rf_status st = RF_OK;
   if (is_disk) {
     if (argc < 4) return fprintf(stderr, "disk-bench: render disk STORE\n"), 2;
-    st = rf_disk_open(&d, argv[3], NULL, err, sizeof err);
-    if (st == RF_OK && o->drop) st = rf_disk_drop_cache(d);
+    st = rf_store_open(&d, argv[3], NULL, err, sizeof err);
+    if (st == RF_OK && o->drop) st = rf_store_drop_cache(d);
   } else {
     st = make_shm(o, &shm);
   }
-  const rf_grid *g = d ? rf_disk_grid(d) : shm ? rf_shm_grid(shm) : NULL;
+  const rf_grid *g = d ? rf_store_grid(d) : shm ? rf_shm_grid(shm) : NULL;
   if (st == RF_OK) st = rf_tf_parse("ramp:0.1,0.9,0.5", &tf, err, sizeof err);
   if (st == RF_OK) st = rf_tf_set_range(tf, 0, 255);
   if (st == RF_OK) st = rf_tf_prepare(tf, 1.0);
@@ -204,7 +204,7 @@ static int render(int argc, char **argv, opts *o) {
   rf_image_close(&img);
   rf_tf_close(&tf);
   rf_shm_close(&shm);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st == RF_OK ? 0 : 1;
 }
 

@@ -12,7 +12,7 @@ rf_render_cargs += ['-DRF_HAVE_DISK_RUNNER']
 rf_render_cargs = get_variable('rf_render_cargs', [])
 if mpi_dep.found()
   rf_render_src += files('run_mpi.c')
-  rf_render_deps += mpi_dep
+  rf_render_deps += rayfront_mpi_dep
   rf_render_cargs += ['-DRF_HAVE_MPI_RUNNER']
 endif
 

@@ -16,7 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 
 #define USAGE                                                                           \
   "usage: rf-brick build INPUT -o OUT.rfb [--cell=N] [--level=L] [--threads=T]\n"       \
@@ -55,7 +55,7 @@ static int parse_triple(const char *s, int ints, double out[3]) {
 
 typedef struct build_args {
   const char *input, *output;
-  rf_disk_writer_settings ws;
+  rf_store_writer_settings ws;
   rf_read_hints hints;
 } build_args;
 
@@ -108,13 +108,13 @@ static int parse_build_arg(build_args *b, int argc, char **argv, int *i) {
 /* Stream the input into the writer; the store appears only when complete. */
 static rf_status build_store(const build_args *b, char *err, size_t errlen) {
   rf_volume_slabs *in = NULL;
-  rf_disk_writer *w = NULL;
+  rf_store_writer *w = NULL;
   void *buf = NULL;
   rf_status st = rf_volume_slabs_open(b->input, &b->hints, &in, err, errlen);
   if (st != RF_OK) goto done;
   const rf_volume_info *info = rf_volume_slabs_info(in);
   size_t plane = (size_t)info->dims[0] * (size_t)info->dims[1] * rf_dtype_size(info->dtype);
-  if ((st = rf_disk_writer_open(&w, b->output, info, &b->ws, err, errlen)) != RF_OK) goto done;
+  if ((st = rf_store_writer_open(&w, b->output, info, &b->ws, err, errlen)) != RF_OK) goto done;
   if (!(buf = malloc(plane * SLAB_PLANES))) {
     snprintf(err, errlen, "%s: out of memory for a slab", b->input);
     st = RF_ENOMEM;
@@ -123,12 +123,12 @@ static rf_status build_store(const build_args *b, char *err, size_t errlen) {
   for (int64_t z = 0; z < info->dims[2]; z += SLAB_PLANES) {
     int64_t nz = info->dims[2] - z < SLAB_PLANES ? info->dims[2] - z : SLAB_PLANES;
     if ((st = rf_volume_slabs_read(in, nz, buf, err, errlen)) != RF_OK) goto done;
-    if ((st = rf_disk_writer_put(w, buf, nz, err, errlen)) != RF_OK) goto done;
+    if ((st = rf_store_writer_put(w, buf, nz, err, errlen)) != RF_OK) goto done;
   }
-  st = rf_disk_writer_finish(w, err, errlen);
+  st = rf_store_writer_finish(w, err, errlen);
 done:
   free(buf);
-  rf_disk_writer_close(&w);
+  rf_store_writer_close(&w);
   rf_volume_slabs_close(&in);
   return st;
 }
@@ -136,7 +136,7 @@ done:
 static int cmd_build(int argc, char **argv) {
   build_args b = {0};
   char err[1024] = "";
-  rf_disk_writer_settings_default(&b.ws);
+  rf_store_writer_settings_default(&b.ws);
   rf_read_hints_default(&b.hints);
   for (int i = 2; i < argc; i++) {
     int r = parse_build_arg(&b, argc, argv, &i);
@@ -152,15 +152,15 @@ static int cmd_build(int argc, char **argv) {
   return 0;
 }
 
-static int open_store(const char *path, rf_disk **d) {
+static int open_store(const char *path, rf_store **d) {
   char err[1024] = "";
-  rf_status st = rf_disk_open(d, path, NULL, err, sizeof err);
+  rf_status st = rf_store_open(d, path, NULL, err, sizeof err);
   if (st == RF_OK) return 0;
   fprintf(stderr, "rf-brick: %s\n", err[0] ? err : rf_strerror(st));
   return 1;
 }
 
-static void print_info(const char *path, const rf_disk_info *in) {
+static void print_info(const char *path, const rf_store_info *in) {
   const rf_volume_info *v = &in->volume;
   double ratio = in->compressed_bytes ? (double)in->raw_bytes / (double)in->compressed_bytes : 0;
   printf("store:       %s (format version %d)\n", path, in->version);
@@ -180,13 +180,13 @@ static void print_info(const char *path, const rf_disk_info *in) {
 }
 
 static int cmd_info(int argc, char **argv) {
-  rf_disk *d = NULL;
-  rf_disk_info in;
+  rf_store *d = NULL;
+  rf_store_info in;
   if (argc != 3) return usage_error("%s", "info takes one STORE");
   if (open_store(argv[2], &d)) return 1;
-  rf_disk_get_info(d, &in);
+  rf_store_get_info(d, &in);
   print_info(argv[2], &in);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return 0;
 }
 
@@ -197,12 +197,12 @@ static void report_bad(void *user, int64_t cell, rf_status s, const char *line) 
 }
 
 static int cmd_verify(int argc, char **argv) {
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   int64_t bad = 0;
   if (argc != 3) return usage_error("%s", "verify takes one STORE");
   if (open_store(argv[2], &d)) return 1;
-  rf_status st = rf_disk_verify(d, report_bad, NULL, &bad, NULL, 0);
-  int64_t total = rf_disk_grid(d)->cells_total;
+  rf_status st = rf_store_verify(d, report_bad, NULL, &bad, NULL, 0);
+  int64_t total = rf_store_grid(d)->cells_total;
   if (st == RF_OK)
     printf("%s: header, index and %lld cells: all checksums hold\n", argv[2], (long long)total);
   else if (bad == 0)
@@ -210,7 +210,7 @@ static int cmd_verify(int argc, char **argv) {
   else
     fprintf(stderr, "rf-brick: %s: %lld of %lld cells are bad\n", argv[2], (long long)bad,
             (long long)total);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st == RF_OK ? 0 : 1;
 }
 

@@ -2,12 +2,12 @@
  * volume file. Options come from one small table; every failure is one line
  * on stderr. Exit status as rf-render's: 0 done, 1 a failure while working,
  * 2 a bad command line. Output: NRRD (via rf_volume_write_nrrd), or a brick
- * store (.rfb, via rf_disk_write_dataset: streamed slab by slab, the whole
+ * store (.rfb, via rf_store_write_dataset: streamed slab by slab, the whole
  * volume is never held, so 2048^3 fits in little memory). */
 #include <stdio.h>
 #include <string.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 #include "rayfront/rayfront.h"
 
 #define MAX_SIZE 4096
@@ -167,11 +167,11 @@ static int generate(const gen_args *a, rf_dataset d) {
 
 /* Straight into a brick store, a few planes at a time. */
 static int generate_store(const gen_args *a, rf_dataset d) {
-  rf_disk_writer_settings ws;
+  rf_store_writer_settings ws;
   char err[512];
-  rf_disk_writer_settings_default(&ws);
+  rf_store_writer_settings_default(&ws);
   ws.cell = a->cell;
-  if (rf_disk_write_dataset(a->out, d, a->dims, &ws, err, sizeof err) == RF_OK) return 0;
+  if (rf_store_write_dataset(a->out, d, a->dims, &ws, err, sizeof err) == RF_OK) return 0;
   fprintf(stderr, "rf-gen: %s\n", err);
   return 1;
 }

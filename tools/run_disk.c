@@ -11,7 +11,7 @@
 #include "output.h"
 
 typedef struct disk_run {
-  rf_disk *store;
+  rf_store *store;
   rf_disk_config *cfg;
   rf_provider **provs;
   rf_worker_stats *stats;
@@ -27,20 +27,20 @@ static void run_free(disk_run *r) {
   free(r->stats);
   rf_image_close(&r->img);
   rf_tf_close(&r->tf);
-  rf_disk_close(&r->store); /* after the providers: they borrow it */
+  rf_store_close(&r->store); /* after the providers: they borrow it */
 }
 
 /* Open the store; the tf's default range is the index's value range. */
 static int load(disk_run *r, const rf_render_opts *o) {
   char e[1024] = "";
-  rf_disk_info in;
-  rf_status st = rf_disk_open(&r->store, o->volume, NULL, e, sizeof e);
+  rf_store_info in;
+  rf_status st = rf_store_open(&r->store, o->volume, NULL, e, sizeof e);
   if (st != RF_OK) return rf_out_fail("%s", e[0] ? e : rf_strerror(st));
-  rf_disk_get_info(r->store, &in);
+  rf_store_get_info(r->store, &in);
   if (o->cell_given && o->cell != in.cell)
     return rf_out_fail("%s: the store's cells are %d voxels, not --cell=%d (rebuild with "
                        "rf-brick build --cell=%d)", o->volume, in.cell, o->cell, o->cell);
-  if (o->drop_cache && rf_disk_drop_cache(r->store) != RF_OK)
+  if (o->drop_cache && rf_store_drop_cache(r->store) != RF_OK)
     return rf_out_fail("%s: cannot drop the store from the page cache", o->volume);
   return rf_out_tf(o, in.value_lo, in.value_hi, &r->tf);
 }
@@ -63,7 +63,7 @@ static int open_providers(disk_run *r, const rf_render_opts *o) {
 /* A failed load names its cell and offset through the store's note. */
 static int render_failed(disk_run *r, rf_status st) {
   char line[600];
-  rf_disk_last_error(r->store, line, sizeof line);
+  rf_store_last_error(r->store, line, sizeof line);
   if (line[0]) return rf_out_fail("%s", line);
   return rf_out_fail("render failed: %s", rf_strerror(st));
 }
@@ -84,7 +84,7 @@ int rf_tool_run_disk(const rf_render_opts *o) {
   if (rc == 0) rc = open_providers(&r, o);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) {
-    rf_out_run_info(&run, o, rf_disk_grid(r.store));
+    rf_out_run_info(&run, o, rf_store_grid(r.store));
     rc = rf_out_results(o, r.img, &run, r.stats, r.workers, t0);
   }
   run_free(&r);

@@ -14,6 +14,7 @@
 #include "rayfront/provider.h"
 #include "rayfront/render.h"
 #include "rayfront/gen.h"
+#include "rayfront/store.h"
 
 #define RF_VERSION_STRING "0.1.0"
 

@@ -102,6 +102,11 @@ RF_API rf_status rf_render_threads(const rf_render_settings *s, rf_provider **pr
 RF_API rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
                                      rf_image *img);
 
+/* The image rows worker renders: its stripes of s->stripe rows, dealt to
+ * the workers in turn. Writes them in ascending order to rows (if not NULL;
+ * room for s->height) and returns their count. */
+RF_API int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
+
 /* Frame groups: phase_of[f] for f < s->frames given the volume's grid;
  * returns the number of phases. Exposed for tests and tools. */
 RF_API int rf_render_phases(const rf_render_settings *s, const rf_grid *g, int *phase_of);

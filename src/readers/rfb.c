@@ -5,7 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 #include "readers/readers.h"
 #include "rf_internal.h"
 
@@ -49,14 +49,14 @@ static rf_status rfb_read(FILE *f, const char *path, const rf_read_hints *hints,
                           char *errbuf, size_t errlen) {
   (void)f;
   (void)hints;
-  rf_disk *d = NULL;
+  rf_store *d = NULL;
   rf_volume *vol = NULL;
   float *cell = NULL;
-  rf_status s = rf_disk_open(&d, path, NULL, errbuf, errlen);
+  rf_status s = rf_store_open(&d, path, NULL, errbuf, errlen);
   if (s != RF_OK) return s;
-  rf_disk_info info;
-  rf_disk_get_info(d, &info);
-  const rf_grid *g = rf_disk_grid(d);
+  rf_store_info info;
+  rf_store_get_info(d, &info);
+  const rf_grid *g = rf_store_grid(d);
   s = rf_volume_create(&vol, &info.volume);
   if (s != RF_OK) {
     rf__errf(errbuf, errlen, s, "%s: cannot hold the volume: %s", path, rf_strerror(s));
@@ -68,18 +68,18 @@ static rf_status rfb_read(FILE *f, const char *path, const rf_read_hints *hints,
     goto fail;
   }
   for (int64_t c = 0; c < g->cells_total; c++) {
-    s = rf_disk_read_cell(d, c, cell, errbuf, errlen);
+    s = rf_store_read_cell(d, c, cell, errbuf, errlen);
     if (s != RF_OK) goto fail;
     put_cell(vol, g, c, cell);
   }
   free(cell);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   *out = vol;
   return RF_OK;
 fail:
   free(cell);
   rf_volume_close(&vol);
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return s;
 }
 

@@ -13,7 +13,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "disk_internal.h"
+#include "disk/rf_disk.h"
+#include "store/store_internal.h"
 
 #define MAX_IO_THREADS 64
 
@@ -31,10 +32,10 @@ typedef struct fifo {
 } fifo;
 
 typedef struct disk_state {
-  rf_disk *store;
+  rf_store *store;
   int nthreads, started, drop_after_read;
   pthread_t tid[MAX_IO_THREADS];
-  rf__disk_scratch scratch[MAX_IO_THREADS];
+  rf__store_scratch scratch[MAX_IO_THREADS];
   pthread_mutex_t lock;
   pthread_cond_t work, done;
   int lock_ok, work_ok, done_ok, stopping;
@@ -84,8 +85,8 @@ static int take_work(disk_state *s) {
 }
 
 static void drop_pages(disk_state *s, int64_t cell) {
-  const rf__disk_entry *e = rf__disk_entry_at(s->store, cell);
-  rf__disk_io(s->store)->fadvise(rf__disk_fd(s->store), (off_t)e->offset, (off_t)e->csize,
+  const rf__store_entry *e = rf__store_entry_at(s->store, cell);
+  rf__store_io(s->store)->fadvise(rf__store_fd(s->store), (off_t)e->offset, (off_t)e->csize,
                                  POSIX_FADV_DONTNEED);
 }
 
@@ -95,7 +96,7 @@ static void drop_pages(disk_state *s, int64_t cell) {
 static void fail_all(disk_state *s, rf_status st, const char *line) {
   int i;
   s->error = st;
-  rf__disk_note_error(s->store, line);
+  rf__store_note_error(s->store, line);
   while ((i = fifo_pop(s, &s->pending)) >= 0) {
     s->slots[i].state = SLOT_IDLE;
     s->inflight--;
@@ -115,7 +116,7 @@ static void *io_thread(void *p) {
     uint64_t calls = 0, bytes = 0;
     double io = 0, dec = 0;
     pthread_mutex_unlock(&s->lock);
-    rf_status st = rf__disk_load_cell(s->store, &s->scratch[a.index], cell, dst, &calls, &bytes,
+    rf_status st = rf__store_load_cell(s->store, &s->scratch[a.index], cell, dst, &calls, &bytes,
                                       &io, &dec, line, sizeof line);
     if (s->drop_after_read) drop_pages(s, cell);
     pthread_mutex_lock(&s->lock);
@@ -137,7 +138,7 @@ static void *io_thread(void *p) {
 
 static rf_status start_threads(disk_state *s) {
   for (int t = 0; t < s->nthreads; t++) {
-    rf_status st = rf__disk_scratch_init(s->store, &s->scratch[t]);
+    rf_status st = rf__store_scratch_init(s->store, &s->scratch[t]);
     if (st != RF_OK) return st;
     s->st.scratch_bytes += s->scratch[t].bytes;
   }
@@ -179,7 +180,7 @@ static void disk_close(void *state) {
     pthread_mutex_unlock(&s->lock);
   }
   for (int t = 0; t < s->started; t++) pthread_join(s->tid[t], NULL);
-  for (int t = 0; t < s->nthreads; t++) rf__disk_scratch_free(&s->scratch[t]);
+  for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->scratch[t]);
   if (s->done_ok) pthread_cond_destroy(&s->done);
   if (s->work_ok) pthread_cond_destroy(&s->work);
   if (s->lock_ok) pthread_mutex_destroy(&s->lock);
@@ -189,14 +190,14 @@ static void disk_close(void *state) {
 
 static rf_status disk_describe(void *state, rf_grid *grid) {
   disk_state *s = state;
-  *grid = *rf_disk_grid(s->store);
+  *grid = *rf_store_grid(s->store);
   return RF_OK;
 }
 
 static rf_status disk_cell_ranges(void *state, float *lo, float *hi) {
   disk_state *s = state;
-  for (int64_t c = 0; c < rf_disk_grid(s->store)->cells_total; c++)
-    rf_disk_cell_range(s->store, c, &lo[c], &hi[c]);
+  for (int64_t c = 0; c < rf_store_grid(s->store)->cells_total; c++)
+    rf_store_cell_range(s->store, c, &lo[c], &hi[c]);
   return RF_OK;
 }
 
@@ -244,7 +245,7 @@ static rf_status queue_slot(disk_state *s, int64_t cell, int i, float *dst) {
 static rf_status disk_request(void *state, int64_t cell, int slot_id, float *dst) {
   disk_state *s = state;
   rf_status st;
-  if (cell < 0 || cell >= rf_disk_grid(s->store)->cells_total || slot_id < 0 || !dst)
+  if (cell < 0 || cell >= rf_store_grid(s->store)->cells_total || slot_id < 0 || !dst)
     return RF_EINVAL;
   pthread_mutex_lock(&s->lock);
   st = s->error != RF_OK ? s->error : queue_slot(s, cell, slot_id, dst);

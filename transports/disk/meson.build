@@ -1,11 +1,3 @@
-# The compressed on-disk brick store and the out-of-core disk provider.
-rf_src += files(
-  'format.c',
-  'sysio.c',
-  'writer.c',
-  'build.c',
-  'store.c',
-  'cellio.c',
-  'disk_provider.c',
-)
+# The out-of-core disk provider over a brick store (rf_disk.h).
+rf_src += files('disk_provider.c')
 install_headers('rf_disk.h', subdir: 'rayfront')

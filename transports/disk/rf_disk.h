@@ -1,176 +1,14 @@
-/* The on-disk brick store (.rfb) and the out-of-core disk provider.
+/* The out-of-core disk provider over a brick store (rayfront/store.h).
  *
- * A store holds one volume cut into cells of edge E with RF_GHOST ghost
- * voxels (exactly the cells rf_cell_extract makes), each cell kept in the
- * volume's native type and compressed as one zstd frame. Every byte of the
- * file is covered by a CRC-32 (header, index, each frame): a flipped byte is
- * reported as RF_ECORRUPT with the cell and file offset, never returned as
- * data. The format is documented in docs/brick-store.md.
- *
- * Writing streams: the writer takes z-planes in order and emits each layer
- * of cells as soon as the planes it needs have arrived, so its memory is a
- * few layers of planes, whatever the volume's depth. The file appears at its
- * path only when complete (temporary name, fsync, rename).
- *
- * Threads: an rf_disk (an open store) may be shared by any number of threads
- * and providers; it must outlive them. An rf_disk_writer is used by one
- * thread at a time (it runs its own compression threads inside). A disk
- * provider instance belongs to one worker, like every provider.
+ * A disk provider instance belongs to one worker, like every provider; the
+ * open store it reads is shared by every worker's instance and must outlive
+ * them.
  */
 #ifndef RAYFRONT_DISK_H
 #define RAYFRONT_DISK_H
 
-#include <stddef.h>
-#include <stdint.h>
-#include <sys/stat.h>
-#include <sys/types.h>
-
 #include "rayfront/rayfront.h"
-
-#define RF_DISK_FORMAT_VERSION 1
-
-/* ------------------------------------------------------------------------
- * The system-call seam (SQLite's xSetSystemCall, without the global): every
- * file operation of the store, the writer and the provider goes through one
- * of these, so tests can inject short reads, EIO or a failing fsync. A NULL
- * table, or a NULL member, means the POSIX call.
- */
-typedef struct rf_disk_io {
-  int (*open)(const char *path, int flags, mode_t mode);
-  int (*close)(int fd);
-  ssize_t (*pread)(int fd, void *buf, size_t n, off_t off);
-  ssize_t (*pwrite)(int fd, const void *buf, size_t n, off_t off);
-  int (*fsync)(int fd);
-  int (*fstat)(int fd, struct stat *st);
-  int (*rename)(const char *from, const char *to);
-  int (*unlink)(const char *path);
-  int (*fadvise)(int fd, off_t off, off_t len, int advice);
-  void *reserved[7];
-} rf_disk_io;
-
-/* ------------------------------------------------------------------------
- * Writer.
- */
-typedef struct rf_disk_writer rf_disk_writer;
-
-typedef struct rf_disk_writer_settings {
-  int cell;              /* E, cell edge in voxels (16); 2..1024 */
-  int level;             /* zstd level (3); ZSTD_minCLevel()..ZSTD_maxCLevel() */
-  int threads;           /* compression threads (0 = number of cores) */
-  const rf_disk_io *io;  /* NULL = POSIX; borrowed, must outlive the writer */
-  char reserved[32];
-} rf_disk_writer_settings;
-
-RF_API void rf_disk_writer_settings_default(rf_disk_writer_settings *s);
-
-/* Start a store for a volume described by info at path. Nothing appears at
- * path until rf_disk_writer_finish succeeds; meanwhile the data goes to a
- * temporary file beside it ("path.tmp.PID.N"). *out is owned by the caller
- * (rf_disk_writer_close). RF_EINVAL/RF_ERANGE/RF_EDTYPE/RF_EOVERFLOW for bad
- * settings or info, RF_EWRITE if the temporary cannot be created. errbuf (may
- * be NULL) receives one line. */
-RF_API rf_status rf_disk_writer_open(rf_disk_writer **out, const char *path,
-                                     const rf_volume_info *info,
-                                     const rf_disk_writer_settings *s, char *errbuf,
-                                     size_t errlen);
-
-/* Append the next nz z-planes (dims[0]*dims[1]*nz voxels of info's type,
- * x fastest, native byte order), borrowed during the call. Planes arrive in
- * order, any number per call. Every layer of cells whose planes are complete
- * is compressed (on the writer's threads) and written before returning.
- * RF_ERANGE if more planes than the volume has. A failure is sticky: the
- * writer then only accepts close. */
-RF_API rf_status rf_disk_writer_put(rf_disk_writer *w, const void *planes, int64_t nz,
-                                    char *errbuf, size_t errlen);
-
-/* After the last plane: write the index and header, fsync, rename into
- * place. RF_ETRUNC if planes are missing, RF_EWRITE on an I/O failure (the
- * temporary is then removed). */
-RF_API rf_status rf_disk_writer_finish(rf_disk_writer *w, char *errbuf, size_t errlen);
-
-/* Free the writer, removing the temporary if finish did not succeed. Sets
- * *w to NULL; accepts NULL. */
-RF_API void rf_disk_writer_close(rf_disk_writer **w);
-
-/* Conveniences over the writer. rf_disk_write_volume stores a resident
- * volume (borrowed). rf_disk_write_dataset generates one of rf-gen's data
- * sets slab by slab straight into the store, holding only a few layers of
- * planes: a 2048^3 store can be made in little memory. */
-RF_API rf_status rf_disk_write_volume(const char *path, const rf_volume *vol,
-                                      const rf_disk_writer_settings *s, char *errbuf,
-                                      size_t errlen);
-RF_API rf_status rf_disk_write_dataset(const char *path, rf_dataset d, const int64_t dims[3],
-                                       const rf_disk_writer_settings *s, char *errbuf,
-                                       size_t errlen);
-
-/* ------------------------------------------------------------------------
- * Reader.
- */
-typedef struct rf_disk rf_disk;
-
-typedef struct rf_disk_open_settings {
-  const rf_disk_io *io;  /* NULL = POSIX; borrowed, must outlive the store */
-  char reserved[32];
-} rf_disk_open_settings;
-
-RF_API void rf_disk_open_settings_default(rf_disk_open_settings *s);
-
-/* Open a store and check its header and index: magic (RF_EFORMAT), version
- * (RF_EVERSION), both checksums (RF_ECORRUPT), a file shorter than the
- * header promises (RF_ETRUNC), every frame inside the file and the frames
- * tiling the data region exactly (RF_ECORRUPT). Cell frames are checked when
- * read. s may be NULL. *out is owned by the caller (rf_disk_close). errbuf
- * (may be NULL) receives one line naming the file, the region and offset. */
-RF_API rf_status rf_disk_open(rf_disk **out, const char *path, const rf_disk_open_settings *s,
-                              char *errbuf, size_t errlen);
-RF_API void rf_disk_close(rf_disk **d);
-
-typedef struct rf_disk_info {
-  rf_volume_info volume;
-  int version;
-  int cell;
-  int ghost;
-  int level;
-  int64_t cells_total;
-  int ncells[3];
-  uint64_t file_bytes;
-  uint64_t compressed_bytes;  /* sum of frame sizes */
-  uint64_t raw_bytes;         /* sum of raw cell sizes (native type, ghosts included) */
-  uint64_t max_frame_bytes;
-  int64_t constant_cells;     /* cells whose values (ghosts included) are all equal */
-  int64_t zero_cells;         /* ... all zero */
-  double value_lo, value_hi;  /* over all cells */
-} rf_disk_info;
-
-RF_API void rf_disk_get_info(const rf_disk *d, rf_disk_info *out);
-/* The grid the store's cells are cut on (valid until close). */
-RF_API const rf_grid *rf_disk_grid(const rf_disk *d);
-RF_API const char *rf_disk_path(const rf_disk *d);
-/* A cell's value range, ghosts included, from the index (no I/O). */
-RF_API void rf_disk_cell_range(const rf_disk *d, int64_t cell, float *lo, float *hi);
-
-/* Read, check and decompress one cell into dst (grid->cell_values floats).
- * RF_ECORRUPT (checksum, size or value range mismatch), RF_ETRUNC, RF_EIO.
- * Allocates its own scratch: for tools and tests; the provider reuses
- * buffers. Thread-safe. */
-RF_API rf_status rf_disk_read_cell(rf_disk *d, int64_t cell, float *dst, char *errbuf,
-                                   size_t errlen);
-
-/* Check every frame (checksum, decompression, size, value range). hook (may
- * be NULL) is called for each bad cell with its status and one line; the
- * first bad cell's line also goes to errbuf. *bad (may be NULL) receives the
- * number of bad cells. Returns RF_OK only if every cell is sound. */
-typedef void (*rf_disk_verify_hook)(void *user, int64_t cell, rf_status s, const char *line);
-RF_API rf_status rf_disk_verify(rf_disk *d, rf_disk_verify_hook hook, void *user,
-                                int64_t *bad, char *errbuf, size_t errlen);
-
-/* Ask the kernel to drop the store's pages from the page cache
- * (posix_fadvise DONTNEED), for honest cold-read figures. */
-RF_API rf_status rf_disk_drop_cache(rf_disk *d);
-
-/* The first error a provider on this store hit, as one line ("" if none).
- * Provider methods return only a status; this says which cell and where. */
-RF_API void rf_disk_last_error(rf_disk *d, char *buf, size_t len);
+#include "rayfront/store.h"
 
 /* ------------------------------------------------------------------------
  * The provider: no home cells; each requested cell is read (pread) and
@@ -179,7 +17,7 @@ RF_API void rf_disk_last_error(rf_disk *d, char *buf, size_t len);
  * thread beyond the engine's slots (counters.extra_bytes).
  */
 typedef struct rf_disk_config {
-  rf_disk *store;        /* borrowed; shared by every worker's provider */
+  rf_store *store;        /* borrowed; shared by every worker's provider */
   int io_threads;        /* I/O threads of this instance (2); 1..64 */
   int drop_after_read;   /* posix_fadvise DONTNEED each frame after reading it */
   char reserved[32];

@@ -61,7 +61,7 @@ static rf_status gather_alloc(gather *g, rf_mpi *m, const rf_render_settings *s,
   g->rows = malloc(((size_t)s->height + 1) * sizeof *g->rows);
   if (!g->counts || !g->displs || !g->rows) return RF_ENOMEM;
   for (int r = 0, at = 0; r < m->size; r++) {
-    g->counts[r] = rf__stripe_rows(s, r, NULL) * nf;
+    g->counts[r] = rf_render_stripe_rows(s, r, NULL) * nf;
     g->displs[r] = at;
     at += g->counts[r];
   }
@@ -93,7 +93,7 @@ rf_status rf_mpi_gather_frames(rf_mpi *m, const rf_render_settings *s, rf_image 
   s2.workers = m->size;
   rf_status st = agree_serving(m, gather_alloc(&g, m, &s2, nf));
   if (st != RF_OK) goto done;
-  int n = rf__stripe_rows(&s2, m->rank, g.rows);
+  int n = rf_render_stripe_rows(&s2, m->rank, g.rows);
   copy_rows(&s2, img, g.rows, n, f0, nf, g.mine, 1);
   if (MPI_Igatherv(g.mine, g.counts[m->rank], g.rowt, g.all, g.counts, g.displs, g.rowt, 0,
                    m->comm, &req) != MPI_SUCCESS) {
@@ -102,7 +102,7 @@ rf_status rf_mpi_gather_frames(rf_mpi *m, const rf_render_settings *s, rf_image 
   }
   st = rf_mpi_wait_serving(m, &req);
   for (int r = 0; st == RF_OK && m->rank == 0 && r < m->size; r++) {
-    int k = rf__stripe_rows(&s2, r, g.rows);
+    int k = rf_render_stripe_rows(&s2, r, g.rows);
     float *from = g.all + (size_t)g.displs[r] * (size_t)s2.width * 4;
     copy_rows(&s2, img, g.rows, k, f0, nf, from, 0);
   }

@@ -7,7 +7,7 @@
 #include <ctype.h>
 #include <string.h>
 
-#include "disk/rf_disk.h"
+#include "rayfront/store.h"
 #include "mpi/mpi_internal.h"
 #include "rf_internal.h"
 
@@ -20,23 +20,23 @@ int rf__mpi_is_store(const char *path) {
   return 1;
 }
 
-static rf_status read_home(rf_mpi *m, rf_disk *d, char *errbuf, size_t errlen) {
+static rf_status read_home(rf_mpi *m, rf_store *d, char *errbuf, size_t errlen) {
   for (int64_t c = 0; c < m->grid.cells_total; c++) {
     if (m->local[c] < 0) continue;
     float *dst = m->store + (size_t)m->local[c] * m->grid.cell_values;
-    rf_status st = rf_disk_read_cell(d, c, dst, errbuf, errlen);
+    rf_status st = rf_store_read_cell(d, c, dst, errbuf, errlen);
     if (st != RF_OK) return st;
-    rf_disk_cell_range(d, c, &m->lo[c], &m->hi[c]);
+    rf_store_cell_range(d, c, &m->lo[c], &m->hi[c]);
   }
   return RF_OK;
 }
 
 rf_status rf__mpi_load_store(rf_mpi *m, const rf_mpi_settings *s, uint64_t dims[3],
                              char *errbuf, size_t errlen) {
-  rf_disk *d = NULL;
-  rf_status st = rf_disk_open(&d, s->volume, NULL, errbuf, errlen);
+  rf_store *d = NULL;
+  rf_status st = rf_store_open(&d, s->volume, NULL, errbuf, errlen);
   if (st != RF_OK) return st;
-  m->grid = *rf_disk_grid(d);
+  m->grid = *rf_store_grid(d);
   for (int i = 0; i < 3; i++) dims[i] = (uint64_t)m->grid.dims[i];
   if (s->cell_must_match && s->cell != m->grid.cell) {
     st = rf__errf(errbuf, errlen, RF_EINVAL,
@@ -51,6 +51,6 @@ rf_status rf__mpi_load_store(rf_mpi *m, const rf_mpi_settings *s, uint64_t dims[
   }
   st = read_home(m, d, errbuf, errlen);
 done:
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return st;
 }

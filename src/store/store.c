@@ -16,19 +16,19 @@
 #include <unistd.h>
 #include <zstd.h>
 
-#include "disk_internal.h"
+#include "store/store_internal.h"
 
-struct rf_disk {
-  rf_disk_io io;
+struct rf_store {
+  rf_store_io io;
   char *path;
   int fd;
-  rf__disk_header h;
+  rf__store_header h;
   rf_volume_info info;
   rf_grid grid;
-  rf__disk_entry *index;
+  rf__store_entry *index;
   uint64_t data_offset, file_size, max_frame;
   size_t rsize;
-  rf_disk_info summary;
+  rf_store_info summary;
   pthread_mutex_t lock;
   int lock_ok;
   char last_err[512];
@@ -39,9 +39,9 @@ typedef struct err_ctx {
   size_t len;
 } err_ctx;
 
-void rf_disk_open_settings_default(rf_disk_open_settings *s) { memset(s, 0, sizeof *s); }
+void rf_store_open_settings_default(rf_store_open_settings *s) { memset(s, 0, sizeof *s); }
 
-static rf_status open_file(rf_disk *d, err_ctx *e) {
+static rf_status open_file(rf_store *d, err_ctx *e) {
   struct stat st;
   d->fd = d->io.open(d->path, O_RDONLY | O_CLOEXEC, 0);
   if (d->fd < 0) {
@@ -58,9 +58,9 @@ static rf_status open_file(rf_disk *d, err_ctx *e) {
   return RF_OK;
 }
 
-static rf_status read_at(rf_disk *d, void *buf, size_t n, uint64_t off, const char *what,
+static rf_status read_at(rf_store *d, void *buf, size_t n, uint64_t off, const char *what,
                          err_ctx *e) {
-  ssize_t r = rf__disk_pread_full(&d->io, d->fd, buf, n, off, NULL);
+  ssize_t r = rf__store_pread_full(&d->io, d->fd, buf, n, off, NULL);
   if (r < 0)
     return rf__errf(e->buf, e->len, RF_EIO, "%s: cannot read %s at offset %llu: %s", d->path,
                     what, (unsigned long long)off, strerror(errno));
@@ -71,49 +71,49 @@ static rf_status read_at(rf_disk *d, void *buf, size_t n, uint64_t off, const ch
   return RF_OK;
 }
 
-static rf_status read_header(rf_disk *d, err_ctx *e) {
-  uint8_t b[RF__DISK_HEADER_SIZE] = {0};
+static rf_status read_header(rf_store *d, err_ctx *e) {
+  uint8_t b[RF__STORE_HEADER_SIZE] = {0};
   size_t n = d->file_size < sizeof b ? (size_t)d->file_size : sizeof b;
   rf_status s = read_at(d, b, n, 0, "the header", e);
   if (s != RF_OK) return s;
-  if (n < RF__DISK_MAGIC_LEN && memcmp(b, RF__DISK_MAGIC, n) == 0)
+  if (n < RF__STORE_MAGIC_LEN && memcmp(b, RF__STORE_MAGIC, n) == 0)
     return rf__errf(e->buf, e->len, RF_ETRUNC, "%s: truncated: %zu bytes, within the magic",
                     d->path, n);
-  if (n < RF__DISK_MAGIC_LEN || memcmp(b, RF__DISK_MAGIC, RF__DISK_MAGIC_LEN) != 0)
+  if (n < RF__STORE_MAGIC_LEN || memcmp(b, RF__STORE_MAGIC, RF__STORE_MAGIC_LEN) != 0)
     return rf__errf(e->buf, e->len, RF_EFORMAT,
                     "%s: not a RayFront brick store (bad magic at offset 0)", d->path);
-  rf__disk_header_decode(b, &d->h);
-  if (n >= 12 && d->h.version != RF_DISK_FORMAT_VERSION)
-    return rf__errf(e->buf, e->len, d->h.version > RF_DISK_FORMAT_VERSION ? RF_EVERSION : RF_EFORMAT,
+  rf__store_header_decode(b, &d->h);
+  if (n >= 12 && d->h.version != RF_STORE_FORMAT_VERSION)
+    return rf__errf(e->buf, e->len, d->h.version > RF_STORE_FORMAT_VERSION ? RF_EVERSION : RF_EFORMAT,
                     "%s: format version %u at offset 8; this build reads version %d", d->path,
-                    d->h.version, RF_DISK_FORMAT_VERSION);
+                    d->h.version, RF_STORE_FORMAT_VERSION);
   if (n < sizeof b)
     return rf__errf(e->buf, e->len, RF_ETRUNC, "%s: truncated: header has %zu of %d bytes",
-                    d->path, n, RF__DISK_HEADER_SIZE);
+                    d->path, n, RF__STORE_HEADER_SIZE);
   uint32_t stored = (uint32_t)b[124] | (uint32_t)b[125] << 8 | (uint32_t)b[126] << 16 |
                     (uint32_t)b[127] << 24;
-  uint32_t got = rf__disk_crc(b, RF__DISK_HEADER_CRC_AT);
+  uint32_t got = rf__store_crc(b, RF__STORE_HEADER_CRC_AT);
   if (stored != got)
     return rf__errf(e->buf, e->len, RF_ECORRUPT,
                     "%s: header (offset 0, %d bytes): checksum mismatch (stored %08x, computed "
-                    "%08x)", d->path, RF__DISK_HEADER_SIZE, stored, got);
+                    "%08x)", d->path, RF__STORE_HEADER_SIZE, stored, got);
   return RF_OK;
 }
 
-static rf_status bad_field(rf_disk *d, err_ctx *e, const char *field, unsigned long long v) {
+static rf_status bad_field(rf_store *d, err_ctx *e, const char *field, unsigned long long v) {
   return rf__errf(e->buf, e->len, RF_EFORMAT, "%s: header field %s has unsupported value %llu",
                   d->path, field, v);
 }
 
 /* The header's fields, now known to be as written: do they make sense? */
-static rf_status check_header(rf_disk *d, err_ctx *e) {
-  const rf__disk_header *h = &d->h;
+static rf_status check_header(rf_store *d, err_ctx *e) {
+  const rf__store_header *h = &d->h;
   rf_status s;
-  if (h->header_size != RF__DISK_HEADER_SIZE) return bad_field(d, e, "header_size", h->header_size);
-  if (h->compression != RF__DISK_ZSTD) return bad_field(d, e, "compression", h->compression);
+  if (h->header_size != RF__STORE_HEADER_SIZE) return bad_field(d, e, "header_size", h->header_size);
+  if (h->compression != RF__STORE_ZSTD) return bad_field(d, e, "compression", h->compression);
   if (h->ghost != RF_GHOST) return bad_field(d, e, "ghost", h->ghost);
   if (h->flags != 0) return bad_field(d, e, "flags", h->flags);
-  if (h->index_offset != RF__DISK_HEADER_SIZE) return bad_field(d, e, "index_offset", h->index_offset);
+  if (h->index_offset != RF__STORE_HEADER_SIZE) return bad_field(d, e, "index_offset", h->index_offset);
   if (h->cell < 2 || h->cell > 1024) return bad_field(d, e, "cell", h->cell);
   d->info.dtype = (rf_dtype)h->dtype;
   for (int a = 0; a < 3; a++) {
@@ -132,11 +132,11 @@ static rf_status check_header(rf_disk *d, err_ctx *e) {
     return bad_field(d, e, "cells_total", h->cells_total);
   if (rf__mul_size(d->grid.cell_values, rf_dtype_size(d->info.dtype), &d->rsize))
     return rf__errf(e->buf, e->len, RF_EOVERFLOW, "%s: cell size overflows", d->path);
-  d->data_offset = RF__DISK_HEADER_SIZE + rf__disk_index_bytes(h->cells_total);
+  d->data_offset = RF__STORE_HEADER_SIZE + rf__store_index_bytes(h->cells_total);
   return RF_OK;
 }
 
-static rf_status check_size(rf_disk *d, err_ctx *e) {
+static rf_status check_size(rf_store *d, err_ctx *e) {
   unsigned long long want = d->h.file_size, have = d->file_size;
   if (want < d->data_offset)
     return rf__errf(e->buf, e->len, RF_EFORMAT,
@@ -154,9 +154,9 @@ static rf_status check_size(rf_disk *d, err_ctx *e) {
 }
 
 /* Entry c, known to be as written: does it fit the tiling? */
-static rf_status check_entry(rf_disk *d, int64_t c, uint64_t expect_off, err_ctx *e) {
-  const rf__disk_entry *x = &d->index[c];
-  unsigned long long at = RF__DISK_HEADER_SIZE + (unsigned long long)c * RF__DISK_ENTRY_SIZE;
+static rf_status check_entry(rf_store *d, int64_t c, uint64_t expect_off, err_ctx *e) {
+  const rf__store_entry *x = &d->index[c];
+  unsigned long long at = RF__STORE_HEADER_SIZE + (unsigned long long)c * RF__STORE_ENTRY_SIZE;
   const char *what = NULL;
   if (x->rsize != d->rsize) what = "raw size is not one cell";
   else if (x->flags != 0) what = "unknown flags";
@@ -168,12 +168,12 @@ static rf_status check_entry(rf_disk *d, int64_t c, uint64_t expect_off, err_ctx
                   d->path, (long long)c, at, what);
 }
 
-static void summarise(rf_disk *d) {
-  rf_disk_info *s = &d->summary;
+static void summarise(rf_store *d) {
+  rf_store_info *s = &d->summary;
   s->value_lo = INFINITY;
   s->value_hi = -INFINITY;
   for (int64_t c = 0; c < d->grid.cells_total; c++) {
-    const rf__disk_entry *x = &d->index[c];
+    const rf__store_entry *x = &d->index[c];
     s->compressed_bytes += x->csize;
     s->raw_bytes += x->rsize;
     if (x->csize > s->max_frame_bytes) s->max_frame_bytes = x->csize;
@@ -185,8 +185,8 @@ static void summarise(rf_disk *d) {
   d->max_frame = s->max_frame_bytes;
 }
 
-static rf_status read_index(rf_disk *d, err_ctx *e) {
-  uint64_t n = d->h.cells_total, bytes = rf__disk_index_bytes(n), off = d->data_offset;
+static rf_status read_index(rf_store *d, err_ctx *e) {
+  uint64_t n = d->h.cells_total, bytes = rf__store_index_bytes(n), off = d->data_offset;
   uint8_t *b = rf__malloc((size_t)bytes);
   rf_status s = RF_OK;
   d->index = rf__calloc((size_t)n, sizeof *d->index);
@@ -194,18 +194,18 @@ static rf_status read_index(rf_disk *d, err_ctx *e) {
     s = rf__errf(e->buf, e->len, RF_ENOMEM, "%s: no memory for the index", d->path);
     goto done;
   }
-  if ((s = read_at(d, b, (size_t)bytes, RF__DISK_HEADER_SIZE, "the index", e)) != RF_OK) goto done;
+  if ((s = read_at(d, b, (size_t)bytes, RF__STORE_HEADER_SIZE, "the index", e)) != RF_OK) goto done;
   const uint8_t *t = b + bytes - 4;
   uint32_t stored = (uint32_t)t[0] | (uint32_t)t[1] << 8 | (uint32_t)t[2] << 16 |
-                    (uint32_t)t[3] << 24, got = rf__disk_crc(b, (size_t)bytes - 4);
+                    (uint32_t)t[3] << 24, got = rf__store_crc(b, (size_t)bytes - 4);
   if (stored != got) {
     s = rf__errf(e->buf, e->len, RF_ECORRUPT,
                  "%s: index (offset %d, %llu bytes): checksum mismatch (stored %08x, computed "
-                 "%08x)", d->path, RF__DISK_HEADER_SIZE, (unsigned long long)bytes, stored, got);
+                 "%08x)", d->path, RF__STORE_HEADER_SIZE, (unsigned long long)bytes, stored, got);
     goto done;
   }
   for (uint64_t c = 0; c < n && s == RF_OK; c++) {
-    rf__disk_entry_decode(b + c * RF__DISK_ENTRY_SIZE, &d->index[c]);
+    rf__store_entry_decode(b + c * RF__STORE_ENTRY_SIZE, &d->index[c]);
     s = check_entry(d, (int64_t)c, off, e);
     off += d->index[c].csize;
   }
@@ -218,8 +218,8 @@ done:
   return s;
 }
 
-static void fill_info(rf_disk *d) {
-  rf_disk_info *s = &d->summary;
+static void fill_info(rf_store *d) {
+  rf_store_info *s = &d->summary;
   s->volume = d->info;
   s->version = (int)d->h.version;
   s->cell = d->grid.cell;
@@ -230,10 +230,10 @@ static void fill_info(rf_disk *d) {
   s->file_bytes = d->file_size;
 }
 
-rf_status rf_disk_open(rf_disk **out, const char *path, const rf_disk_open_settings *set,
+rf_status rf_store_open(rf_store **out, const char *path, const rf_store_open_settings *set,
                        char *errbuf, size_t errlen) {
   err_ctx e = {errbuf, errlen};
-  rf_disk *d;
+  rf_store *d;
   rf_status s;
   if (!out || !path) return rf__errf(errbuf, errlen, RF_EINVAL, "no store path");
   *out = NULL;
@@ -242,7 +242,7 @@ rf_status rf_disk_open(rf_disk **out, const char *path, const rf_disk_open_setti
     return rf__errf(errbuf, errlen, RF_ENOMEM, "out of memory");
   }
   d->fd = -1;
-  rf__disk_io_resolve(set ? set->io : NULL, &d->io);
+  rf__store_io_resolve(set ? set->io : NULL, &d->io);
   d->lock_ok = pthread_mutex_init(&d->lock, NULL) == 0;
   if (!d->lock_ok) { s = rf__errf(errbuf, errlen, RF_ETHREAD, "mutex"); goto fail; }
   if ((s = open_file(d, &e)) != RF_OK || (s = read_header(d, &e)) != RF_OK ||
@@ -254,12 +254,12 @@ rf_status rf_disk_open(rf_disk **out, const char *path, const rf_disk_open_setti
   *out = d;
   return RF_OK;
 fail:
-  rf_disk_close(&d);
+  rf_store_close(&d);
   return s;
 }
 
-void rf_disk_close(rf_disk **dp) {
-  rf_disk *d = dp ? *dp : NULL;
+void rf_store_close(rf_store **dp) {
+  rf_store *d = dp ? *dp : NULL;
   if (!d) return;
   if (d->fd >= 0) d->io.close(d->fd);
   if (d->lock_ok) pthread_mutex_destroy(&d->lock);
@@ -269,35 +269,35 @@ void rf_disk_close(rf_disk **dp) {
   *dp = NULL;
 }
 
-void rf_disk_get_info(const rf_disk *d, rf_disk_info *out) { *out = d->summary; }
-const rf_grid *rf_disk_grid(const rf_disk *d) { return &d->grid; }
-const char *rf_disk_path(const rf_disk *d) { return d->path; }
-int rf__disk_fd(const rf_disk *d) { return d->fd; }
-const rf_disk_io *rf__disk_io(const rf_disk *d) { return &d->io; }
-rf_dtype rf__disk_dtype(const rf_disk *d) { return d->info.dtype; }
-size_t rf__disk_raw_bytes(const rf_disk *d) { return d->rsize; }
+void rf_store_get_info(const rf_store *d, rf_store_info *out) { *out = d->summary; }
+const rf_grid *rf_store_grid(const rf_store *d) { return &d->grid; }
+const char *rf_store_path(const rf_store *d) { return d->path; }
+int rf__store_fd(const rf_store *d) { return d->fd; }
+const rf_store_io *rf__store_io(const rf_store *d) { return &d->io; }
+rf_dtype rf__store_dtype(const rf_store *d) { return d->info.dtype; }
+size_t rf__store_raw_bytes(const rf_store *d) { return d->rsize; }
 
-const rf__disk_entry *rf__disk_entry_at(const rf_disk *d, int64_t cell) {
+const rf__store_entry *rf__store_entry_at(const rf_store *d, int64_t cell) {
   return &d->index[cell];
 }
 
-void rf_disk_cell_range(const rf_disk *d, int64_t cell, float *lo, float *hi) {
+void rf_store_cell_range(const rf_store *d, int64_t cell, float *lo, float *hi) {
   *lo = d->index[cell].lo;
   *hi = d->index[cell].hi;
 }
 
-rf_status rf_disk_drop_cache(rf_disk *d) {
+rf_status rf_store_drop_cache(rf_store *d) {
   if (!d) return RF_EINVAL;
   return d->io.fadvise(d->fd, 0, 0, POSIX_FADV_DONTNEED) == 0 ? RF_OK : RF_EIO;
 }
 
-void rf__disk_note_error(rf_disk *d, const char *line) {
+void rf__store_note_error(rf_store *d, const char *line) {
   pthread_mutex_lock(&d->lock);
   if (!d->last_err[0]) snprintf(d->last_err, sizeof d->last_err, "%s", line);
   pthread_mutex_unlock(&d->lock);
 }
 
-void rf_disk_last_error(rf_disk *d, char *buf, size_t len) {
+void rf_store_last_error(rf_store *d, char *buf, size_t len) {
   if (!buf || !len) return;
   pthread_mutex_lock(&d->lock);
   snprintf(buf, len, "%s", d->last_err);

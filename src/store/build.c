@@ -6,18 +6,18 @@
 #include <stdlib.h>
 #include <unistd.h>
 
-#include "disk_internal.h"
+#include "store/store_internal.h"
 
-rf_status rf_disk_write_volume(const char *path, const rf_volume *vol,
-                               const rf_disk_writer_settings *s, char *errbuf, size_t errlen) {
-  rf_disk_writer *w = NULL;
+rf_status rf_store_write_volume(const char *path, const rf_volume *vol,
+                               const rf_store_writer_settings *s, char *errbuf, size_t errlen) {
+  rf_store_writer *w = NULL;
   rf_status st;
   if (!vol) return rf__errf(errbuf, errlen, RF_EINVAL, "no volume");
   const rf_volume_info *info = rf_volume_get_info(vol);
-  if ((st = rf_disk_writer_open(&w, path, info, s, errbuf, errlen)) != RF_OK) return st;
-  if ((st = rf_disk_writer_put(w, rf_volume_cdata(vol), info->dims[2], errbuf, errlen)) == RF_OK)
-    st = rf_disk_writer_finish(w, errbuf, errlen);
-  rf_disk_writer_close(&w);
+  if ((st = rf_store_writer_open(&w, path, info, s, errbuf, errlen)) != RF_OK) return st;
+  if ((st = rf_store_writer_put(w, rf_volume_cdata(vol), info->dims[2], errbuf, errlen)) == RF_OK)
+    st = rf_store_writer_finish(w, errbuf, errlen);
+  rf_store_writer_close(&w);
   return st;
 }
 
@@ -62,7 +62,7 @@ static rf_status gen_chunk(rf_dataset d, const int64_t dims[3], int64_t z0, int6
   return st;
 }
 
-static rf_status stream_dataset(rf_disk_writer *w, rf_dataset d, const int64_t dims[3],
+static rf_status stream_dataset(rf_store_writer *w, rf_dataset d, const int64_t dims[3],
                                 uint8_t *slab, size_t plane, int threads, char *errbuf,
                                 size_t errlen) {
   rf_status st = RF_OK;
@@ -73,26 +73,26 @@ static rf_status stream_dataset(rf_disk_writer *w, rf_dataset d, const int64_t d
     if (st != RF_OK)
       return rf__errf(errbuf, errlen, st, "generating %s planes %lld..%lld: %s",
                       rf_dataset_name(d), (long long)z, (long long)(z + nz), rf_strerror(st));
-    st = rf_disk_writer_put(w, slab, nz, errbuf, errlen);
+    st = rf_store_writer_put(w, slab, nz, errbuf, errlen);
   }
   return st;
 }
 
-static int gen_threads(const rf_disk_writer_settings *s) {
+static int gen_threads(const rf_store_writer_settings *s) {
   long n = s && s->threads > 0 ? s->threads : sysconf(_SC_NPROCESSORS_ONLN);
   return n < 1 ? 1 : n > 64 ? 64 : (int)n;
 }
 
-rf_status rf_disk_write_dataset(const char *path, rf_dataset d, const int64_t dims[3],
-                                const rf_disk_writer_settings *s, char *errbuf, size_t errlen) {
+rf_status rf_store_write_dataset(const char *path, rf_dataset d, const int64_t dims[3],
+                                const rf_store_writer_settings *s, char *errbuf, size_t errlen) {
   rf_volume_info info = {.dtype = RF_DTYPE_UINT8, .spacing = {1, 1, 1}};
-  rf_disk_writer *w = NULL;
+  rf_store_writer *w = NULL;
   uint8_t *slab = NULL;
   size_t xy, bytes;
   rf_status st;
   if (!dims) return rf__errf(errbuf, errlen, RF_EINVAL, "no dims");
   for (int a = 0; a < 3; a++) info.dims[a] = dims[a];
-  if ((st = rf_disk_writer_open(&w, path, &info, s, errbuf, errlen)) != RF_OK) return st;
+  if ((st = rf_store_writer_open(&w, path, &info, s, errbuf, errlen)) != RF_OK) return st;
   int threads = gen_threads(s);
   if (rf__mul_size((size_t)dims[0], (size_t)dims[1], &xy) ||
       rf__mul_size(xy, (size_t)threads * GEN_PLANES, &bytes) || !(slab = rf__malloc(bytes))) {
@@ -100,9 +100,9 @@ rf_status rf_disk_write_dataset(const char *path, rf_dataset d, const int64_t di
     goto done;
   }
   if ((st = stream_dataset(w, d, dims, slab, xy, threads, errbuf, errlen)) == RF_OK)
-    st = rf_disk_writer_finish(w, errbuf, errlen);
+    st = rf_store_writer_finish(w, errbuf, errlen);
 done:
   free(slab);
-  rf_disk_writer_close(&w);
+  rf_store_writer_close(&w);
   return st;
 }

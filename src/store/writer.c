@@ -14,7 +14,7 @@
 #include <unistd.h>
 #include <zstd.h>
 
-#include "disk_internal.h"
+#include "store/store_internal.h"
 
 typedef struct wctx {
   float *f;       /* one cell of floats */
@@ -23,8 +23,8 @@ typedef struct wctx {
   ZSTD_CCtx *cctx;
 } wctx;
 
-struct rf_disk_writer {
-  rf_disk_io io;
+struct rf_store_writer {
+  rf_store_io io;
   char *path, *tmp;
   int fd;
   rf_volume_info info;
@@ -34,7 +34,7 @@ struct rf_disk_writer {
   uint8_t *buf;                 /* planes [buf_z0, buf_z0 + buf_nz) */
   int64_t buf_z0, buf_nz, cap_planes, z_in;
   int next_layer;
-  rf__disk_entry *index;
+  rf__store_entry *index;
   uint64_t data_offset, data_end;
   wctx *ctx;
   uint8_t **frames;             /* one layer's compressed frames */
@@ -46,20 +46,20 @@ struct rf_disk_writer {
 
 /* One layer's compression job, shared by its threads. */
 typedef struct layer_job {
-  rf_disk_writer *w;
+  rf_store_writer *w;
   int64_t first;
   atomic_llong next;
   atomic_int status;
 } layer_job;
 
-void rf_disk_writer_settings_default(rf_disk_writer_settings *s) {
+void rf_store_writer_settings_default(rf_store_writer_settings *s) {
   memset(s, 0, sizeof *s);
   s->cell = 16;
   s->level = 3;
   s->threads = 0;
 }
 
-static rf_status fail(rf_disk_writer *w, rf_status s, char *errbuf, size_t errlen) {
+static rf_status fail(rf_store_writer *w, rf_status s, char *errbuf, size_t errlen) {
   if (w->failed == RF_OK) w->failed = s;
   if (errbuf && errlen) snprintf(errbuf, errlen, "%s", w->err);
   return s;
@@ -71,7 +71,7 @@ static int default_threads(int t) {
   return n < 1 ? 1 : (n > 256 ? 256 : (int)n);
 }
 
-static rf_status check_settings(const rf_disk_writer_settings *s, char *errbuf, size_t errlen) {
+static rf_status check_settings(const rf_store_writer_settings *s, char *errbuf, size_t errlen) {
   if (s->cell < 2 || s->cell > 1024)
     return rf__errf(errbuf, errlen, RF_ERANGE, "cell edge %d is outside 2..1024", s->cell);
   if (s->level < ZSTD_minCLevel() || s->level > ZSTD_maxCLevel())
@@ -82,7 +82,7 @@ static rf_status check_settings(const rf_disk_writer_settings *s, char *errbuf, 
   return RF_OK;
 }
 
-static rf_status open_tmp(rf_disk_writer *w) {
+static rf_status open_tmp(rf_store_writer *w) {
   size_t len = strlen(w->path) + 48;
   w->tmp = rf__malloc(len);
   if (!w->tmp) return RF_ENOMEM;
@@ -98,7 +98,7 @@ static rf_status open_tmp(rf_disk_writer *w) {
   return RF_EWRITE;
 }
 
-static rf_status alloc_ctx(rf_disk_writer *w) {
+static rf_status alloc_ctx(rf_store_writer *w) {
   w->ctx = rf__calloc((size_t)w->threads, sizeof *w->ctx);
   w->frames = rf__calloc((size_t)w->layer_cells, sizeof *w->frames);
   w->index = rf__calloc((size_t)w->grid.cells_total, sizeof *w->index);
@@ -115,7 +115,7 @@ static rf_status alloc_ctx(rf_disk_writer *w) {
 }
 
 /* Sizes and buffers, once the grid is known. */
-static rf_status setup(rf_disk_writer *w) {
+static rf_status setup(rf_store_writer *w) {
   size_t xy, fb;
   w->vsize = rf_dtype_size(w->info.dtype);
   w->layer_cells = (int64_t)w->grid.ncells[0] * w->grid.ncells[1];
@@ -131,21 +131,21 @@ static rf_status setup(rf_disk_writer *w) {
   w->buf = rf__malloc(fb);
   if (!w->buf) return RF_ENOMEM;
   if (w->threads > w->layer_cells) w->threads = (int)w->layer_cells;
-  w->data_offset = RF__DISK_HEADER_SIZE + rf__disk_index_bytes((uint64_t)w->grid.cells_total);
+  w->data_offset = RF__STORE_HEADER_SIZE + rf__store_index_bytes((uint64_t)w->grid.cells_total);
   w->data_end = w->data_offset;
   return alloc_ctx(w);
 }
 
-rf_status rf_disk_writer_open(rf_disk_writer **out, const char *path,
-                              const rf_volume_info *info, const rf_disk_writer_settings *s,
+rf_status rf_store_writer_open(rf_store_writer **out, const char *path,
+                              const rf_volume_info *info, const rf_store_writer_settings *s,
                               char *errbuf, size_t errlen) {
-  rf_disk_writer_settings def;
-  rf_disk_writer *w = NULL;
+  rf_store_writer_settings def;
+  rf_store_writer *w = NULL;
   rf_status st;
   if (!out) return rf__errf(errbuf, errlen, RF_EINVAL, "no output pointer");
   *out = NULL;
   if (!path || !info) return rf__errf(errbuf, errlen, RF_EINVAL, "no path or volume info");
-  if (!s) rf_disk_writer_settings_default(&def), s = &def;
+  if (!s) rf_store_writer_settings_default(&def), s = &def;
   if ((st = check_settings(s, errbuf, errlen)) != RF_OK) return st;
   if ((st = rf_volume_info_check(info)) != RF_OK)
     return rf__errf(errbuf, errlen, st, "%s: bad volume description: %s", path, rf_strerror(st));
@@ -155,7 +155,7 @@ rf_status rf_disk_writer_open(rf_disk_writer **out, const char *path,
   w->info = *info;
   w->level = s->level;
   w->threads = default_threads(s->threads);
-  rf__disk_io_resolve(s->io, &w->io);
+  rf__store_io_resolve(s->io, &w->io);
   if (!(w->path = strdup(path))) { st = RF_ENOMEM; goto fail; }
   if ((st = rf_grid_init(&w->grid, info, s->cell)) != RF_OK) {
     snprintf(w->err, sizeof w->err, "%s: cannot cut into cells of %d: %s", path, s->cell,
@@ -171,31 +171,31 @@ rf_status rf_disk_writer_open(rf_disk_writer **out, const char *path,
   return RF_OK;
 fail:
   if (errbuf && errlen) snprintf(errbuf, errlen, "%s", w->err[0] ? w->err : rf_strerror(st));
-  rf_disk_writer_close(&w);
+  rf_store_writer_close(&w);
   return st;
 }
 
-static rf_status compress_cell(rf_disk_writer *w, wctx *c, int64_t cell, uint8_t **frame) {
-  rf__disk_entry *e = &w->index[cell];
+static rf_status compress_cell(rf_store_writer *w, wctx *c, int64_t cell, uint8_t **frame) {
+  rf__store_entry *e = &w->index[cell];
   size_t n = w->grid.cell_values, z;
   rf_status st = rf_cell_extract(&w->grid, w->info.dtype, w->buf, w->buf_z0, w->buf_nz, cell,
                                  c->f);
   if (st != RF_OK) return st;
   rf_values_minmax(c->f, n, &e->lo, &e->hi);
-  rf__disk_to_native(w->info.dtype, c->f, n, c->raw);
+  rf__store_to_native(w->info.dtype, c->f, n, c->raw);
   z = ZSTD_compressCCtx(c->cctx, c->out, w->bound, c->raw, w->rsize, w->level);
   if (ZSTD_isError(z)) return RF_ECOMPRESS;
   if (!(*frame = rf__malloc(z))) return RF_ENOMEM;
   memcpy(*frame, c->out, z);
   e->csize = z;
   e->rsize = w->rsize;
-  e->crc = rf__disk_crc(*frame, z);
+  e->crc = rf__store_crc(*frame, z);
   e->flags = 0;
   return RF_OK;
 }
 
 static void run_layer(layer_job *j, wctx *c) {
-  rf_disk_writer *w = j->w;
+  rf_store_writer *w = j->w;
   for (;;) {
     long long i = atomic_fetch_add(&j->next, 1);
     if (i >= w->layer_cells || atomic_load(&j->status) != RF_OK) return;
@@ -219,7 +219,7 @@ static void *layer_thread(void *p) {
 }
 
 /* Compress the layer's cells on w->threads threads (the caller is one). */
-static rf_status compress_layer(rf_disk_writer *w, int64_t first) {
+static rf_status compress_layer(rf_store_writer *w, int64_t first) {
   layer_job job = {.w = w, .first = first};
   pthread_t tid[256];
   thread_arg args[256];
@@ -236,11 +236,11 @@ static rf_status compress_layer(rf_disk_writer *w, int64_t first) {
   return (rf_status)atomic_load(&job.status);
 }
 
-static rf_status write_layer(rf_disk_writer *w, int64_t first) {
+static rf_status write_layer(rf_store_writer *w, int64_t first) {
   for (int64_t i = 0; i < w->layer_cells; i++) {
-    rf__disk_entry *e = &w->index[first + i];
+    rf__store_entry *e = &w->index[first + i];
     e->offset = w->data_end;
-    if (rf__disk_pwrite_full(&w->io, w->fd, w->frames[i], e->csize, e->offset) != 0) {
+    if (rf__store_pwrite_full(&w->io, w->fd, w->frames[i], e->csize, e->offset) != 0) {
       snprintf(w->err, sizeof w->err, "%s: cannot write %s at offset %llu: %s", w->path, w->tmp,
                (unsigned long long)e->offset, strerror(errno));
       return RF_EWRITE;
@@ -252,7 +252,7 @@ static rf_status write_layer(rf_disk_writer *w, int64_t first) {
   return RF_OK;
 }
 
-static void free_frames(rf_disk_writer *w) {
+static void free_frames(rf_store_writer *w) {
   for (int64_t i = 0; w->frames && i < w->layer_cells; i++) {
     free(w->frames[i]);
     w->frames[i] = NULL;
@@ -260,7 +260,7 @@ static void free_frames(rf_disk_writer *w) {
 }
 
 /* Emit layer cz, then drop the planes no later layer needs. */
-static rf_status emit_layer(rf_disk_writer *w, int cz) {
+static rf_status emit_layer(rf_store_writer *w, int cz) {
   int64_t first = (int64_t)cz * w->layer_cells, zlo, zhi, keep;
   rf_status st = compress_layer(w, first);
   if (st != RF_OK) {
@@ -285,14 +285,14 @@ static rf_status emit_layer(rf_disk_writer *w, int cz) {
   return RF_OK;
 }
 
-static int layer_ready(const rf_disk_writer *w) {
+static int layer_ready(const rf_store_writer *w) {
   int64_t zlo, zhi;
   if (w->next_layer >= w->grid.ncells[2]) return 0;
   rf_cell_z_range(&w->grid, (int64_t)w->next_layer * w->layer_cells, &zlo, &zhi);
   return w->buf_z0 + w->buf_nz >= zhi;
 }
 
-rf_status rf_disk_writer_put(rf_disk_writer *w, const void *planes, int64_t nz, char *errbuf,
+rf_status rf_store_writer_put(rf_store_writer *w, const void *planes, int64_t nz, char *errbuf,
                              size_t errlen) {
   const uint8_t *p = planes;
   if (!w || (!planes && nz > 0) || nz < 0)
@@ -319,30 +319,30 @@ rf_status rf_disk_writer_put(rf_disk_writer *w, const void *planes, int64_t nz, 
   return RF_OK;
 }
 
-static rf_status write_index(rf_disk_writer *w) {
+static rf_status write_index(rf_store_writer *w) {
   uint64_t n = (uint64_t)w->grid.cells_total;
-  size_t bytes = (size_t)rf__disk_index_bytes(n);
+  size_t bytes = (size_t)rf__store_index_bytes(n);
   uint8_t *b = rf__malloc(bytes);
   int bad;
   if (!b) return RF_ENOMEM;
   for (uint64_t c = 0; c < n; c++)
-    rf__disk_entry_encode(&w->index[c], b + c * RF__DISK_ENTRY_SIZE);
-  uint32_t crc = rf__disk_crc(b, bytes - 4);
+    rf__store_entry_encode(&w->index[c], b + c * RF__STORE_ENTRY_SIZE);
+  uint32_t crc = rf__store_crc(b, bytes - 4);
   for (int i = 0; i < 4; i++) b[bytes - 4 + (size_t)i] = (uint8_t)(crc >> (8 * i));
-  bad = rf__disk_pwrite_full(&w->io, w->fd, b, bytes, RF__DISK_HEADER_SIZE);
+  bad = rf__store_pwrite_full(&w->io, w->fd, b, bytes, RF__STORE_HEADER_SIZE);
   free(b);
   return bad ? RF_EWRITE : RF_OK;
 }
 
-static rf_status write_header(rf_disk_writer *w) {
-  rf__disk_header h = {0};
-  uint8_t b[RF__DISK_HEADER_SIZE];
-  h.version = RF_DISK_FORMAT_VERSION;
-  h.header_size = RF__DISK_HEADER_SIZE;
+static rf_status write_header(rf_store_writer *w) {
+  rf__store_header h = {0};
+  uint8_t b[RF__STORE_HEADER_SIZE];
+  h.version = RF_STORE_FORMAT_VERSION;
+  h.header_size = RF__STORE_HEADER_SIZE;
   h.dtype = (uint32_t)w->info.dtype;
   h.cell = (uint32_t)w->grid.cell;
   h.ghost = (uint32_t)w->grid.ghost;
-  h.compression = RF__DISK_ZSTD;
+  h.compression = RF__STORE_ZSTD;
   h.level = w->level;
   for (int a = 0; a < 3; a++) {
     h.ncells[a] = (uint32_t)w->grid.ncells[a];
@@ -350,14 +350,14 @@ static rf_status write_header(rf_disk_writer *w) {
     h.spacing[a] = w->info.spacing[a];
   }
   h.cells_total = (uint64_t)w->grid.cells_total;
-  h.index_offset = RF__DISK_HEADER_SIZE;
+  h.index_offset = RF__STORE_HEADER_SIZE;
   h.file_size = w->data_end;
-  rf__disk_header_encode(&h, b);
-  return rf__disk_pwrite_full(&w->io, w->fd, b, sizeof b, 0) ? RF_EWRITE : RF_OK;
+  rf__store_header_encode(&h, b);
+  return rf__store_pwrite_full(&w->io, w->fd, b, sizeof b, 0) ? RF_EWRITE : RF_OK;
 }
 
 /* Make the rename itself durable; a failure here loses nothing. */
-static void sync_dir(rf_disk_writer *w) {
+static void sync_dir(rf_store_writer *w) {
   char *dir = strdup(w->path), *slash;
   if (!dir) return;
   slash = strrchr(dir, '/');
@@ -370,14 +370,14 @@ static void sync_dir(rf_disk_writer *w) {
   free(dir);
 }
 
-static rf_status flush_fail(rf_disk_writer *w) {
+static rf_status flush_fail(rf_store_writer *w) {
   snprintf(w->err, sizeof w->err, "%s: cannot flush %s: %s", w->path, w->tmp, strerror(errno));
   return RF_EWRITE;
 }
 
 /* Frames and index reach the disk before the header that makes the file a
  * store, and the whole file before the rename that makes it the target. */
-static rf_status commit(rf_disk_writer *w) {
+static rf_status commit(rf_store_writer *w) {
   rf_status st = write_index(w);
   if (st == RF_OK && w->io.fsync(w->fd) != 0) return flush_fail(w);
   if (st == RF_OK) st = write_header(w);
@@ -404,7 +404,7 @@ static rf_status commit(rf_disk_writer *w) {
   return RF_OK;
 }
 
-rf_status rf_disk_writer_finish(rf_disk_writer *w, char *errbuf, size_t errlen) {
+rf_status rf_store_writer_finish(rf_store_writer *w, char *errbuf, size_t errlen) {
   rf_status st;
   if (!w) return rf__errf(errbuf, errlen, RF_EINVAL, "no writer");
   if (w->failed != RF_OK) return fail(w, w->failed, errbuf, errlen);
@@ -419,8 +419,8 @@ rf_status rf_disk_writer_finish(rf_disk_writer *w, char *errbuf, size_t errlen) 
   return RF_OK;
 }
 
-void rf_disk_writer_close(rf_disk_writer **wp) {
-  rf_disk_writer *w = wp ? *wp : NULL;
+void rf_store_writer_close(rf_store_writer **wp) {
+  rf_store_writer *w = wp ? *wp : NULL;
   if (!w) return;
   if (w->fd >= 0) w->io.close(w->fd);
   if (w->tmp && !w->finished) w->io.unlink(w->tmp);

@@ -1,5 +1,5 @@
 /* The disk back-end's system-call seam: every open, pread, pwrite, fsync,
- * rename, unlink and fadvise of the store goes through an rf_disk_io table
+ * rename, unlink and fadvise of the store goes through an rf_store_io table
  * that a caller (a test) may fill with its own functions, SQLite-style but
  * per object rather than global. Missing members fall back to POSIX. Also
  * the full-length read and write loops (EINTR, short transfers).
@@ -9,7 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "disk_internal.h"
+#include "store/store_internal.h"
 
 static int sys_open(const char *path, int flags, mode_t mode) { return open(path, flags, mode); }
 
@@ -17,8 +17,8 @@ static int sys_fadvise(int fd, off_t off, off_t len, int advice) {
   return posix_fadvise(fd, off, len, advice);
 }
 
-void rf__disk_io_resolve(const rf_disk_io *in, rf_disk_io *out) {
-  rf_disk_io def = {0};
+void rf__store_io_resolve(const rf_store_io *in, rf_store_io *out) {
+  rf_store_io def = {0};
   def.open = sys_open;
   def.close = close;
   def.pread = pread;
@@ -41,7 +41,7 @@ void rf__disk_io_resolve(const rf_disk_io *in, rf_disk_io *out) {
   if (in->fadvise) out->fadvise = in->fadvise;
 }
 
-ssize_t rf__disk_pread_full(const rf_disk_io *io, int fd, void *buf, size_t n, uint64_t off,
+ssize_t rf__store_pread_full(const rf_store_io *io, int fd, void *buf, size_t n, uint64_t off,
                             uint64_t *calls) {
   uint8_t *p = buf;
   size_t done = 0;
@@ -56,7 +56,7 @@ ssize_t rf__disk_pread_full(const rf_disk_io *io, int fd, void *buf, size_t n, u
   return (ssize_t)done;
 }
 
-int rf__disk_pwrite_full(const rf_disk_io *io, int fd, const void *buf, size_t n,
+int rf__store_pwrite_full(const rf_store_io *io, int fd, const void *buf, size_t n,
                          uint64_t off) {
   const uint8_t *p = buf;
   size_t done = 0;

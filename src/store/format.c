@@ -8,7 +8,7 @@
 #include <string.h>
 #include <zlib.h>
 
-#include "disk_internal.h"
+#include "store/store_internal.h"
 
 static void put32(uint8_t *p, uint32_t v) {
   for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
@@ -54,9 +54,9 @@ static float float_of_bits(uint32_t u) {
   return f;
 }
 
-int rf__disk_same_float(float a, float b) { return bits_of_float(a) == bits_of_float(b); }
+int rf__store_same_float(float a, float b) { return bits_of_float(a) == bits_of_float(b); }
 
-uint32_t rf__disk_crc(const void *p, size_t n) {
+uint32_t rf__store_crc(const void *p, size_t n) {
   const uint8_t *b = p;
   uLong crc = crc32(0L, Z_NULL, 0);
   while (n > 0) { /* zlib takes uInt lengths */
@@ -68,9 +68,9 @@ uint32_t rf__disk_crc(const void *p, size_t n) {
   return (uint32_t)crc;
 }
 
-void rf__disk_header_encode(const rf__disk_header *h, uint8_t out[RF__DISK_HEADER_SIZE]) {
-  memset(out, 0, RF__DISK_HEADER_SIZE);
-  memcpy(out, RF__DISK_MAGIC, RF__DISK_MAGIC_LEN);
+void rf__store_header_encode(const rf__store_header *h, uint8_t out[RF__STORE_HEADER_SIZE]) {
+  memset(out, 0, RF__STORE_HEADER_SIZE);
+  memcpy(out, RF__STORE_MAGIC, RF__STORE_MAGIC_LEN);
   put32(out + 8, h->version);
   put32(out + 12, h->header_size);
   put32(out + 16, h->dtype);
@@ -87,10 +87,10 @@ void rf__disk_header_encode(const rf__disk_header *h, uint8_t out[RF__DISK_HEADE
   put64(out + 104, h->index_offset);
   put64(out + 112, h->file_size);
   put32(out + 120, h->flags);
-  put32(out + RF__DISK_HEADER_CRC_AT, rf__disk_crc(out, RF__DISK_HEADER_CRC_AT));
+  put32(out + RF__STORE_HEADER_CRC_AT, rf__store_crc(out, RF__STORE_HEADER_CRC_AT));
 }
 
-void rf__disk_header_decode(const uint8_t in[RF__DISK_HEADER_SIZE], rf__disk_header *h) {
+void rf__store_header_decode(const uint8_t in[RF__STORE_HEADER_SIZE], rf__store_header *h) {
   h->version = get32(in + 8);
   h->header_size = get32(in + 12);
   h->dtype = get32(in + 16);
@@ -109,7 +109,7 @@ void rf__disk_header_decode(const uint8_t in[RF__DISK_HEADER_SIZE], rf__disk_hea
   h->flags = get32(in + 120);
 }
 
-void rf__disk_entry_encode(const rf__disk_entry *e, uint8_t out[RF__DISK_ENTRY_SIZE]) {
+void rf__store_entry_encode(const rf__store_entry *e, uint8_t out[RF__STORE_ENTRY_SIZE]) {
   put64(out, e->offset);
   put64(out + 8, e->csize);
   put64(out + 16, e->rsize);
@@ -119,7 +119,7 @@ void rf__disk_entry_encode(const rf__disk_entry *e, uint8_t out[RF__DISK_ENTRY_S
   put32(out + 36, e->flags);
 }
 
-void rf__disk_entry_decode(const uint8_t in[RF__DISK_ENTRY_SIZE], rf__disk_entry *e) {
+void rf__store_entry_decode(const uint8_t in[RF__STORE_ENTRY_SIZE], rf__store_entry *e) {
   e->offset = get64(in);
   e->csize = get64(in + 8);
   e->rsize = get64(in + 16);
@@ -129,7 +129,7 @@ void rf__disk_entry_decode(const uint8_t in[RF__DISK_ENTRY_SIZE], rf__disk_entry
   e->flags = get32(in + 36);
 }
 
-void rf__disk_to_native(rf_dtype t, const float *src, size_t n, uint8_t *dst) {
+void rf__store_to_native(rf_dtype t, const float *src, size_t n, uint8_t *dst) {
   size_t i;
   switch (t) {
     case RF_DTYPE_UINT8:
@@ -155,7 +155,7 @@ void rf__disk_to_native(rf_dtype t, const float *src, size_t n, uint8_t *dst) {
   }
 }
 
-void rf__disk_from_native(rf_dtype t, const uint8_t *src, size_t n, float *dst) {
+void rf__store_from_native(rf_dtype t, const uint8_t *src, size_t n, float *dst) {
   size_t i;
   switch (t) {
     case RF_DTYPE_UINT8:
@@ -206,7 +206,7 @@ static void float_minmax(const uint8_t *src, size_t n, float *lo, float *hi) {
   *hi = b;
 }
 
-void rf__disk_native_minmax(rf_dtype t, const uint8_t *src, size_t n, float *lo, float *hi) {
+void rf__store_native_minmax(rf_dtype t, const uint8_t *src, size_t n, float *lo, float *hi) {
   *lo = *hi = 0.0f;
   if (n == 0) return;
   switch (t) {

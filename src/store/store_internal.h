@@ -1,0 +1,103 @@
+/* Internal declarations of the disk back-end (rf__store names), shared by its
+ * files: the on-disk layout (docs/brick-store.md), the system-call seam and
+ * the one routine that turns a stored frame back into floats. */
+#ifndef RAYFRONT_STORE_INTERNAL_H
+#define RAYFRONT_STORE_INTERNAL_H
+
+#include <pthread.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "rayfront/store.h"
+#include "rf_internal.h"
+
+#define RF__STORE_MAGIC "\x89RFB\r\n\x1a\n"
+#define RF__STORE_MAGIC_LEN 8
+#define RF__STORE_HEADER_SIZE 128
+#define RF__STORE_HEADER_CRC_AT 124
+#define RF__STORE_ENTRY_SIZE 40
+#define RF__STORE_ZSTD 1
+
+/* The decoded header (all fields, checked or not). */
+typedef struct rf__store_header {
+  uint32_t version;
+  uint32_t header_size;
+  uint32_t dtype;
+  uint32_t cell;
+  uint32_t ghost;
+  uint32_t compression;
+  int32_t level;
+  uint32_t ncells[3];
+  int64_t dims[3];
+  double spacing[3];
+  uint64_t cells_total;
+  uint64_t index_offset;
+  uint64_t file_size;
+  uint32_t flags;
+} rf__store_header;
+
+/* One index entry: where a cell's frame is and what it must decode to. */
+typedef struct rf__store_entry {
+  uint64_t offset;
+  uint64_t csize;
+  uint64_t rsize;
+  float lo, hi;
+  uint32_t crc;
+  uint32_t flags;
+} rf__store_entry;
+
+/* Layout: header, index (entries + a 4-byte CRC), then the frames. */
+static inline uint64_t rf__store_index_bytes(uint64_t cells) {
+  return cells * RF__STORE_ENTRY_SIZE + 4;
+}
+
+/* format.c */
+void rf__store_header_encode(const rf__store_header *h, uint8_t out[RF__STORE_HEADER_SIZE]);
+void rf__store_header_decode(const uint8_t in[RF__STORE_HEADER_SIZE], rf__store_header *h);
+void rf__store_entry_encode(const rf__store_entry *e, uint8_t out[RF__STORE_ENTRY_SIZE]);
+void rf__store_entry_decode(const uint8_t in[RF__STORE_ENTRY_SIZE], rf__store_entry *e);
+uint32_t rf__store_crc(const void *p, size_t n);
+/* Native little-endian values <-> floats (exact for every rf_dtype). */
+void rf__store_to_native(rf_dtype t, const float *src, size_t n, uint8_t *dst);
+void rf__store_from_native(rf_dtype t, const uint8_t *src, size_t n, float *dst);
+/* min/max of n native values, bit-identical to rf_values_minmax on their
+ * floats, but fast on integer cells. */
+void rf__store_native_minmax(rf_dtype t, const uint8_t *src, size_t n, float *lo, float *hi);
+/* Bitwise equality, so NaN == NaN and -0 != +0. */
+int rf__store_same_float(float a, float b);
+
+/* sysio.c: the seam, with every member filled in. */
+void rf__store_io_resolve(const rf_store_io *in, rf_store_io *out);
+/* Read n bytes at off, retrying EINTR and short reads; *calls counts the
+ * pread calls. Returns the bytes read (< n only at end of file) or -1. */
+ssize_t rf__store_pread_full(const rf_store_io *io, int fd, void *buf, size_t n, uint64_t off,
+                            uint64_t *calls);
+/* Write n bytes at off; 0 or -1 (errno set). */
+int rf__store_pwrite_full(const rf_store_io *io, int fd, const void *buf, size_t n,
+                         uint64_t off);
+
+/* store.c: what a reader thread reuses between cells. */
+typedef struct rf__store_scratch {
+  uint8_t *frame;  /* max_frame_bytes */
+  uint8_t *raw;    /* one native cell */
+  void *dctx;      /* ZSTD_DCtx */
+  size_t bytes;
+} rf__store_scratch;
+
+rf_status rf__store_scratch_init(const rf_store *d, rf__store_scratch *s);
+void rf__store_scratch_free(rf__store_scratch *s);
+/* Read, check and decode a cell into dst. calls and bytes count I/O. errbuf
+ * receives the line on failure. io_s and decode_s (may be NULL) receive the
+ * time spent. */
+rf_status rf__store_load_cell(rf_store *d, rf__store_scratch *s, int64_t cell, float *dst,
+                             uint64_t *calls, uint64_t *bytes, double *io_s,
+                             double *decode_s, char *errbuf, size_t errlen);
+/* Record the first error of a provider on the store. */
+void rf__store_note_error(rf_store *d, const char *line);
+int rf__store_fd(const rf_store *d);
+const rf_store_io *rf__store_io(const rf_store *d);
+const rf__store_entry *rf__store_entry_at(const rf_store *d, int64_t cell);
+rf_dtype rf__store_dtype(const rf_store *d);
+size_t rf__store_raw_bytes(const rf_store *d);
+
+#endif
