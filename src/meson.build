@@ -5,6 +5,7 @@ rf_src += files(
   'util.c',
   'grid.c',
   'provider.c',
+  'registry.c',
   'view.c',
   'ftbl.c',
   'sample.c',

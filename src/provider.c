@@ -1,7 +1,9 @@
 /* The provider seam: opening and closing provider instances, and the small
  * wrappers through which the engine (and only the engine) calls a back-end's
  * methods, checking the table's version and optional methods. */
+#include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "engine.h"
 
@@ -89,4 +91,26 @@ rf_status rf__prov_counters(rf_provider *p, rf_provider_counters *out) {
   memset(out, 0, sizeof *out);
   if (!p->m->counters) return RF_OK;
   return p->m->counters(p->state, out);
+}
+
+/* Version-2 methods a table may lack: the version says whether the member
+ * exists at all, NULL whether the back-end implements it. */
+#define RF__HAS_V2(p, fn) ((p)->m->version >= 2 && (p)->m->fn != NULL)
+
+void rf_provider_last_error(rf_provider *p, char *buf, size_t len) {
+  rf_provider_error e;
+  if (!buf || len == 0) return;
+  buf[0] = '\0';
+  if (!p || !RF__HAS_V2(p, last_error)) return;
+  memset(&e, 0, sizeof e);
+  e.cell = e.offset = -1;
+  if (p->m->last_error(p->state, &e) != RF_OK || e.status == RF_OK) return;
+  e.message[sizeof e.message - 1] = '\0';
+  snprintf(buf, len, "%s", e.message[0] ? e.message : rf_strerror(e.status));
+}
+
+rf_status rf_provider_control(rf_provider *p, int op, void *arg) {
+  if (!p) return RF_EINVAL;
+  if (!RF__HAS_V2(p, control)) return RF_ENOTSUP;
+  return p->m->control(p->state, op, arg);
 }

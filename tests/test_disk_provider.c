@@ -107,7 +107,7 @@ static void loads_every_cell_exactly(void **state) {
       rf_provider_counters ctr;
       rf_disk_provider_stats ps;
       assert_int_equal(d.m->counters(d.s, &ctr), RF_OK);
-      assert_int_equal(rf_disk_provider_stats_get(d.s, &ps), RF_OK);
+      assert_int_equal(rf_provider_control(p, RF_PROVIDER_CTL_BACKEND_STATS, &ps), RF_OK);
       assert_int_equal(ctr.decompressions, (uint64_t)d.g->cells_total);
       assert_int_equal(ctr.bytes_read, info.compressed_bytes);
       assert_int_equal(ctr.read_calls, (uint64_t)d.g->cells_total); /* one pread per frame */
@@ -158,7 +158,7 @@ static void refuses_misuse(void **state) {
   assert_int_equal(m->request(s, 1, 3, b), RF_OK);
   assert_int_equal(m->wait(s, &slot, 1, &k), RF_OK);
   rf_disk_provider_stats ps;
-  rf_disk_provider_stats_get(s, &ps);
+  assert_int_equal(rf_provider_control(p, RF_PROVIDER_CTL_BACKEND_STATS, &ps), RF_OK);
   assert_int_equal(ps.peak_slots, 1);
   free(b);
   rf_provider_close(&p);

@@ -19,6 +19,7 @@
 
 #define ERRLEN 512
 #define PATTERN_MAX 4096
+#define RF_ARGS_MAX_PROVIDERS 16
 
 typedef enum kind { K_INT, K_DBL, K_FLAG, K_STR, K_FN } kind;
 
@@ -153,12 +154,15 @@ static int pick(const opt *op, const char *val, const choice *c, int *out, char 
 
 /* ---- option handlers (K_FN) ---- */
 
+/* The back-ends the registry lists (rf_provider_entry_at). */
 static int fn_provider(rf_render_opts *o, const opt *op, const char *val, char *err) {
-  static const choice c[] = {{"shm", 0}, {"disk", 1}, {"mpi", 2}, {NULL, 0}};
-  static const char *const names[] = {"shm", "disk", "mpi"};
-  int v;
+  choice c[RF_ARGS_MAX_PROVIDERS + 1];
+  int n = 0, v;
+  for (const rf_provider_entry *e; n < RF_ARGS_MAX_PROVIDERS && (e = rf_provider_entry_at(n));)
+    c[n] = (choice){e->name, n}, n++;
+  c[n] = (choice){NULL, 0};
   if (pick(op, val, c, &v, err) != 0) return -1;
-  o->provider = names[v];
+  o->provider = rf_provider_entry_at(v)->name;
   return 0;
 }
 

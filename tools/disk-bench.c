@@ -159,7 +159,7 @@ static void report_io(const opts *o, rf_provider **pv) {
   double io = 0, dec = 0;
   for (int w = 0; w < o->workers; w++) {
     rf_disk_provider_stats ps;
-    if (rf_disk_provider_stats_get(rf_provider_state(pv[w]), &ps) != RF_OK) continue;
+    if (rf_provider_control(pv[w], RF_PROVIDER_CTL_BACKEND_STATS, &ps) != RF_OK) continue;
     io += ps.io_s;
     dec += ps.decode_s;
   }

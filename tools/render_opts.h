@@ -35,8 +35,11 @@ typedef struct rf_render_opts {
 /* Each runner renders, writes the frames and stats, prints a one-line summary
  * unless quiet, and returns the process exit code (0 success, 1 error after
  * printing one line "rf-render: ..." on stderr). */
-int rf_tool_run_shm(const rf_render_opts *o);
-int rf_tool_run_disk(const rf_render_opts *o);
-int rf_tool_run_mpi(const rf_render_opts *o);
+/* Workers as threads of this process, through the entry's source
+ * (run_threads.c). */
+int rf_tool_run_threads(const rf_render_opts *o, const rf_provider_entry *e);
+/* Workers as processes, one per rank under mpirun (run_mpi.c; run_nompi.c in
+ * a build without librayfront-mpi). */
+int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e);
 
 #endif

@@ -1,10 +1,8 @@
 /* rf-render: parse the command line (args.c) and hand the run to the
- * provider's runner (run_shm.c, run_disk.c, run_mpi.c). Exit codes: 0 done,
- * 1 an error while running (one line on stderr, no partial output file), 2 a
- * bad command line.
- *
- * The disk and MPI runners are built in only when their provider is
- * (RF_HAVE_DISK_RUNNER, RF_HAVE_MPI_RUNNER, set by tools/meson.build).
+ * runner of the back-end the registry names (rf_provider_find): threads in
+ * this process (run_threads.c) or one process per MPI rank (run_mpi.c).
+ * Exit codes: 0 done, 1 an error while running (one line on stderr, no
+ * partial output file), 2 a bad command line.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -14,19 +12,10 @@
 #include "output.h"
 
 static int run(const rf_render_opts *o) {
-  if (strcmp(o->provider, "shm") == 0) return rf_tool_run_shm(o);
-  if (strcmp(o->provider, "disk") == 0) {
-#ifdef RF_HAVE_DISK_RUNNER
-    return rf_tool_run_disk(o);
-#else
-    return rf_out_fail("--provider=disk: not built in");
-#endif
-  }
-#ifdef RF_HAVE_MPI_RUNNER
-  return rf_tool_run_mpi(o);
-#else
-  return rf_out_fail("--provider=mpi: this build has no MPI support");
-#endif
+  const rf_provider_entry *e = rf_provider_find(o->provider);
+  if (!e) return rf_out_fail("--provider=%s: unknown provider", o->provider);
+  if (e->one_worker_per_process) return rf_tool_run_ranks(o, e);
+  return rf_tool_run_threads(o, e);
 }
 
 /* Under a launcher (mpirun sets one of these), only the first rank reports a

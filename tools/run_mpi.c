@@ -174,10 +174,11 @@ static int results(mpi_run *r, const rf_render_opts *o, double t0) {
   return rc;
 }
 
-int rf_tool_run_mpi(const rf_render_opts *o) {
+int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e) {
   double t0 = rf_out_now();
   int inited = 0;
   mpi_run r = {0};
+  (void)e; /* the one ranks back-end: rf_mpi_methods, inside rf_mpi_render */
   MPI_Initialized(&inited);
   if (!inited && MPI_Init(NULL, NULL) != MPI_SUCCESS) return rf_out_fail("MPI_Init failed");
   MPI_Comm_rank(MPI_COMM_WORLD, &r.rank);

@@ -45,6 +45,8 @@ typedef struct disk_state {
   int inflight, decoding;
   int64_t held;
   rf_status error;
+  int64_t error_cell;
+  char error_line[512];
   rf_provider_counters ctr;
   rf_disk_provider_stats st;
 } disk_state;
@@ -93,9 +95,11 @@ static void drop_pages(disk_state *s, int64_t cell) {
 /* The first failed load (lock held): record it and cancel every queued
  * load, so after an error only the loads already running still touch the
  * engine's slots; poll and wait let those finish before reporting. */
-static void fail_all(disk_state *s, rf_status st, const char *line) {
+static void fail_all(disk_state *s, rf_status st, int64_t cell, const char *line) {
   int i;
   s->error = st;
+  s->error_cell = cell;
+  snprintf(s->error_line, sizeof s->error_line, "%s", line);
   rf__store_note_error(s->store, line);
   while ((i = fifo_pop(s, &s->pending)) >= 0) {
     s->slots[i].state = SLOT_IDLE;
@@ -126,7 +130,7 @@ static void *io_thread(void *p) {
     s->st.io_s += io;
     s->st.decode_s += dec;
     if (st == RF_OK) s->ctr.decompressions++;
-    else if (s->error == RF_OK) fail_all(s, st, line);
+    else if (s->error == RF_OK) fail_all(s, st, cell, line);
     s->inflight--;
     s->slots[i].state = SLOT_READY;
     fifo_push(s, &s->ready, i);
@@ -307,17 +311,50 @@ static rf_status disk_counters(void *state, rf_provider_counters *out) {
   return RF_OK;
 }
 
-rf_status rf_disk_provider_stats_get(void *state, rf_disk_provider_stats *out) {
-  disk_state *s = state;
-  if (!s || !out) return RF_EINVAL;
+static rf_status disk_stats(disk_state *s, rf_disk_provider_stats *out) {
+  if (!out) return RF_EINVAL;
   pthread_mutex_lock(&s->lock);
   *out = s->st;
   pthread_mutex_unlock(&s->lock);
   return RF_OK;
 }
 
+/* The line names the store, the cell and the file offset (cellio.c). */
+static rf_status disk_last_error(void *state, rf_provider_error *out) {
+  disk_state *s = state;
+  pthread_mutex_lock(&s->lock);
+  out->status = s->error;
+  out->cell = s->error == RF_OK ? -1 : s->error_cell;
+  out->offset = -1;
+  if (s->error != RF_OK) {
+    const rf__store_entry *e = rf__store_entry_at(s->store, s->error_cell);
+    if (e) out->offset = (int64_t)e->offset;
+  }
+  snprintf(out->message, sizeof out->message, "%s", s->error_line);
+  pthread_mutex_unlock(&s->lock);
+  return RF_OK;
+}
+
+static rf_status disk_control(void *state, int op, void *arg) {
+  disk_state *s = state;
+  switch (op) {
+  case RF_PROVIDER_CTL_DROP_PAGE_CACHE: return rf_store_drop_cache(s->store);
+  case RF_PROVIDER_CTL_IO_THREADS:
+    if (!arg) return RF_EINVAL;
+    *(int *)arg = s->nthreads;
+    return RF_OK;
+  case RF_PROVIDER_CTL_BACKEND_STATS: return disk_stats(s, arg);
+  default: return RF_ENOTSUP;
+  }
+}
+
+static rf_status disk_cell_type(void *state, rf_dtype *out) {
+  *out = rf__store_dtype(((disk_state *)state)->store);
+  return RF_OK;
+}
+
 const rf_provider_methods rf_disk_methods = {
-    .version = RF_PROVIDER_VERSION,
+    .version = 2,
     .name = "disk",
     .state_size = sizeof(disk_state),
     .open = disk_open,
@@ -332,4 +369,7 @@ const rf_provider_methods rf_disk_methods = {
     .release = disk_release,
     .finish = NULL,
     .counters = disk_counters,
+    .last_error = disk_last_error,
+    .control = disk_control,
+    .cell_type = disk_cell_type,
 };

@@ -27,8 +27,8 @@ RF_API void rf_disk_config_default(rf_disk_config *c);
 
 RF_API extern const rf_provider_methods rf_disk_methods;
 
-/* Disk-specific figures of one provider instance (state from
- * rf_provider_state). */
+/* Disk-specific figures of one provider instance:
+ * rf_provider_control(p, RF_PROVIDER_CTL_BACKEND_STATS, &stats). */
 typedef struct rf_disk_provider_stats {
   int64_t peak_slots;        /* most slots requested and not yet released */
   int64_t peak_decoding;     /* most cells being decompressed at once */
@@ -38,6 +38,5 @@ typedef struct rf_disk_provider_stats {
   uint64_t reserved[8];
 } rf_disk_provider_stats;
 
-RF_API rf_status rf_disk_provider_stats_get(void *state, rf_disk_provider_stats *out);
 
 #endif

@@ -71,8 +71,26 @@ static rf_status mpi_counters(void *state, rf_provider_counters *out) {
   return RF_OK;
 }
 
+/* Latency injection: the delay every remote fetch of this rank waits for. */
+static rf_status mpi_control(void *state, int op, void *arg) {
+  rf_mpi *m = ((mpi_state *)state)->m;
+  if (op != RF_PROVIDER_CTL_LATENCY_MS) return RF_ENOTSUP;
+  const double *ms = arg;
+  if (!ms || !(*ms >= 0.0) || *ms > 1e6) return RF_ERANGE;
+  m->latency_s = *ms * 1e-3;
+  return RF_OK;
+}
+
+static rf_status mpi_restart(void *state) {
+  mpi_state *st = state;
+  rf_status s = rf_mpi_restart(st->m);
+  st->messages0 = st->m->epoch_messages;
+  st->bytes0 = st->m->epoch_bytes;
+  return s;
+}
+
 const rf_provider_methods rf_mpi_methods = {
-    .version = RF_PROVIDER_VERSION,
+    .version = 2,
     .name = "mpi",
     .state_size = sizeof(mpi_state),
     .open = mpi_open,
@@ -87,4 +105,6 @@ const rf_provider_methods rf_mpi_methods = {
     .release = NULL,
     .finish = mpi_finish,
     .counters = mpi_counters,
+    .control = mpi_control,
+    .restart = mpi_restart,
 };

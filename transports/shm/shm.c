@@ -151,7 +151,7 @@ static rf_status p_wait(void *st, int *slots, int max, int *n) {
 }
 
 const rf_provider_methods rf_shm_methods = {
-    .version = RF_PROVIDER_VERSION,
+    .version = 1,
     .name = "shm",
     .state_size = sizeof(shm_state),
     .open = p_open,

@@ -1,0 +1,61 @@
+/* The shm back-end's registry entry: read the volume whole, cut it into
+ * cells once (rf_shm_create) and give every worker a config on it. The
+ * volume itself is freed as soon as the cells exist. */
+#include <stdlib.h>
+
+#include "rf_internal.h"
+#include "shm/rf_shm.h"
+
+typedef struct shm_source {
+  rf_shm *shm;
+  rf_shm_config *cfg;
+  const void **configs;
+} shm_source;
+
+static void shm_source_close(rf_source *src) {
+  shm_source *p = src->impl;
+  if (!p) return;
+  rf_shm_close(&p->shm);
+  free(p->cfg);
+  free(p->configs);
+  free(p);
+  src->impl = NULL;
+}
+
+static rf_status shm_source_open(rf_source *out, const rf_source_settings *s, char *eb,
+                                 size_t el) {
+  rf_volume *vol = NULL;
+  shm_source *p = calloc(1, sizeof *p);
+  out->impl = p;
+  if (!p) return rf__errf(eb, el, RF_ENOMEM, "out of memory");
+  if (eb && el) eb[0] = '\0';
+  rf_status st = rf_volume_read(s->volume, &s->hints, &vol, eb, el);
+  if (st != RF_OK) {
+    if (eb && el && !eb[0]) rf__errf(eb, el, st, "%s: %s", s->volume, rf_strerror(st));
+    return st;
+  }
+  rf_volume_minmax(vol, &out->lo, &out->hi);
+  st = rf_shm_create(&p->shm, vol, s->cell, s->workers, s->seed);
+  rf_volume_close(&vol); /* the shm holds its own copy of the cells */
+  if (st != RF_OK)
+    return rf__errf(eb, el, st, "%s: cannot cut into cells of %d voxels: %s", s->volume,
+                    s->cell, rf_strerror(st));
+  p->cfg = calloc((size_t)s->workers, sizeof *p->cfg);
+  p->configs = calloc((size_t)s->workers, sizeof *p->configs);
+  if (!p->cfg || !p->configs) return rf__errf(eb, el, RF_ENOMEM, "out of memory");
+  for (int w = 0; w < s->workers; w++) {
+    p->cfg[w] = (rf_shm_config){p->shm, w};
+    p->configs[w] = &p->cfg[w];
+  }
+  out->grid = *rf_shm_grid(p->shm);
+  out->configs = p->configs;
+  return RF_OK;
+}
+
+const rf_provider_entry rf__shm_entry = {
+    .name = "shm",
+    .summary = "the volume in memory, cut into cells once and shared by the worker threads",
+    .methods = &rf_shm_methods,
+    .source_open = shm_source_open,
+    .source_close = shm_source_close,
+};
