@@ -12,6 +12,8 @@ rf_src += files(
   'rayfront.c',
   'traverse.c',
   'render.c',
+  'tally.c',
+  'worker.c',
   'reference.c',
   'tf.c',
   'tf_paraview.c',

@@ -363,7 +363,8 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   return RF_OK;
 }
 
-rf_status rf__rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
+/* Render frames [f0, f0+nf) of one phase: one sweep. */
+static rf_status rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
   sweep sw = {0};
   rf__keyfn kf;
   rf__view v;
@@ -388,4 +389,43 @@ rf_status rf__rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
   rf__tally_phase_end(&w->tally, w->st);
   sweep_free(&sw);
   return s;
+}
+
+/* Every frame of the render, phase by phase (frames sharing an FTBL order
+ * share one sweep). */
+/* Wave-layer hook calls a ray-front worker makes over the whole render. */
+static uint64_t layer_calls_due(const rf__worker *w, const int *phase_of) {
+  const rf_render_settings *s = w->x.s;
+  uint64_t n = 0;
+  for (int f = 0; f < s->frames; f++) {
+    if (f > 0 && phase_of[f] == phase_of[f - 1]) continue;
+    rf_camera cam;
+    rf__view v;
+    rf__keyfn kf;
+    int64_t kmin, layers;
+    rf__frame_camera(s, f, &cam);
+    rf__view_setup(&v, &cam, &w->x.g, s->width, s->height);
+    rf__view_keyfn(&v, &w->x.g, &kf);
+    rf__key_range(&kf, &w->x.g, &kmin, &layers);
+    n += (uint64_t)layers;
+  }
+  return n;
+}
+
+rf_status rf__rayfront_run(rf__worker *w, const int *phase_of) {
+  const rf_render_settings *s = w->x.s;
+  rf_status st = RF_OK;
+  int f0 = 0;
+  if (s->on_layer) w->layer_calls_total = layer_calls_due(w, phase_of);
+  while (st == RF_OK && f0 < s->frames) {
+    int nf = 1;
+    while (f0 + nf < s->frames && phase_of[f0 + nf] == phase_of[f0]) nf++;
+    st = rayfront_phase(w, phase_of[f0], f0, nf);
+    f0 += nf;
+  }
+  /* A worker that fails early tells the hook once, so a hook that makes the
+   * workers meet can release the others instead of waiting forever. */
+  if (st != RF_OK && s->on_layer && !w->layer_aborted && w->layer_calls < w->layer_calls_total)
+    (void)s->on_layer(s->user, w->worker, -1, -1, -1, 0);
+  return st;
 }

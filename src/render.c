@@ -1,24 +1,27 @@
 /* Rendering a worker's share: settings and their defaults, grouping frames
- * into phases, per-phase fetch accounting, the worker's set-up (grid, home
- * cells, stripes, empty cells) and the dispatch to the ray-front or a
- * baseline traversal; and rf_render_threads, which runs workers as threads.
- *
- * Accounting: per phase and cell, the first load counts as needed if a sample
- * was taken in the cell this phase, else as wasted; later loads are refetches.
- * So fetches == cells_needed + wasted_fetches + refetches by construction. */
+ * into phases, the worker's set-up (grid, home cells, stripes, empty cells)
+ * and the dispatch, through the traversal table, to the ray-front
+ * (rayfront.c) or a baseline (traverse.c); and rf_render_threads, which runs
+ * workers as threads. The traversals use the worker's services (worker.c)
+ * and accounting (tally.c), never this file. */
 #include <pthread.h>
 #include <stdlib.h>
 
 #include "engine.h"
 
-static const char *const traversal_names[] = {"rayfront", "scanline", "spiral", "hilbert"};
+static const char *const traversal_names[RF_TRAVERSAL_COUNT] = {
+    [RF_TRAVERSAL_RAYFRONT] = "rayfront",
+    [RF_TRAVERSAL_SCANLINE] = "scanline",
+    [RF_TRAVERSAL_SPIRAL] = "spiral",
+    [RF_TRAVERSAL_HILBERT] = "hilbert",
+};
 
 const char *rf_traversal_name(rf_traversal t) {
-  return (unsigned)t < 4 ? traversal_names[t] : NULL;
+  return (unsigned)t < RF_TRAVERSAL_COUNT ? traversal_names[t] : NULL;
 }
 
 rf_status rf_traversal_parse(const char *name, rf_traversal *out) {
-  for (int i = 0; name && i < 4; i++)
+  for (int i = 0; name && i < RF_TRAVERSAL_COUNT; i++)
     if (strcmp(name, traversal_names[i]) == 0) {
       *out = (rf_traversal)i;
       return RF_OK;
@@ -108,77 +111,6 @@ int rf_render_phases(const rf_render_settings *s, const rf_grid *g, int *phase_o
   return phase + 1;
 }
 
-/* ---- accounting ---- */
-
-rf_status rf__tally_init(rf__tally *t, int64_t cells) {
-  memset(t, 0, sizeof *t);
-  t->loads = rf__calloc((size_t)cells, sizeof *t->loads);
-  t->sampled = rf__calloc((size_t)cells, 1);
-  t->touched = rf__malloc((size_t)cells * sizeof *t->touched);
-  if (t->loads && t->sampled && t->touched) return RF_OK;
-  rf__tally_free(t);
-  return RF_ENOMEM;
-}
-
-void rf__tally_free(rf__tally *t) {
-  free(t->loads);
-  free(t->sampled);
-  free(t->touched);
-  memset(t, 0, sizeof *t);
-}
-
-static void touch(rf__tally *t, int64_t c) {
-  if (t->loads[c] == 0 && !t->sampled[c]) t->touched[t->ntouched++] = (int32_t)c;
-}
-
-void rf__tally_load(rf__tally *t, int64_t c) {
-  touch(t, c);
-  t->loads[c]++;
-}
-
-void rf__tally_sampled(rf__tally *t, int64_t c) {
-  if (t->sampled[c]) return;
-  touch(t, c);
-  t->sampled[c] = 1;
-}
-
-void rf__tally_phase_end(rf__tally *t, rf_worker_stats *st) {
-  for (int64_t i = 0; i < t->ntouched; i++) {
-    int32_t c = t->touched[i];
-    if (t->loads[c] > 0) {
-      if (t->sampled[c]) st->cells_needed++;
-      else st->wasted_fetches++;
-      st->refetches += t->loads[c] - 1;
-    }
-    t->loads[c] = 0;
-    t->sampled[c] = 0;
-  }
-  t->ntouched = 0;
-}
-
-/* ---- worker services ---- */
-
-rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n) {
-  rf_status s = rf__prov_poll(w->prov, slots, max, n);
-  if (s != RF_OK || *n > 0) return s;
-  double t0 = rf__now();
-  s = rf__prov_wait(w->prov, slots, max, n);
-  w->stall_s += rf__now() - t0;
-  return s;
-}
-
-void rf__write_pixel(rf__worker *w, const rf__ray *r) {
-  float *px = rf_image_frame(w->img, r->frame) + 4 * (size_t)r->pixel;
-  for (int c = 0; c < 4; c++) px[c] = r->rgba[c];
-}
-
-void rf__progress(rf__worker *w, uint64_t add) {
-  const rf_render_settings *s = w->x.s;
-  w->progress_done += add;
-  if (s->on_progress && (w->progress_done % 4096 == 0 || w->progress_done == w->progress_total))
-    s->on_progress(s->user, w->worker, w->progress_done, w->progress_total);
-}
-
 rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->s = s;
   x->dt = s->step;
@@ -240,57 +172,15 @@ static rf_status cells_init(rf__worker *w) {
   return s;
 }
 
-/* Wave-layer hook calls a ray-front worker makes over the whole render. */
-static uint64_t layer_calls_due(const rf__worker *w, const int *phase_of) {
-  const rf_render_settings *s = w->x.s;
-  uint64_t n = 0;
-  for (int f = 0; f < s->frames; f++) {
-    if (f > 0 && phase_of[f] == phase_of[f - 1]) continue;
-    rf_camera cam;
-    rf__view v;
-    rf__keyfn kf;
-    int64_t kmin, layers;
-    rf__frame_camera(s, f, &cam);
-    rf__view_setup(&v, &cam, &w->x.g, s->width, s->height);
-    rf__view_keyfn(&v, &w->x.g, &kf);
-    rf__key_range(&kf, &w->x.g, &kmin, &layers);
-    n += (uint64_t)layers;
-  }
-  return n;
-}
-
-static rf_status run_rayfront(rf__worker *w, const int *phase_of) {
-  const rf_render_settings *s = w->x.s;
-  rf_status st = RF_OK;
-  int f0 = 0;
-  if (s->on_layer) w->layer_calls_total = layer_calls_due(w, phase_of);
-  while (st == RF_OK && f0 < s->frames) {
-    int nf = 1;
-    while (f0 + nf < s->frames && phase_of[f0 + nf] == phase_of[f0]) nf++;
-    st = rf__rayfront_phase(w, phase_of[f0], f0, nf);
-    f0 += nf;
-  }
-  /* A worker that fails early tells the hook once, so a hook that makes the
-   * workers meet can release the others instead of waiting forever. */
-  if (st != RF_OK && s->on_layer && !w->layer_aborted && w->layer_calls < w->layer_calls_total)
-    (void)s->on_layer(s->user, w->worker, -1, -1, -1, 0);
-  return st;
-}
-
-static rf_status run_frames(rf__worker *w, const int *phase_of) {
-  const rf_render_settings *s = w->x.s;
-  rf_status st = RF_OK;
-  if (s->traversal == RF_TRAVERSAL_RAYFRONT) return run_rayfront(w, phase_of);
-  rf__lru *l = NULL;
-  st = rf__lru_open(&l, w);
-  for (int f = 0; st == RF_OK && f < s->frames; f++) {
-    if (f > 0 && phase_of[f] != phase_of[f - 1]) rf__tally_phase_end(&w->tally, w->st);
-    st = rf__baseline_frame(w, l, f);
-  }
-  rf__tally_phase_end(&w->tally, w->st);
-  rf__lru_close(&l);
-  return st;
-}
+/* The traversals, by rf_traversal: each runs every frame of the render at
+ * one worker (its own phases and state). */
+static rf_status (*const traversal_run[RF_TRAVERSAL_COUNT])(rf__worker *w,
+                                                            const int *phase_of) = {
+    [RF_TRAVERSAL_RAYFRONT] = rf__rayfront_run,
+    [RF_TRAVERSAL_SCANLINE] = rf__baseline_run,
+    [RF_TRAVERSAL_SPIRAL] = rf__baseline_run,
+    [RF_TRAVERSAL_HILBERT] = rf__baseline_run,
+};
 
 rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                            rf_image *img, rf_worker_stats *stats) {
@@ -320,7 +210,7 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
     rf_render_stripe_rows(s, worker, w.rows);
     w.progress_total = (uint64_t)s->frames * (uint64_t)w.nrows * (uint64_t)s->width;
     stats->phases = (uint64_t)rf_render_phases(s, &w.x.g, phase_of);
-    st = run_frames(&w, phase_of);
+    st = traversal_run[s->traversal](&w, phase_of);
   }
   if (st == RF_OK) st = rf__prov_finish(prov);
   rf_provider_counters pc;

@@ -7,7 +7,9 @@
 
 #include "engine.h"
 
-struct rf__lru {
+typedef struct lru_cache lru_cache;
+static void lru_close(lru_cache **lp);
+struct lru_cache {
   rf__worker *w;
   int C, used;
   float **buf;
@@ -18,8 +20,8 @@ struct rf__lru {
   int *arrived;
 };
 
-rf_status rf__lru_open(rf__lru **out, rf__worker *w) {
-  rf__lru *l = calloc(1, sizeof *l);
+static rf_status lru_open(lru_cache **out, rf__worker *w) {
+  lru_cache *l = calloc(1, sizeof *l);
   *out = NULL;
   if (!l) return RF_ENOMEM;
   l->w = w;
@@ -32,7 +34,7 @@ rf_status rf__lru_open(rf__lru **out, rf__worker *w) {
   l->arrived = malloc((size_t)l->C * sizeof *l->arrived);
   l->slot_of = malloc((size_t)w->x.g.cells_total * sizeof *l->slot_of);
   if (!l->buf || !l->cell_of || !l->prev || !l->next || !l->arrived || !l->slot_of) {
-    rf__lru_close(&l);
+    lru_close(&l);
     return RF_ENOMEM;
   }
   for (int64_t c = 0; c < w->x.g.cells_total; c++) l->slot_of[c] = -1;
@@ -40,8 +42,8 @@ rf_status rf__lru_open(rf__lru **out, rf__worker *w) {
   return RF_OK;
 }
 
-void rf__lru_close(rf__lru **lp) {
-  rf__lru *l = *lp;
+static void lru_close(lru_cache **lp) {
+  lru_cache *l = *lp;
   if (!l) return;
   if (l->buf)
     for (int i = 0; i < l->C; i++) free(l->buf[i]);
@@ -55,14 +57,14 @@ void rf__lru_close(rf__lru **lp) {
   *lp = NULL;
 }
 
-static void lru_unlink(rf__lru *l, int s) {
+static void lru_unlink(lru_cache *l, int s) {
   if (l->prev[s] >= 0) l->next[l->prev[s]] = l->next[s];
   else l->head = l->next[s];
   if (l->next[s] >= 0) l->prev[l->next[s]] = l->prev[s];
   else l->tail = l->prev[s];
 }
 
-static void lru_push_front(rf__lru *l, int s) {
+static void lru_push_front(lru_cache *l, int s) {
   l->prev[s] = -1;
   l->next[s] = l->head;
   if (l->head >= 0) l->prev[l->head] = s;
@@ -71,7 +73,7 @@ static void lru_push_front(rf__lru *l, int s) {
 }
 
 /* A slot for a new cell: a never-used one, else the least recently used. */
-static rf_status lru_victim(rf__lru *l, int *slot) {
+static rf_status lru_victim(lru_cache *l, int *slot) {
   rf__worker *w = l->w;
   if (l->used < l->C) {
     int s = l->used++;
@@ -89,7 +91,7 @@ static rf_status lru_victim(rf__lru *l, int *slot) {
   return RF_OK;
 }
 
-static rf_status lru_get(rf__lru *l, int64_t c, const float **data) {
+static rf_status lru_get(lru_cache *l, int64_t c, const float **data) {
   rf__worker *w = l->w;
   int s = l->slot_of[c];
   if (s >= 0) {
@@ -118,7 +120,7 @@ static rf_status lru_get(rf__lru *l, int64_t c, const float **data) {
 }
 
 /* Cast one ray to completion, cell after cell. */
-static rf_status cast_ray(rf__worker *w, rf__lru *l, rf__ray *r) {
+static rf_status cast_ray(rf__worker *w, lru_cache *l, rf__ray *r) {
   const rf__ctx *x = &w->x;
   int done = 0;
   while (!done) {
@@ -133,7 +135,7 @@ static rf_status cast_ray(rf__worker *w, rf__lru *l, rf__ray *r) {
   return RF_OK;
 }
 
-rf_status rf__baseline_frame(rf__worker *w, rf__lru *l, int frame) {
+static rf_status baseline_frame(rf__worker *w, lru_cache *l, int frame) {
   const rf__ctx *x = &w->x;
   const int W = x->s->width, H = x->s->height;
   int32_t *order = NULL;
@@ -232,4 +234,19 @@ rf_status rf__pixel_order(rf_traversal t, int W, int H, const uint8_t *mine, int
       for (int64_t x = 0; x < W; x++) push(*out, n, W, H, mine, x, y);
   }
   return RF_OK;
+}
+
+/* A baseline renders frame by frame; its LRU cache lives across frames and
+ * phases, and the accounting closes at every phase boundary. */
+rf_status rf__baseline_run(rf__worker *w, const int *phase_of) {
+  const rf_render_settings *s = w->x.s;
+  lru_cache *l = NULL;
+  rf_status st = lru_open(&l, w);
+  for (int f = 0; st == RF_OK && f < s->frames; f++) {
+    if (f > 0 && phase_of[f] != phase_of[f - 1]) rf__tally_phase_end(&w->tally, w->st);
+    st = baseline_frame(w, l, f);
+  }
+  rf__tally_phase_end(&w->tally, w->st);
+  lru_close(&l);
+  return st;
 }

@@ -32,7 +32,8 @@ typedef enum rf_traversal {
   RF_TRAVERSAL_RAYFRONT = 0,
   RF_TRAVERSAL_SCANLINE = 1,
   RF_TRAVERSAL_SPIRAL = 2,
-  RF_TRAVERSAL_HILBERT = 3
+  RF_TRAVERSAL_HILBERT = 3,
+  RF_TRAVERSAL_COUNT = 4  /* how many there are (not a traversal) */
 } rf_traversal;
 
 /* "rayfront", "scanline", "spiral", "hilbert"; NULL if unknown. */

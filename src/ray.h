@@ -1,0 +1,224 @@
+/* Views, rays and the cell walk (a 3D DDA over cells), and the render
+ * context they share (view.c, render.c).
+ *
+ * Invariant 1 lives here (docs/design.md, Invariants): a ray's samples sit at t_k = k * dt from the ray's
+ * origin, for k in [ceil(t_enter/dt), ceil(t_exit/dt)); a cell visit owns the
+ * samples whose k lies between the ceilings of its entry and exit t, so every
+ * traversal takes the same samples, in the same order, with the same code.
+ * A sample's voxel position is exact integer (fixed-point) arithmetic on
+ * per-ray constants set once at ray start, so it is a pure function of
+ * (ray, k): stepping it sample by sample gives the same bits as computing it
+ * afresh, whatever the cell boundaries.
+ */
+#ifndef RAYFRONT_RAY_H
+#define RAYFRONT_RAY_H
+
+#include <float.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "rf_internal.h"
+
+/* ---- views (view.c) ---- */
+typedef struct rf__view {
+  int perspective;
+  int width, height;
+  double centre[3];
+  double dir[3], right[3], up[3]; /* unit; dir points from the eye into the scene */
+  double eye[3];                  /* perspective eye / parallel plane centre */
+  double pix;                     /* parallel: world size of a pixel */
+  double tan_half;                /* perspective: tan(fov/2) / zoom */
+  double back;                    /* parallel: origin plane distance behind centre */
+} rf__view;
+
+/* The FTBL key function of a view (ftbl.c): parallel, the sign-weighted sum of
+ * cell indices; perspective, the L1 index distance from the eye's cell. Two
+ * views with equal key functions have the same front-to-back order. */
+typedef struct rf__keyfn {
+  int perspective;
+  int sign[3];
+  int64_t eye_cell[3];
+} rf__keyfn;
+
+void rf__view_setup(rf__view *v, const rf_camera *cam, const rf_grid *g, int width, int height);
+void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]);
+void rf__frame_camera(const rf_render_settings *s, int frame, rf_camera *out);
+void rf__view_keyfn(const rf__view *v, const rf_grid *g, rf__keyfn *kf);
+int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b);
+
+/* ---- rays and the cell walk (view.c) ---- */
+/* Fixed-point sample positions: voxel coordinate u = p / spacing - 0.5 plus
+ * RF__FIX_BIAS (so u > 0 for every sample in the box), times 2^RF__FIX_BITS,
+ * in uint64 (wrapping arithmetic; a negative step is its two's complement). */
+#define RF__FIX_BITS 32
+#define RF__FIX_BIAS 8
+
+/* Hot fields first: the kernel reads the first 96 bytes. */
+typedef struct rf__ray {
+  uint64_t u0[3];  /* fixed-point position of sample k0 */
+  int64_t du[3];   /* fixed-point step per sample */
+  int32_t k0;      /* the first sample index (set by rf__ray_start) */
+  int32_t k, kend; /* next sample index; end of the current cell's samples */
+  int32_t c[3];    /* current cell */
+  float rgba[4];
+  double tnext[3]; /* t of the next cell-face crossing on each axis */
+  double texit;    /* t where the ray leaves the volume box */
+  int32_t pixel;   /* y * width + x */
+  int32_t frame;
+  int8_t step[3];
+  double o[3], d[3];
+  double inv_d[3]; /* 1 / d (0 where d is 0) */
+} rf__ray;
+
+/* Shared, read-only data of one render at one worker. */
+typedef struct rf__ctx {
+  const rf_render_settings *s;
+  rf_grid g;
+  double cw[3];        /* world size of a cell per axis */
+  double inv_sp[3];    /* 1 / spacing */
+  double box[3];       /* world box extent */
+  double dt;
+  const float *tf_tab;
+  float tf_lo, tf_inv;
+  uint8_t *empty;      /* per cell: 1 if skipped (NULL: none) */
+  float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
+  float light_ka, light_kd, light_ks, light_shine;
+} rf__ctx;
+
+/* Fill everything but the grid (x->g, set first) from the settings: cell
+ * sizes, the box, the prepared tf table, the lights. RF_ERANGE if sample
+ * indices could overflow. Shared by the engine and the reference caster. */
+rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
+
+static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(t / x->dt); }
+
+/* Clip to the volume box and position the walk at the entry cell. Returns 0
+ * if the ray misses the box (then only rgba, which is clear, k0, k, kend,
+ * pixel, frame and next are set) or takes no sample. */
+int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]);
+/* What rf__ray_start derives from the direction alone (the same for every
+ * ray of a parallel view): rf__ray_start is rf__ray_dir then
+ * rf__ray_start_dir, so splitting them changes no bit. */
+typedef struct rf__raydir {
+  double d[3], inv_d[3]; /* inv_d: 1 / d, 0 where d is 0 */
+  int64_t du[3];         /* fixed-point step per sample */
+  int8_t step[3];
+} rf__raydir;
+void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
+int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
+/* Move to the next cell; 0 when the ray has left the volume. */
+int rf__ray_step(const rf__ctx *x, rf__ray *r);
+/* Move to the first cell at or after the current one that owns at least one
+ * sample and is not skipped. 0 if there is none. */
+int rf__ray_seek(const rf__ctx *x, rf__ray *r);
+/* rf_grid_cell_id, inline. */
+static inline int64_t rf__cell_id(const rf__ctx *x, const int32_t c[3]) {
+  return (int64_t)c[0] + (int64_t)x->g.ncells[0] * ((int64_t)c[1] + (int64_t)x->g.ncells[1] * c[2]);
+}
+static inline int64_t rf__ray_cell(const rf__ctx *x, const rf__ray *r) {
+  return rf__cell_id(x, r->c);
+}
+
+/* The cell walk on explicit state (c, tnext, k, kend) of ray r: the ray's
+ * own fields (rf__ray_step, rf__ray_seek) or a copy that runs ahead of the
+ * ray (the ray-front's marking cursor), so both see the same cells. One face
+ * crossing: the nearest face (ties to the lower axis), chosen without
+ * branches; the face's t is recomputed from its index, never accumulated, so
+ * it is a pure function of the cell. Sets *tcross to the t of the crossing;
+ * 0 when the ray leaves the volume instead. */
+static inline int rf__walk_cross_at(const rf__ctx *x, const double o[3], const double inv_d[3],
+                                    const int8_t step[3], double texit, int32_t c[3],
+                                    double tn[3], double *tcross) {
+  const double t0 = tn[0], t1 = tn[1], t2 = tn[2];
+  int a = t1 < t0;
+  double tm = a ? t1 : t0;
+  a = t2 < tm ? 2 : a;
+  tm = t2 < tm ? t2 : tm;
+  if (tm >= texit) return 0; /* also every axis with d == 0 (tnext DBL_MAX) */
+  const int s = step[a];
+  const int32_t ca = c[a] + s;
+  if ((uint32_t)ca >= (uint32_t)x->g.ncells[a]) return 0;
+  c[a] = ca;
+  tn[a] = ((double)(ca + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
+  *tcross = tm;
+  return 1;
+}
+
+/* t of the face through which ray r leaves cell c along axis a (DBL_MAX if
+ * it never does): what rf__walk_cross keeps in tn[a]. */
+static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
+  const int s = r->step[a];
+  if (s == 0) return DBL_MAX;
+  return ((double)(c[a] + (s > 0)) * x->cw[a] - r->o[a]) * r->inv_d[a];
+}
+
+/* The same, with the ray's constants taken from the ray. */
+static inline int rf__walk_cross(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                 double *tcross) {
+  return rf__walk_cross_at(x, r->o, r->inv_d, r->step, r->texit, c, tn, tcross);
+}
+
+/* t where the walk leaves its current cell: the nearest face or the box. */
+static inline double rf__walk_tout(double texit, const double tn[3]) {
+  double t = texit;
+  t = tn[0] < t ? tn[0] : t;
+  t = tn[1] < t ? tn[1] : t;
+  return tn[2] < t ? tn[2] : t;
+}
+
+/* Move to the next cell; its samples are [k, kend): k is the previous kend,
+ * which is rf__kb of the crossing's t. */
+static inline int rf__walk_step(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                int32_t *k, int32_t *kend) {
+  double tc;
+  if (!rf__walk_cross(x, r, c, tn, &tc)) return 0;
+  *k = *kend;
+  *kend = rf__kb(x, rf__walk_tout(r->texit, tn));
+  return 1;
+}
+
+/* rf__ray_step then rf__ray_seek, inline, in one loop: the same cells and
+ * the same [k, kend) on success (on 0 the walk state is left unspecified).
+ * A skipped cell needs no rf__kb: the next kept cell's k is rf__kb of the
+ * t where it is entered, which is what the skipped cells' kend chain ends
+ * with. */
+static inline int rf__ray_advance(const rf__ctx *x, rf__ray *r) {
+  int32_t k = r->kend;
+  int k_valid = 1; /* k is rf__kb of the next crossing's t */
+  double tin;
+  while (rf__walk_cross(x, r, r->c, r->tnext, &tin)) {
+    if (x->empty && x->empty[rf__cell_id(x, r->c)]) {
+      k_valid = 0;
+      continue;
+    }
+    if (!k_valid) k = rf__kb(x, tin);
+    int32_t kend = rf__kb(x, rf__walk_tout(r->texit, r->tnext));
+    if (kend > k) {
+      r->k = k;
+      r->kend = kend;
+      return 1;
+    }
+    k = kend;
+    k_valid = 1;
+  }
+  return 0;
+}
+
+/* rf__ray_seek, inline: stay if the current cell owns a sample and is not
+ * skipped, else rf__ray_advance (which is step then seek). */
+static inline int rf__ray_seek_fast(const rf__ctx *x, rf__ray *r) {
+  if (r->kend > r->k && !(x->empty && x->empty[rf__ray_cell(x, r)])) return 1;
+  return rf__ray_advance(x, r);
+}
+
+/* Step until a cell owns a sample and is not skipped; 0 if none is left. */
+static inline int rf__walk_seek(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
+                                int32_t *k, int32_t *kend) {
+  for (;;) {
+    if (*kend > *k && !(x->empty && x->empty[rf__cell_id(x, c)])) return 1;
+    if (!rf__walk_step(x, r, c, tn, k, kend)) return 0;
+  }
+}
+
+#endif

@@ -1,0 +1,61 @@
+/* One worker's render: its state, the per-phase fetch accounting (tally.c),
+ * the services every traversal shares (worker.c) and the traversals'
+ * entry points, which render.c calls through its table. */
+#ifndef RAYFRONT_WORKER_H
+#define RAYFRONT_WORKER_H
+
+#include "provider_calls.h"
+#include "ray.h"
+
+/* ---- per-phase fetch accounting (tally.c) ---- */
+typedef struct rf__tally {
+  uint32_t *loads;   /* per cell: loads this phase */
+  uint8_t *sampled;  /* per cell: a sample was taken this phase */
+  int32_t *touched;  /* cells with loads or samples this phase */
+  int64_t ntouched;
+} rf__tally;
+
+rf_status rf__tally_init(rf__tally *t, int64_t cells);
+void rf__tally_free(rf__tally *t);
+void rf__tally_load(rf__tally *t, int64_t cell);
+void rf__tally_sampled(rf__tally *t, int64_t cell);
+/* Close a phase: add cells_needed, wasted and refetches to st, reset. */
+void rf__tally_phase_end(rf__tally *t, rf_worker_stats *st);
+
+/* ---- traversals ---- */
+typedef struct rf__worker {
+  rf__ctx x;
+  rf_provider *prov;
+  int worker;
+  rf_image *img;
+  rf_worker_stats *st;
+  rf__tally tally;
+  uint8_t *home;        /* per cell: 1 if home at this worker */
+  int64_t remote_cells; /* cells not home at this worker */
+  int32_t *rows;        /* the worker's rows */
+  int nrows;
+  uint64_t progress_done, progress_total;
+  double stall_s;
+  uint64_t slots_in_use, peak_slots;
+  uint64_t layer_calls, layer_calls_total; /* wave hooks made / due */
+  int layer_aborted;                       /* a hook asked to stop */
+} rf__worker;
+
+/* The traversals' entry points: render every frame at worker w, phase_of[f]
+ * giving each frame's phase (rf_render_phases). The ray-front sweeps each
+ * phase's frames together (rayfront.c); a baseline renders frame by frame
+ * with an LRU cache that lives across phases (traverse.c). */
+rf_status rf__rayfront_run(rf__worker *w, const int *phase_of);
+rf_status rf__baseline_run(rf__worker *w, const int *phase_of);
+/* Pixel order of a traversal over the whole screen, restricted to the
+ * worker's rows: n pixel indices in *out (caller frees). */
+rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *row_mine,
+                          int32_t **out, int64_t *n);
+
+/* ---- worker services (worker.c) ---- */
+/* Wait for any slot arrival, accounting stall time. */
+rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n);
+void rf__write_pixel(rf__worker *w, const rf__ray *r);
+void rf__progress(rf__worker *w, uint64_t add);
+
+#endif
