@@ -26,12 +26,3 @@ rf_gen = executable('rf-gen', 'rf-gen.c',
 # --- more tools ---
 rf_brick = executable('rf-brick', 'rf-brick.c',
   include_directories: inc, dependencies: [rayfront_dep], install: true)
-# The out-of-core benchmark (meson benchmark, not a test).
-disk_bench = executable('disk-bench', 'disk-bench.c',
-  include_directories: inc, dependencies: [rayfront_dep])
-benchmark('disk_1024', find_program('disk_bench.sh'), args: [disk_bench],
-  timeout: 3600)
-# rf-bench: the paper's experiments (Python 3 + python3-matplotlib), copied next to
-# rf-render in the build dir (so it finds it there) and installed into bindir.
-rf_bench = configure_file(input: 'rf-bench', output: 'rf-bench', copy: true,
-  install: true, install_dir: get_option('bindir'), install_mode: 'rwxr-xr-x')

@@ -1,5 +1,5 @@
 /* disk-bench: the out-of-core benchmark of issue 3 (not a test; run by
- * tools/disk_bench.sh under `meson benchmark`).
+ * bench/disk_bench.sh under `meson benchmark`).
  *
  *   disk-bench make OUT.rfb --size=N [--cell=C] [--threads=T]
  *       stream the head data set into a store (never holding the volume)
