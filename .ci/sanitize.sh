@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The sanitizer and fuzzing passes of CI (docs/reliability.md), after the
-# plain suite of tools/quickstart.sh:
+# plain suite of scripts/quickstart.sh:
 #
 #   asan   gcc, -fsanitize=address,undefined, every UBSan check fatal
 #          (-fno-sanitize-recover=all), leaks fatal: the whole suite but
@@ -11,7 +11,7 @@
 #   fuzz   clang + libFuzzer (+ ASan/UBSan): each target of tests/fuzz for
 #          FUZZ_SECONDS (default 45) on a scratch copy of its seed corpus.
 #
-# Usage: bash tools/ci-sanitize.sh [asan|tsan|fuzz|all ...]   (default: all)
+# Usage: bash .ci/sanitize.sh [asan|tsan|fuzz|all ...]   (default: all)
 # Build directories: build-ci-asan, build-ci-tsan, build-ci-fuzz (kept, so a
 # second run only rebuilds). Any sanitizer report or fuzzer crash fails.
 set -euo pipefail
@@ -22,9 +22,9 @@ passes=("$@")
 fuzz_seconds="${FUZZ_SECONDS:-45}"
 jobs=2
 
-say() { echo "ci-sanitize: $*"; }
+say() { echo "sanitize: $*"; }
 
-# Packages beyond tools/quickstart.sh's: gcc's sanitizer runtimes come with
+# Packages beyond scripts/quickstart.sh's: gcc's sanitizer runtimes come with
 # gcc (libasan8, libubsan1, libtsan2); libFuzzer needs clang and its runtime.
 need_packages() {
   local missing=() p
@@ -75,12 +75,12 @@ pass_asan() {
     --no-suite packaging
   if meson test -C build-ci-asan --list 2>/dev/null | grep -q '^rayfront:mpi'; then
     # OpenMPI's own allocations outlive MPI_Finalize: its libraries' leaks
-    # are suppressed (tools/lsan-mpi.supp); every other report still fails.
+    # are suppressed (.ci/lsan-mpi.supp); every other report still fails.
     # Its plugins stay loaded and stacks are unwound fully, so every leak's
     # stack names the library it came from.
     OMPI_MCA_mca_base_component_disable_dlclose=1 \
       ASAN_OPTIONS="$ASAN_OPTIONS:fast_unwind_on_malloc=0" \
-      LSAN_OPTIONS="suppressions=$PWD/tools/lsan-mpi.supp:print_suppressions=0:fast_unwind_on_malloc=0" \
+      LSAN_OPTIONS="suppressions=$PWD/.ci/lsan-mpi.supp:print_suppressions=0:fast_unwind_on_malloc=0" \
       meson test -C build-ci-asan --print-errorlogs --suite mpi
   fi
 }
@@ -145,7 +145,7 @@ for p in "${passes[@]}"; do
     tsan) timed tsan pass_tsan ;;
     fuzz) timed fuzz pass_fuzz ;;
     all) timed asan pass_asan; timed tsan pass_tsan; timed fuzz pass_fuzz ;;
-    *) echo "usage: bash tools/ci-sanitize.sh [asan|tsan|fuzz|all ...]" >&2; exit 2 ;;
+    *) echo "usage: bash .ci/sanitize.sh [asan|tsan|fuzz|all ...]" >&2; exit 2 ;;
   esac
 done
 say "all passes clean"

@@ -2,10 +2,10 @@
 # Print the table of docs/reliability.md: every bad input below is made in a
 # scratch directory and given to the real tools; each row is the input, the
 # command, its exit status and the line the user sees on stderr.
-# Usage: bash tools/bad-inputs.sh BUILD_DIR > table.md
+# Usage: bash scripts/bad-inputs.sh BUILD_DIR > table.md
 set -uo pipefail
 
-build="$(cd "${1:?usage: bash tools/bad-inputs.sh BUILD_DIR}" && pwd)"
+build="$(cd "${1:?usage: bash scripts/bad-inputs.sh BUILD_DIR}" && pwd)"
 render="$build/tools/rf-render" brick="$build/tools/rf-brick" gen="$build/tools/rf-gen"
 d=$(mktemp -d)
 trap 'rm -rf "$d"' EXIT

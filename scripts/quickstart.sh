@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
 # RayFront quick start: install what is missing, build, then run the demo or
-# the test suite. Usage: bash tools/quickstart.sh demo|test [BUILD_DIR]
+# the test suite. Usage: bash scripts/quickstart.sh demo|test [BUILD_DIR]
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 what="${1:-}"
 build="${2:-build}"
-case "$what" in demo|test) ;; *) echo "usage: bash tools/quickstart.sh demo|test [BUILD_DIR]" >&2; exit 2 ;; esac
+case "$what" in demo|test) ;; *) echo "usage: bash scripts/quickstart.sh demo|test [BUILD_DIR]" >&2; exit 2 ;; esac
 
 packages=(meson ninja-build pkg-config gcc g++ libc6-dev libzstd-dev libpng-dev zlib1g-dev
-          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin)
+          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin python3-matplotlib)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
