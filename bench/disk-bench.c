@@ -1,4 +1,4 @@
-/* disk-bench: the out-of-core benchmark of issue 3 (not a test; run by
+/* disk-bench: the out-of-core benchmark (not a test; run by
  * bench/disk_bench.sh under `meson benchmark`).
  *
  *   disk-bench make OUT.rfb --size=N [--cell=C] [--threads=T]

@@ -1,5 +1,5 @@
 #!/bin/sh
-# The out-of-core benchmark (issue 3): stream the head data set into a
+# The out-of-core benchmark: stream the head data set into a
 # SIZE^3 store, render it from disk with a cache of PCT % of its cells, then
 # the same render with the shm provider, and print the figures and the
 # disk/shm time ratio. Not a test: it reports, it never fails on a timing.

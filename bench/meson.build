@@ -1,4 +1,4 @@
-# Speed benchmarks (issue 6): figures, never pass/fail on a timing.
+# Speed benchmarks (docs/BENCHMARKS.md, "Speed"): figures, never pass/fail on a timing.
 # `meson test -C BUILD --benchmark` runs them; the full run takes minutes.
 rf_speed_bench = executable('rf-speed-bench', 'speed.c',
   include_directories: inc, dependencies: [rayfront_dep])

@@ -1,4 +1,4 @@
-/* rf-speed-bench: the figures of issue 6 (speed), printed as a table.
+/* rf-speed-bench: the speed figures (docs/BENCHMARKS.md, "Speed"), as a table.
  *
  *   kernel    samples/s per core (one worker) on dense u8 and u16 volumes:
  *             every ray crosses the whole volume, nothing is skipped or

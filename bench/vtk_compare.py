@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""RayFront against VTK's CPU ray caster (issue 6): same volume, view, step, tf.
+"""RayFront against VTK's CPU ray caster (the speed benchmark): same volume, view, step, tf.
 
 For each case, rf-gen writes one NRRD volume; rf-render renders it, and
 vtkFixedPointVolumeRayCastMapper renders the very same voxels (read back from
@@ -295,7 +295,7 @@ def find_tool(args, name):
 def main():
     ap = argparse.ArgumentParser(
         description="Time RayFront's rf-render against VTK's vtkFixedPointVolumeRayCastMapper "
-                    "on the same volumes, view, step and transfer function (issue 6).",
+                    "on the same volumes, view, step and transfer function (docs/BENCHMARKS.md, Speed).",
         epilog="Needs VTK in the running Python (python3 -m venv /tmp/vtkenv && "
                "/tmp/vtkenv/bin/pip install vtk numpy). Not part of meson test.")
     ap.add_argument("--build", default="build", help="RayFront build dir (tools/rf-gen, "
