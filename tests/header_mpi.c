@@ -1,4 +1,4 @@
-/* rf_mpi.h compiles on its own, first (STYLE.md), as C and as C++. */
+/* rf_mpi.h compiles on its own, included first, as C and as C++. */
 #include <rf_mpi.h>
 
 int main(void) { return rf_mpi_methods.version == RF_PROVIDER_VERSION ? 0 : 1; }

@@ -18,7 +18,7 @@ if get_option('slow_tests')
   test_defs += [['experiment_30_frames', ['slow'], files('test_experiment.c'), 600]]
 endif
 
-# Every public header compiles on its own (STYLE.md, after dav1d).
+# Every public header compiles on its own (a rule of the public API, after dav1d).
 foreach h : ['rayfront.h', 'export.h', 'status.h', 'volume.h', 'grid.h', 'tf.h', 'view.h',
              'image.h', 'stats.h', 'provider.h', 'render.h', 'gen.h']
   src = configure_file(input: 'header_alone.c.in', output: 'header_' + h.replace('.', '_') + '.c',

@@ -1,4 +1,4 @@
-/* The invariants of DESIGN.md section 3, held on real renders:
+/* The invariants of docs/design.md, "Invariants", held on real renders:
  *  1. one image whatever the path (traversal, cell size, workers, stripes,
  *     cache, frames per phase, skipping, projection, shading, dtype);
  *  2. no seams: bricked renders equal the unbricked reference;

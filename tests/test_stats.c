@@ -1,5 +1,5 @@
 /* Stats: adding worker counters, and the JSON file parsed back with jansson:
- * every key of DESIGN.md section 4 present, in order, with the right totals
+ * every key of docs/design.md, "Counters", present, in order, with the right totals
  * (sums; phases, render_s and stall_s maxima; peak_cache_bytes summed). */
 #include <dirent.h>
 #include <math.h>

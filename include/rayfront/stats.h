@@ -1,4 +1,4 @@
-/* Run statistics: the counters of DESIGN.md section 4, per worker and totals,
+/* Run statistics: the counters of docs/design.md, "Counters", per worker and totals,
  * and their JSON form (rf-render --stats). */
 #ifndef RAYFRONT_STATS_H
 #define RAYFRONT_STATS_H
