@@ -1,5 +1,5 @@
 project('rayfront', 'c',
-  version: '0.1.0',
+  version: '0.2.0',
   license: 'MIT',
   meson_version: '>= 1.0.0',
   default_options: ['c_std=c11', 'warning_level=2', 'buildtype=release', 'b_ndebug=if-release'])
@@ -43,6 +43,10 @@ librayfront = both_libraries('rayfront', rf_src,
   c_args: ['-DRF_BUILDING_LIBRARY'],
   gnu_symbol_visibility: 'hidden',
   version: meson.project_version(),
+  # The ABI's number: bumped whenever a public struct or the provider table
+  # changes other than into reserved space (0.2: the store's rf_store_*
+  # names, provider table version 2).
+  soversion: '2',
   install: true)
 rayfront_dep = declare_dependency(link_with: librayfront.get_static_lib(),
   include_directories: inc, dependencies: rf_deps)

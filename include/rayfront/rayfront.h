@@ -16,6 +16,6 @@
 #include "rayfront/gen.h"
 #include "rayfront/store.h"
 
-#define RF_VERSION_STRING "0.1.0"
+#define RF_VERSION_STRING "0.2.0"
 
 #endif

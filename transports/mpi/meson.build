@@ -10,6 +10,7 @@ librayfront_mpi = both_libraries('rayfront-mpi', rf_mpi_src,
   c_args: ['-DRF_BUILDING_LIBRARY'],
   gnu_symbol_visibility: 'hidden',
   version: meson.project_version(),
+  soversion: '2',
   install: true)
 install_headers('rf_mpi.h', subdir: 'rayfront')
 # The tools and tests: the static build (it may reach rf__ internals).
