@@ -134,6 +134,39 @@ static int clip_box(const rf__ctx *x, const double o[3], const rf__raydir *rd, d
 }
 
 
+/* Which cell owns a sample on a face: the one the walk is in at the
+ * sample's t, and the walk decides by the faces' t alone, each computed as
+ * ((c + (s > 0)) E h - o) / d from the cell index (rf__face_t). The entry
+ * cell found from the entry point's position can disagree with those t by a
+ * rounding when the ray runs along a face (d[a] ~ 1e-16 from sin 180 deg,
+ * the origin on the face): then the face it "leaves" by is at t < t0, the
+ * first span ends before it starts, and the next cell's samples would begin
+ * before t0 -- samples taken twice, and an image that depends on the cell
+ * size. So here the entry cell is moved, axis by axis, until its own faces
+ * bracket t0 as the walk computes them: entered at or before t0, left after
+ * it. Every later cell then follows from the same face t, which increase
+ * along each axis, so the spans [k, kend) tile [kb(t0), kb(t1)) exactly once,
+ * whatever the cell size (docs/design.md, Invariants). */
+static void entry_by_faces(const rf__ctx *x, rf__ray *r, double t0) {
+  for (int a = 0; a < 3; a++) {
+    const int s = r->step[a];
+    if (s == 0) continue; /* a constant coordinate: its cell is exact */
+    int32_t c[3] = {r->c[0], r->c[1], r->c[2]};
+    while (r->tnext[a] <= t0 && (uint32_t)(c[a] + s) < (uint32_t)x->g.ncells[a]) {
+      c[a] += s; /* left this cell along a before t0 */
+      r->tnext[a] = rf__face_t(x, r, c, a);
+    }
+    for (;;) {
+      int32_t b[3] = {c[0], c[1], c[2]};
+      b[a] -= s;
+      if ((uint32_t)b[a] >= (uint32_t)x->g.ncells[a] || !(rf__face_t(x, r, b, a) > t0)) break;
+      c[a] = b[a]; /* not yet entered along a at t0 */
+      r->tnext[a] = rf__face_t(x, r, c, a);
+    }
+    r->c[a] = c[a];
+  }
+}
+
 static void set_span(const rf__ctx *x, rf__ray *r) {
   double t = r->texit;
   for (int a = 0; a < 3; a++)
@@ -196,6 +229,7 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   r->pixel = r->frame = 0;
   r->texit = t1;
   for (int a = 0; a < 3; a++) r->tnext[a] = rf__face_t(x, r, r->c, a);
+  entry_by_faces(x, r, t0);
   r->k = r->k0 = rf__kb(x, t0);
   fix_setup(x, r);
   set_span(x, r);

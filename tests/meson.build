@@ -12,6 +12,7 @@ test_defs += [
   ['engine', ['unit'], files('test_engine.c')],
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
+  ['faces', ['image'], files('test_faces.c'), 300],
   ['rfb_reader', ['unit'], files('test_rfb_reader.c')],
 ]
 if get_option('slow_tests')
