@@ -13,6 +13,7 @@ test_defs += [
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
   ['faces', ['image'], files('test_faces.c'), 300],
+  ['hashes', ['image'], files('test_hashes.c'), 300],
   ['rfb_reader', ['unit'], files('test_rfb_reader.c')],
 ]
 if get_option('slow_tests')
