@@ -334,33 +334,6 @@ static rf_status seek_data(mha_ctx *c, FILE *f, size_t want, long long *have) {
   return RF_OK;
 }
 
-static rf_status read_data(mha_ctx *c, FILE *hdr, const rf_volume_info *info, rf_volume **out) {
-  FILE *df = NULL;
-  rf__stream st;
-  int have_stream = 0;
-  long long have = -1;
-  size_t want;
-  rf_status s;
-  if ((s = open_data(c, hdr, &df)) != RF_OK) return s;
-  if ((s = rf__stream_init(&st, df, c->compressed ? "zlib" : NULL, c->path, c->errbuf,
-                           c->errlen)) != RF_OK)
-    goto done;
-  have_stream = 1;
-  if ((s = rf__check_stored(c->path, &st, &c->layout, info, -1, &want)) != RF_OK) goto done;
-  if ((s = seek_data(c, df, want, &have)) != RF_OK) goto done;
-  if ((s = rf__check_stored(c->path, &st, &c->layout, info, have, &want)) != RF_OK) goto done;
-  if ((s = rf_volume_create(out, info)) != RF_OK) {
-    s = ERR(c, s, "%s: cannot allocate the %lldx%lldx%lld volume", c->path,
-            (long long)info->dims[0], (long long)info->dims[1], (long long)info->dims[2]);
-    goto done;
-  }
-  if ((s = rf__read_voxels(&st, &c->layout, *out)) == RF_OK) s = rf__stream_end(&st);
-done:
-  if (have_stream) rf__stream_close(&st);
-  if (df && df != hdr) fclose(df);
-  return s;
-}
-
 static int mha_probe(const char *path, const unsigned char *head, size_t n) {
   static const char *const first[] = {"ObjectType", "NDims", "Comment"};
   size_t i = 0;
@@ -373,24 +346,8 @@ static int mha_probe(const char *path, const unsigned char *head, size_t n) {
   return RF__PROBE_NO;
 }
 
-static rf_status mha_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
-                          char *errbuf, size_t errlen) {
-  mha_ctx *c = calloc(1, sizeof *c);
-  rf_volume_info info;
-  rf_volume *v = NULL;
-  rf_status s;
-  (void)hints; /* MetaImage says everything itself */
-  if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  c->path = path, c->errbuf = errbuf, c->errlen = errlen, c->binary = 1;
-  if ((s = parse_header(c, f)) == RF_OK && (s = header_info(c, &info)) == RF_OK)
-    s = read_data(c, f, &info, &v);
-  if (s == RF_OK) *out = v;
-  else rf_volume_close(&v);
-  free(c);
-  return s;
-}
-
-/* read_data's checks, leaving the stream at the first voxel. */
+/* Open the data and check it can hold the volume, leaving the stream at the
+ * first voxel. */
 static rf_status open_data_stream(mha_ctx *c, FILE *hdr, rf__slabsrc *src) {
   FILE *df = NULL;
   long long have = -1;
@@ -413,7 +370,7 @@ static rf_status mha_open_stream(FILE *f, const char *path, const rf_read_hints 
                                  rf__slabsrc *src, char *errbuf, size_t errlen) {
   mha_ctx *c = calloc(1, sizeof *c);
   rf_status s;
-  (void)hints;
+  (void)hints; /* MetaImage says everything itself */
   if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   c->path = path, c->errbuf = errbuf, c->errlen = errlen, c->binary = 1;
   if ((s = parse_header(c, f)) == RF_OK && (s = header_info(c, &src->info)) == RF_OK) {
@@ -423,6 +380,11 @@ static rf_status mha_open_stream(FILE *f, const char *path, const rf_read_hints 
   if (s != RF_OK) rf__slabsrc_close(src);
   free(c);
   return s;
+}
+
+static rf_status mha_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
+                          char *errbuf, size_t errlen) {
+  return rf__read_streamed(mha_open_stream, f, path, hints, out, errbuf, errlen);
 }
 
 const rf__reader rf__reader_metaimage = {"metaimage", mha_probe, mha_read, mha_open_stream};

@@ -209,62 +209,6 @@ static rf_status check_size(nifti_ctx *c, rf__stream *st, const rf_volume_info *
   return RF_OK;
 }
 
-/* Skip to the voxels, check the size, allocate, decode. A single-volume
- * gzip file is read to its end, so its CRC is checked; later volumes of a
- * 4-D file are never decompressed. */
-static rf_status read_volume(nifti_ctx *c, rf__stream *st, const rf_volume_info *in,
-                             long long have, rf_volume **out) {
-  unsigned long long skip = (unsigned long long)c->vox_offset - (c->pair ? 0 : HDR_SIZE), got;
-  rf_status s;
-  if ((s = check_size(c, st, in, have)) != RF_OK) return s;
-  if ((s = rf__stream_skip(st, skip, &got)) != RF_OK) return s;
-  if (got < skip)
-    return ERR(c, RF_ETRUNC, "%s: data ends before vox_offset %.0f", c->path, c->vox_offset);
-  if ((s = rf_volume_create(out, in)) != RF_OK)
-    return ERR(c, s, "%s: cannot allocate the %lldx%lldx%lld volume", c->path,
-               (long long)in->dims[0], (long long)in->dims[1], (long long)in->dims[2]);
-  if ((s = rf__read_voxels(st, &c->layout, *out)) != RF_OK) return s;
-  for (int i = 4; i <= 7; i++)
-    if (c->dim[i] > 1) return RF_OK;
-  return rf__stream_end(st);
-}
-
-static rf_status read_pair_image(nifti_ctx *c, const rf_volume_info *in, rf_volume **out) {
-  FILE *f = NULL;
-  rf__stream st;
-  rf_status s = open_image(c, &f);
-  if (s != RF_OK) return s;
-  long long have = rf__bytes_left(f);
-  s = rf__stream_init(&st, f, is_gzip(f) ? "gzip" : NULL, c->path, c->errbuf, c->errlen);
-  if (s == RF_OK) {
-    s = read_volume(c, &st, in, have, out);
-    rf__stream_close(&st);
-  }
-  fclose(f);
-  return s;
-}
-
-static rf_status nifti_run(nifti_ctx *c, FILE *f, rf_volume **out) {
-  rf__stream st;
-  rf_volume_info info;
-  size_t got;
-  long long have = rf__bytes_left(f);
-  rf_status s = rf__stream_init(&st, f, is_gzip(f) ? "gzip" : NULL, c->path, c->errbuf, c->errlen);
-  if (s != RF_OK) return s;
-  if ((s = rf__stream_read(&st, c->h, HDR_SIZE, &got)) != RF_OK) goto done;
-  if (got < HDR_SIZE) {
-    s = ERR(c, got ? RF_ETRUNC : RF_EFORMAT, "%s: file ends after %zu of the 348 header bytes",
-            c->path, got);
-    goto done;
-  }
-  if ((s = header_info(c, &info)) != RF_OK) goto done;
-  if (c->pair) s = read_pair_image(c, &info, out);
-  else s = read_volume(c, &st, &info, have, out);
-done:
-  rf__stream_close(&st);
-  return s;
-}
-
 static int nifti_probe(const char *path, const unsigned char *head, size_t n) {
   static const uint32_t sizes[] = {348, 0x5c010000u, 540, 0x1c020000u};
   if (n >= HDR_SIZE) {
@@ -280,22 +224,9 @@ static int nifti_probe(const char *path, const unsigned char *head, size_t n) {
   return RF__PROBE_NO;
 }
 
-static rf_status nifti_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
-                            char *errbuf, size_t errlen) {
-  nifti_ctx *c = calloc(1, sizeof *c);
-  rf_volume *v = NULL;
-  rf_status s;
-  (void)hints; /* NIfTI says everything itself */
-  if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  c->path = path, c->errbuf = errbuf, c->errlen = errlen;
-  s = nifti_run(c, f, &v);
-  if (s == RF_OK) *out = v;
-  else rf_volume_close(&v);
-  free(c);
-  return s;
-}
-
-/* read_volume's checks and skip, leaving st at the first voxel. */
+/* Check the size and skip to the voxels, leaving st at the first one. A
+ * single-volume gzip file is read to its end, so its CRC is checked; later
+ * volumes of a 4-D file are never decompressed. */
 static rf_status seek_volume(nifti_ctx *c, rf__slabsrc *src, long long have) {
   unsigned long long skip = (unsigned long long)c->vox_offset - (c->pair ? 0 : HDR_SIZE), got;
   rf_status s;
@@ -344,12 +275,17 @@ static rf_status nifti_open_stream(FILE *f, const char *path, const rf_read_hint
                                    rf__slabsrc *src, char *errbuf, size_t errlen) {
   nifti_ctx *c = calloc(1, sizeof *c);
   rf_status s;
-  (void)hints;
+  (void)hints; /* NIfTI says everything itself */
   if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   c->path = path, c->errbuf = errbuf, c->errlen = errlen;
   if ((s = nifti_stream_run(c, f, src)) != RF_OK) rf__slabsrc_close(src);
   free(c);
   return s;
+}
+
+static rf_status nifti_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
+                            char *errbuf, size_t errlen) {
+  return rf__read_streamed(nifti_open_stream, f, path, hints, out, errbuf, errlen);
 }
 
 const rf__reader rf__reader_nifti = {"nifti", nifti_probe, nifti_read, nifti_open_stream};

@@ -576,77 +576,17 @@ static rf_status read_ascii(nrrd_ctx *c, FILE *f, rf_volume *v) {
   return RF_OK;
 }
 
-/* Binary data through the stream: gzip's byte skip counts decompressed
- * bytes; the whole member is read so its CRC is checked. */
-static rf_status read_binary(nrrd_ctx *c, rf__stream *st, rf_volume *v) {
-  unsigned long long skipped;
-  rf_status s;
-  if (c->h.encoding == ENC_GZIP && c->h.byte_skip > 0) {
-    if ((s = rf__stream_skip(st, (unsigned long long)c->h.byte_skip, &skipped)) != RF_OK) return s;
-    if (skipped < (unsigned long long)c->h.byte_skip)
-      return ERR(c, RF_ETRUNC, "%s: gzip data ends within the %lld skipped bytes", c->path,
-                 c->h.byte_skip);
-  }
-  if ((s = rf__read_voxels(st, &c->layout, v)) != RF_OK) return s;
-  return rf__stream_end(st);
-}
-
-/* Find the data (this file or the detached one), check it is plausibly all
- * there, then allocate the volume and decode the data into it. */
-static rf_status read_data(nrrd_ctx *c, FILE *hdr, const rf_volume_info *info, rf_volume **out) {
-  FILE *df = hdr;
-  rf__stream st;
-  int have_stream = 0;
-  size_t want = 0;
-  rf_status s;
-  if (c->h.have_data_file && (s = open_data_file(c, &df)) != RF_OK) return s;
-  if ((s = skip_lines(c, df)) != RF_OK) goto done;
-  s = rf__stream_init(&st, df, c->h.encoding == ENC_GZIP ? "gzip" : NULL, c->path, c->errbuf,
-                      c->errlen);
-  if (s != RF_OK) goto done;
-  have_stream = 1;
-  if ((s = rf__check_stored(c->path, &st, &c->layout, info, -1, &want)) != RF_OK) goto done;
-  if ((s = prepare(c, df, &st, want)) != RF_OK) goto done;
-  if ((s = rf_volume_create(out, info)) != RF_OK) {
-    s = ERR(c, s, "%s: cannot allocate the %lldx%lldx%lld volume", c->path,
-            (long long)info->dims[0], (long long)info->dims[1], (long long)info->dims[2]);
-    goto done;
-  }
-  s = c->h.encoding == ENC_ASCII ? read_ascii(c, df, *out) : read_binary(c, &st, *out);
-done:
-  if (have_stream) rf__stream_close(&st);
-  if (df != hdr) fclose(df);
-  return s;
-}
-
 static int nrrd_probe(const char *path, const unsigned char *head, size_t n) {
   if (n >= 7 && memcmp(head, "NRRD000", 7) == 0) return RF__PROBE_MAGIC;
   if (rf__has_ext(path, ".nrrd") || rf__has_ext(path, ".nhdr")) return RF__PROBE_EXT;
   return RF__PROBE_NO;
 }
 
-static rf_status nrrd_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
-                           char *errbuf, size_t errlen) {
-  nrrd_ctx *c = calloc(1, sizeof *c);
-  rf_volume_info info;
-  rf_volume *v = NULL;
-  rf_status s;
-  (void)hints; /* NRRD says everything itself */
-  if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  c->path = path, c->errbuf = errbuf, c->errlen = errlen;
-  if ((s = parse_header(c, f)) != RF_OK || (s = header_info(c, &info)) != RF_OK) goto fail;
-  if ((s = read_data(c, f, &info, &v)) != RF_OK) goto fail;
-  *out = v;
-  free(c);
-  return RF_OK;
-fail:
-  rf_volume_close(&v);
-  free(c);
-  return s;
-}
-
-/* read_data's checks, leaving the stream at the first voxel; ascii data is
- * parsed whole into src->whole (its values are text, not planes of bytes). */
+/* Find the data (this file or the detached one) and check it is plausibly
+ * all there, leaving the stream at the first voxel: gzip's byte skip counts
+ * decompressed bytes, and the whole member is read at the end so its CRC is
+ * checked. Ascii data is parsed whole into src->whole (its values are text,
+ * not planes of bytes). */
 static rf_status open_data_stream(nrrd_ctx *c, FILE *hdr, rf__slabsrc *src) {
   FILE *df = hdr;
   unsigned long long skipped;
@@ -663,10 +603,8 @@ static rf_status open_data_stream(nrrd_ctx *c, FILE *hdr, rf__slabsrc *src) {
     return s;
   if ((s = prepare(c, df, &src->st, want)) != RF_OK) return s;
   if (c->h.encoding == ENC_ASCII) {
-    if ((s = rf_volume_create(&src->whole, &src->info)) != RF_OK)
-      return ERR(c, s, "%s: cannot allocate the %lldx%lldx%lld volume", c->path,
-                 (long long)src->info.dims[0], (long long)src->info.dims[1],
-                 (long long)src->info.dims[2]);
+    if ((s = rf__volume_alloc(&src->whole, &src->info, c->path, c->errbuf, c->errlen)) != RF_OK)
+      return s;
     return read_ascii(c, df, src->whole);
   }
   if (c->h.encoding == ENC_GZIP && c->h.byte_skip > 0) {
@@ -684,7 +622,7 @@ static rf_status nrrd_open_stream(FILE *f, const char *path, const rf_read_hints
                                   rf__slabsrc *src, char *errbuf, size_t errlen) {
   nrrd_ctx *c = calloc(1, sizeof *c);
   rf_status s;
-  (void)hints;
+  (void)hints; /* NRRD says everything itself */
   if (!c) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   c->path = path, c->errbuf = errbuf, c->errlen = errlen;
   if ((s = parse_header(c, f)) == RF_OK && (s = header_info(c, &src->info)) == RF_OK) {
@@ -694,6 +632,11 @@ static rf_status nrrd_open_stream(FILE *f, const char *path, const rf_read_hints
   if (s != RF_OK) rf__slabsrc_close(src);
   free(c);
   return s;
+}
+
+static rf_status nrrd_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
+                           char *errbuf, size_t errlen) {
+  return rf__read_streamed(nrrd_open_stream, f, path, hints, out, errbuf, errlen);
 }
 
 const rf__reader rf__reader_nrrd = {"nrrd", nrrd_probe, nrrd_read, nrrd_open_stream};

@@ -31,6 +31,7 @@ typedef struct rf__reader {
    * holds one line starting with path. */
   rf_status (*read)(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
                     char *errbuf, size_t errlen);
+  /* (A reader with open_stream may read with rf__read_streamed.) */
   /* Optional (NULL: rf_volume_slabs reads the whole volume with read and
    * slices it). Parse f's header and fill *src (zeroed by the caller, which
    * keeps owning f and path until rf__slabsrc_close) so that src->st is
@@ -160,6 +161,22 @@ typedef struct rf__slabsrc {
 
 /* Release what an open_stream left in src (not the header FILE). */
 void rf__slabsrc_close(rf__slabsrc *src);
+
+typedef rf_status (*rf__open_stream_fn)(FILE *f, const char *path, const rf_read_hints *hints,
+                                        rf__slabsrc *src, char *errbuf, size_t errlen);
+
+/* A read method from an open_stream one: the whole volume is allocated and
+ * decoded from the stream open_stream leaves (a compressed one read to its
+ * end if src->check_end), or is src->whole; the same checks, messages and
+ * decoding as rf_volume_slabs. */
+rf_status rf__read_streamed(rf__open_stream_fn open_stream, FILE *f, const char *path,
+                            const rf_read_hints *hints, rf_volume **out, char *errbuf,
+                            size_t errlen);
+
+/* rf_volume_create with the readers' message ("cannot allocate the
+ * XxYxZ volume", naming path) on failure. */
+rf_status rf__volume_alloc(rf_volume **out, const rf_volume_info *info, const char *path,
+                           char *errbuf, size_t errlen);
 
 /* The reader the table picks for f, or NULL; reads f's first bytes (the caller
  * seeks back). */

@@ -31,6 +31,36 @@ void rf__slabsrc_close(rf__slabsrc *src) {
   rf_volume_close(&src->whole);
 }
 
+rf_status rf__volume_alloc(rf_volume **out, const rf_volume_info *info, const char *path,
+                           char *errbuf, size_t errlen) {
+  rf_status s = rf_volume_create(out, info);
+  if (s != RF_OK)
+    return rf__errf(errbuf, errlen, s, "%s: cannot allocate the %lldx%lldx%lld volume", path,
+                    (long long)info->dims[0], (long long)info->dims[1], (long long)info->dims[2]);
+  return RF_OK;
+}
+
+rf_status rf__read_streamed(rf__open_stream_fn open_stream, FILE *f, const char *path,
+                            const rf_read_hints *hints, rf_volume **out, char *errbuf,
+                            size_t errlen) {
+  rf__slabsrc src;
+  rf_volume *v = NULL;
+  rf_status s;
+  memset(&src, 0, sizeof src);
+  if ((s = open_stream(f, path, hints, &src, errbuf, errlen)) != RF_OK) return s;
+  if (src.whole) {
+    v = src.whole;
+    src.whole = NULL;
+  } else if ((s = rf__volume_alloc(&v, &src.info, path, errbuf, errlen)) == RF_OK &&
+             (s = rf__read_voxels(&src.st, &src.layout, v)) == RF_OK && src.check_end) {
+    s = rf__stream_end(&src.st);
+  }
+  rf__slabsrc_close(&src);
+  if (s == RF_OK) *out = v;
+  else rf_volume_close(&v);
+  return s;
+}
+
 /* Fallback: the whole volume through the reader's read. */
 static rf_status open_whole(const rf__reader *r, rf_volume_slabs *s, const rf_read_hints *hints,
                             char *errbuf, size_t errlen) {
