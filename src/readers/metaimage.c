@@ -305,15 +305,11 @@ static rf_status header_info(mha_ctx *c, rf_volume_info *info) {
 /* ---- data ---------------------------------------------------------------- */
 
 static rf_status open_data(mha_ctx *c, FILE *hdr, FILE **df) {
-  const char *slash = strrchr(c->path, '/');
-  size_t dir = c->data_file[0] == '/' || !slash ? 0 : (size_t)(slash - c->path) + 1;
-  size_t n = strlen(c->data_file);
   char *full, what[LINE_CAP + 64];
   rf_status s;
   if (c->local) return *df = hdr, RF_OK;
-  if (!(full = malloc(dir + n + 1))) return ERR(c, RF_ENOMEM, "%s: out of memory", c->path);
-  memcpy(full, c->path, dir);
-  memcpy(full + dir, c->data_file, n + 1);
+  if (!(full = rf__path_beside(c->path, c->data_file)))
+    return ERR(c, RF_ENOMEM, "%s: out of memory", c->path);
   snprintf(what, sizeof what, "%s: ElementDataFile '%s'", c->path, full);
   s = rf__open_regular(full, what, df, c->errbuf, c->errlen);
   free(full);

@@ -471,14 +471,9 @@ static rf_status header_info(nrrd_ctx *c, rf_volume_info *info) {
 
 /* Open the detached data file, relative to the header's directory. */
 static rf_status open_data_file(nrrd_ctx *c, FILE **df) {
-  const char *slash = strrchr(c->path, '/');
-  size_t dir = c->h.data_file[0] == '/' || !slash ? 0 : (size_t)(slash - c->path) + 1;
-  size_t n = strlen(c->h.data_file);
-  char *full = malloc(dir + n + 1), what[2 * LINE_CAP + 64];
+  char *full = rf__path_beside(c->path, c->h.data_file), what[2 * LINE_CAP + 64];
   rf_status s;
   if (!full) return ERR(c, RF_ENOMEM, "%s: out of memory", c->path);
-  memcpy(full, c->path, dir);
-  memcpy(full + dir, c->h.data_file, n + 1);
   snprintf(what, sizeof what, "%s: data file '%s' (%s)", c->path, c->h.data_file, full);
   s = rf__open_regular(full, what, df, c->errbuf, c->errlen);
   free(full);

@@ -7,6 +7,7 @@
  */
 #include <ctype.h>
 #include <errno.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
@@ -73,6 +74,17 @@ void rf__swap_bytes(void *buf, size_t n, size_t width) {
       p[b] = t;
     }
   }
+}
+
+char *rf__path_beside(const char *path, const char *name) {
+  const char *slash = strrchr(path, '/');
+  size_t dir = name[0] == '/' || !slash ? 0 : (size_t)(slash - path) + 1;
+  size_t n = strlen(name);
+  char *full = malloc(dir + n + 1);
+  if (!full) return NULL;
+  memcpy(full, path, dir);
+  memcpy(full + dir, name, n + 1);
+  return full;
 }
 
 int rf__has_ext(const char *path, const char *ext) {

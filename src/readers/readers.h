@@ -69,6 +69,10 @@ int rf__host_little(void);
 /* Reverse the bytes of each of n values of width bytes (2 or 4). */
 void rf__swap_bytes(void *buf, size_t n, size_t width);
 
+/* A new string: name relative to the directory of the file path (name
+ * itself if it is absolute or path has no directory); NULL if out of memory. */
+char *rf__path_beside(const char *path, const char *name);
+
 /* 1 if path ends in ext (case-insensitive, ext includes the dot). */
 int rf__has_ext(const char *path, const char *ext);
 
