@@ -49,21 +49,23 @@ static const struct {
 
 /* ---- header fields ------------------------------------------------------- */
 
-static uint32_t get_u32(const nifti_ctx *c, size_t off) {
+/* The width-byte header field at off (2 or 4 bytes) into v, in host order. */
+static void get_field(const nifti_ctx *c, size_t off, void *v, size_t width) {
   unsigned char b[4];
+  memcpy(b, c->h + off, width);
+  if (c->swap) rf__swap_bytes(b, 1, width);
+  memcpy(v, b, width);
+}
+
+static uint32_t get_u32(const nifti_ctx *c, size_t off) {
   uint32_t v;
-  memcpy(b, c->h + off, 4);
-  if (c->swap) rf__swap_bytes(b, 1, 4);
-  memcpy(&v, b, 4);
+  get_field(c, off, &v, sizeof v);
   return v;
 }
 
 static int get_i16(const nifti_ctx *c, size_t off) {
-  unsigned char b[2];
   int16_t v;
-  memcpy(b, c->h + off, 2);
-  if (c->swap) rf__swap_bytes(b, 1, 2);
-  memcpy(&v, b, 2);
+  get_field(c, off, &v, sizeof v);
   return v;
 }
 
