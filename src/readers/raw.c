@@ -31,23 +31,31 @@ static rf_status raw_info(const char *path, const rf_read_hints *h, rf_volume_in
   return RF_OK;
 }
 
+/* The file's bytes from f's position must be exactly the volume's: *want. */
+static rf_status raw_check_size(FILE *f, const char *path, const rf_volume_info *info,
+                                size_t *want, char *errbuf, size_t errlen) {
+  long long have;
+  *want = (size_t)info->dims[0] * (size_t)info->dims[1] * (size_t)info->dims[2] *
+          rf_dtype_size(info->dtype);
+  if ((have = rf__bytes_left(f)) < 0)
+    return rf__errf(errbuf, errlen, RF_EIO, "%s: cannot tell the file's size", path);
+  if ((unsigned long long)have != (unsigned long long)*want)
+    return rf__errf(errbuf, errlen, (unsigned long long)have < *want ? RF_ETRUNC : RF_EFORMAT,
+                    "%s: file is %lld bytes, but %lldx%lldx%lld %s needs %zu", path, have,
+                    (long long)info->dims[0], (long long)info->dims[1], (long long)info->dims[2],
+                    rf_dtype_name(info->dtype), *want);
+  return RF_OK;
+}
+
 static rf_status raw_read(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
                           char *errbuf, size_t errlen) {
   rf_volume_info info;
   rf_volume *v = NULL;
   rf_status s;
-  long long have;
   size_t want, w;
   if ((s = raw_info(path, hints, &info, errbuf, errlen)) != RF_OK) return s;
+  if ((s = raw_check_size(f, path, &info, &want, errbuf, errlen)) != RF_OK) return s;
   w = rf_dtype_size(info.dtype);
-  want = (size_t)info.dims[0] * (size_t)info.dims[1] * (size_t)info.dims[2] * w;
-  if ((have = rf__bytes_left(f)) < 0)
-    return rf__errf(errbuf, errlen, RF_EIO, "%s: cannot tell the file's size", path);
-  if ((unsigned long long)have != (unsigned long long)want)
-    return rf__errf(errbuf, errlen, (unsigned long long)have < want ? RF_ETRUNC : RF_EFORMAT,
-                    "%s: file is %lld bytes, but %lldx%lldx%lld %s needs %zu", path, have,
-                    (long long)info.dims[0], (long long)info.dims[1], (long long)info.dims[2],
-                    rf_dtype_name(info.dtype), want);
   if ((s = rf_volume_create(&v, &info)) != RF_OK)
     return rf__errf(errbuf, errlen, s, "%s: cannot allocate %zu bytes", path, want);
   if ((s = rf__read_exact(f, rf_volume_data(v), want, NULL)) != RF_OK) {
@@ -78,18 +86,9 @@ static rf__stype raw_stype(rf_dtype t) {
 static rf_status raw_open_stream(FILE *f, const char *path, const rf_read_hints *hints,
                                  rf__slabsrc *src, char *errbuf, size_t errlen) {
   rf_status s;
-  long long have;
   size_t want;
   if ((s = raw_info(path, hints, &src->info, errbuf, errlen)) != RF_OK) return s;
-  want = (size_t)src->info.dims[0] * (size_t)src->info.dims[1] * (size_t)src->info.dims[2] *
-         rf_dtype_size(src->info.dtype);
-  if ((have = rf__bytes_left(f)) < 0)
-    return rf__errf(errbuf, errlen, RF_EIO, "%s: cannot tell the file's size", path);
-  if ((unsigned long long)have != (unsigned long long)want)
-    return rf__errf(errbuf, errlen, (unsigned long long)have < want ? RF_ETRUNC : RF_EFORMAT,
-                    "%s: file is %lld bytes, but %lldx%lldx%lld %s needs %zu", path, have,
-                    (long long)src->info.dims[0], (long long)src->info.dims[1],
-                    (long long)src->info.dims[2], rf_dtype_name(src->info.dtype), want);
+  if ((s = raw_check_size(f, path, &src->info, &want, errbuf, errlen)) != RF_OK) return s;
   src->layout.type = raw_stype(src->info.dtype);
   src->layout.big_endian = 0;
   if ((s = rf__stream_init(&src->st, f, NULL, path, errbuf, errlen)) != RF_OK) return s;
