@@ -10,49 +10,35 @@
 
 #include "store/store_internal.h"
 
-static void put32(uint8_t *p, uint32_t v) {
-  for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
+/* n bytes little-endian (n <= 8). */
+static void put_le(uint8_t *p, uint64_t v, int n) {
+  for (int i = 0; i < n; i++) p[i] = (uint8_t)(v >> (8 * i));
 }
 
-static void put64(uint8_t *p, uint64_t v) {
-  for (int i = 0; i < 8; i++) p[i] = (uint8_t)(v >> (8 * i));
-}
-
-static uint32_t get32(const uint8_t *p) {
-  uint32_t v = 0;
-  for (int i = 0; i < 4; i++) v |= (uint32_t)p[i] << (8 * i);
-  return v;
-}
-
-static uint64_t get64(const uint8_t *p) {
+static uint64_t get_le(const uint8_t *p, int n) {
   uint64_t v = 0;
-  for (int i = 0; i < 8; i++) v |= (uint64_t)p[i] << (8 * i);
+  for (int i = 0; i < n; i++) v |= (uint64_t)p[i] << (8 * i);
   return v;
 }
 
-static uint64_t bits_of_double(double d) {
-  uint64_t u;
-  memcpy(&u, &d, sizeof u);
-  return u;
-}
+static void put32(uint8_t *p, uint32_t v) { put_le(p, v, 4); }
+static void put64(uint8_t *p, uint64_t v) { put_le(p, v, 8); }
+static uint32_t get32(const uint8_t *p) { return (uint32_t)get_le(p, 4); }
+static uint64_t get64(const uint8_t *p) { return get_le(p, 8); }
 
-static double double_of_bits(uint64_t u) {
-  double d;
-  memcpy(&d, &u, sizeof d);
-  return d;
-}
-
-static uint32_t bits_of_float(float f) {
-  uint32_t u;
-  memcpy(&u, &f, sizeof u);
-  return u;
-}
-
-static float float_of_bits(uint32_t u) {
-  float f;
-  memcpy(&f, &u, sizeof f);
-  return f;
-}
+/* name(x): the bits of x, of type From, as a To of the same size. */
+#define BIT_CAST(name, To, From)                                      \
+  static To name(From x) {                                            \
+    To y;                                                             \
+    _Static_assert(sizeof(To) == sizeof(From), #name ": sizes differ"); \
+    memcpy(&y, &x, sizeof y);                                         \
+    return y;                                                         \
+  }
+BIT_CAST(bits_of_double, uint64_t, double)
+BIT_CAST(double_of_bits, double, uint64_t)
+BIT_CAST(bits_of_float, uint32_t, float)
+BIT_CAST(float_of_bits, float, uint32_t)
+#undef BIT_CAST
 
 int rf__store_same_float(float a, float b) { return bits_of_float(a) == bits_of_float(b); }
 
