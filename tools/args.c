@@ -21,7 +21,7 @@
 #define PATTERN_MAX 4096
 #define RF_ARGS_MAX_PROVIDERS 16
 
-typedef enum kind { K_INT, K_DBL, K_FLAG, K_STR, K_FN } kind;
+typedef enum kind { K_INT, K_DBL, K_FLAG, K_STR, K_CHOICE, K_FN } kind;
 
 /* Open ends of a K_DBL range. */
 #define LO_OPEN 1
@@ -30,21 +30,22 @@ typedef enum kind { K_INT, K_DBL, K_FLAG, K_STR, K_FN } kind;
 typedef struct opt opt;
 typedef int (*opt_fn)(rf_render_opts *o, const opt *op, const char *val, char *err);
 
+typedef struct choice {
+  const char *name;
+  int value;
+} choice;
+
 struct opt {
   const char *name;
   kind kind;
-  size_t off;       /* target field in rf_render_opts (K_INT/K_DBL/K_FLAG/K_STR) */
+  size_t off;       /* target field in rf_render_opts (all kinds but K_FN) */
   double lo, hi;    /* K_INT inclusive; K_DBL per `open` */
   int open;
   opt_fn fn;        /* K_FN */
   const char *arg;  /* value placeholder for --help */
   const char *help;
+  const choice *choices; /* K_CHOICE: the names, NULL-terminated; the field an int-sized enum */
 };
-
-typedef struct choice {
-  const char *name;
-  int value;
-} choice;
 
 #define OFF(field) offsetof(rf_render_opts, field)
 
@@ -152,6 +153,20 @@ static int pick(const opt *op, const char *val, const choice *c, int *out, char 
   return bad(err, op, val, what);
 }
 
+/* ---- K_CHOICE names ---- */
+
+static const choice traversals[] = {{"rayfront", RF_TRAVERSAL_RAYFRONT},
+                                    {"scanline", RF_TRAVERSAL_SCANLINE},
+                                    {"spiral", RF_TRAVERSAL_SPIRAL},
+                                    {"hilbert", RF_TRAVERSAL_HILBERT},
+                                    {NULL, 0}};
+
+static const choice projections[] = {
+    {"parallel", RF_PROJECTION_PARALLEL}, {"perspective", RF_PROJECTION_PERSPECTIVE}, {NULL, 0}};
+
+_Static_assert(sizeof(rf_traversal) == sizeof(int) && sizeof(rf_projection) == sizeof(int),
+               "K_CHOICE stores an int into the enum field");
+
 /* ---- option handlers (K_FN) ---- */
 
 /* The back-ends the registry lists (rf_provider_entry_at). */
@@ -163,27 +178,6 @@ static int fn_provider(rf_render_opts *o, const opt *op, const char *val, char *
   c[n] = (choice){NULL, 0};
   if (pick(op, val, c, &v, err) != 0) return -1;
   o->provider = rf_provider_entry_at(v)->name;
-  return 0;
-}
-
-static int fn_traversal(rf_render_opts *o, const opt *op, const char *val, char *err) {
-  static const choice c[] = {{"rayfront", RF_TRAVERSAL_RAYFRONT},
-                             {"scanline", RF_TRAVERSAL_SCANLINE},
-                             {"spiral", RF_TRAVERSAL_SPIRAL},
-                             {"hilbert", RF_TRAVERSAL_HILBERT},
-                             {NULL, 0}};
-  int v;
-  if (pick(op, val, c, &v, err) != 0) return -1;
-  o->settings.traversal = (rf_traversal)v;
-  return 0;
-}
-
-static int fn_projection(rf_render_opts *o, const opt *op, const char *val, char *err) {
-  static const choice c[] = {
-      {"parallel", RF_PROJECTION_PARALLEL}, {"perspective", RF_PROJECTION_PERSPECTIVE}, {NULL, 0}};
-  int v;
-  if (pick(op, val, c, &v, err) != 0) return -1;
-  o->settings.camera.projection = (rf_projection)v;
   return 0;
 }
 
@@ -302,12 +296,13 @@ static int fn_shading(rf_render_opts *o, const opt *op, const char *val, char *e
 /* ---- the table ---- */
 
 #define INF HUGE_VAL
-#define INT_OPT(n, field, a, b, arg, help) {n, K_INT, OFF(field), a, b, 0, NULL, arg, help}
-#define DBL_OPT(n, field, a, b, op, arg, help) {n, K_DBL, OFF(field), a, b, op, NULL, arg, help}
-#define STR_OPT(n, field, arg, help) {n, K_STR, OFF(field), 0, 0, 0, NULL, arg, help}
-#define FLAG_OPT(n, field, help) {n, K_FLAG, OFF(field), 0, 0, 0, NULL, NULL, help}
-#define FN_OPT(n, fn, a, b, op, arg, help) {n, K_FN, 0, a, b, op, fn, arg, help}
-#define FN_FLAG(n, fn, help) {n, K_FN, 0, 0, 0, 0, fn, NULL, help}
+#define INT_OPT(n, field, a, b, arg, help) {n, K_INT, OFF(field), a, b, 0, NULL, arg, help, NULL}
+#define DBL_OPT(n, field, a, b, op, arg, help) {n, K_DBL, OFF(field), a, b, op, NULL, arg, help, NULL}
+#define STR_OPT(n, field, arg, help) {n, K_STR, OFF(field), 0, 0, 0, NULL, arg, help, NULL}
+#define FLAG_OPT(n, field, help) {n, K_FLAG, OFF(field), 0, 0, 0, NULL, NULL, help, NULL}
+#define CHOICE_OPT(n, field, c, arg, help) {n, K_CHOICE, OFF(field), 0, 0, 0, NULL, arg, help, c}
+#define FN_OPT(n, fn, a, b, op, arg, help) {n, K_FN, 0, a, b, op, fn, arg, help, NULL}
+#define FN_FLAG(n, fn, help) {n, K_FN, 0, 0, 0, 0, fn, NULL, help, NULL}
 
 static const opt options[] = {
     FN_OPT("provider", fn_provider, 0, 0, 0, "shm|disk|mpi", "cell provider (shm)"),
@@ -323,9 +318,10 @@ static const opt options[] = {
     INT_OPT("workers", workers, 1, 4096, "N", "worker threads (number of cores)"),
     INT_OPT("stripe", settings.stripe, 1, 65536, "ROWS", "rows per screen stripe (8)"),
     FN_OPT("seed", fn_seed, 0, 0, 0, "S", "home assignment seed (1)"),
-    FN_OPT("traversal", fn_traversal, 0, 0, 0, "rayfront|scanline|spiral|hilbert",
-           "cell / pixel order (rayfront)"),
-    FN_OPT("projection", fn_projection, 0, 0, 0, "parallel|perspective", "(parallel)"),
+    CHOICE_OPT("traversal", settings.traversal, traversals, "rayfront|scanline|spiral|hilbert",
+               "cell / pixel order (rayfront)"),
+    CHOICE_OPT("projection", settings.camera.projection, projections, "parallel|perspective",
+               "(parallel)"),
     DBL_OPT("azimuth", settings.camera.azimuth, -INF, INF, 0, "DEG", "camera azimuth (30)"),
     DBL_OPT("elevation", settings.camera.elevation, -90, 90, LO_OPEN | HI_OPEN, "DEG",
             "camera elevation (20)"),
@@ -354,9 +350,9 @@ static const opt options[] = {
     INT_OPT("io-threads", io_threads, 1, 256, "N", "disk: reader threads (2)"),
     DBL_OPT("latency", latency_ms, 0, 1e6, 0, "MS", "mpi: latency added per remote fetch (0)"),
     DBL_OPT("bandwidth", bandwidth_mbs, 0, 1e9, 0, "MBS", "mpi: MB/s cap per remote fetch (0: none)"),
-    {"list-presets", K_FLAG, 0, 0, 0, 0, NULL, NULL, "list the named transfer functions"},
-    {"help", K_FLAG, 0, 0, 0, 0, NULL, NULL, "this text"},
-    {"version", K_FLAG, 0, 0, 0, 0, NULL, NULL, "print the version"},
+    {"list-presets", K_FLAG, 0, 0, 0, 0, NULL, NULL, "list the named transfer functions", NULL},
+    {"help", K_FLAG, 0, 0, 0, 0, NULL, NULL, "this text", NULL},
+    {"version", K_FLAG, 0, 0, 0, 0, NULL, NULL, "print the version", NULL},
 };
 
 #define NOPTIONS (sizeof options / sizeof options[0])
@@ -373,6 +369,7 @@ static int apply(rf_render_opts *o, const opt *op, const char *val, char *err) {
   char *base = (char *)o;
   long long iv;
   double dv;
+  int cv;
   switch (op->kind) {
     case K_INT:
       if (int_in(op, val, val, val + strlen(val), &iv, err) != 0) return -1;
@@ -388,6 +385,10 @@ static int apply(rf_render_opts *o, const opt *op, const char *val, char *err) {
       return 0;
     case K_FLAG:
       *(int *)(base + op->off) = 1;
+      return 0;
+    case K_CHOICE:
+      if (pick(op, val, op->choices, &cv, err) != 0) return -1;
+      memcpy(base + op->off, &cv, sizeof cv);
       return 0;
     case K_FN:
       return op->fn(o, op, val, err);
