@@ -73,9 +73,18 @@ static png_byte to_byte(float v) {
   return (png_byte)floor((double)v * 255.0 + 0.5);
 }
 
-/* Write the 8-bit pixels to f through the simplified API. */
-static rf_status png_put(FILE *f, const png_byte *px, int width, int height, const char *path,
-                         char *errbuf, size_t errlen) {
+typedef struct png_job {
+  const png_byte *px;
+  int width, height;
+  const char *path;
+} png_job;
+
+/* Write the 8-bit pixels to f through the simplified API (an rf__put_fn). */
+static rf_status png_put(FILE *f, void *ctx, char *errbuf, size_t errlen) {
+  const png_job *j = ctx;
+  const png_byte *px = j->px;
+  int width = j->width, height = j->height;
+  const char *path = j->path;
   png_image pi;
   memset(&pi, 0, sizeof pi);
   pi.version = PNG_IMAGE_VERSION;
@@ -96,10 +105,8 @@ static rf_status png_put(FILE *f, const png_byte *px, int width, int height, con
 
 rf_status rf_rgba_write_png(const float *rgba, int width, int height, const char *path,
                             char *errbuf, size_t errlen) {
-  size_t n, tmplen;
+  size_t n;
   png_byte *px = NULL;
-  char *tmp = NULL;
-  FILE *f = NULL;
   rf_status st;
   if (!rgba || !path || !*path || width < 1 || height < 1)
     return rf__errf(errbuf, errlen, RF_EINVAL, "PNG output: bad arguments");
@@ -107,28 +114,11 @@ rf_status rf_rgba_write_png(const float *rgba, int width, int height, const char
   if (width > INT32_MAX / 4 || rf__mul_size((size_t)width * 4, (size_t)height, &n))
     return rf__errf(errbuf, errlen, RF_EOVERFLOW, "%s: image %dx%d is too large", path, width,
                     height);
-  tmplen = strlen(path) + 32;
-  px = rf__malloc(n);
-  tmp = rf__malloc(tmplen);
-  if (!px || !tmp) {
-    st = rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-    goto fail;
-  }
+  if (!(px = rf__malloc(n))) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   for (size_t i = 0; i < n; i++) px[i] = (i & 3) == 3 ? 255 : to_byte(rgba[i]);
-  st = rf__atomic_open(path, tmp, tmplen, &f);
-  if (st != RF_OK) {
-    st = rf__errf(errbuf, errlen, st, "%s: cannot create: %s", path, strerror(errno));
-    goto fail;
-  }
-  st = png_put(f, px, width, height, path, errbuf, errlen);
-  if (st != RF_OK) goto fail;
-  st = rf__atomic_commit(path, tmp, f);
-  f = NULL;
-  if (st != RF_OK) st = rf__errf(errbuf, errlen, st, "%s: cannot write: %s", path, strerror(errno));
-fail:
-  if (f) rf__atomic_abort(tmp, f);
+  png_job job = {px, width, height, path};
+  st = rf__write_atomic(path, png_put, &job, errbuf, errlen);
   free(px);
-  free(tmp);
   return st;
 }
 

@@ -61,6 +61,13 @@ rf_status rf__atomic_open(const char *path, char *tmp, size_t tmplen, FILE **f);
  * cause. After the rename the directory is fsynced (best effort). */
 rf_status rf__atomic_commit(const char *path, const char *tmp, FILE *f);
 void rf__atomic_abort(const char *tmp, FILE *f);
+/* The three together: path written crash-safely by put, which writes f and
+ * on failure fills errbuf and returns the status. The other failures say
+ * "PATH: out of memory", "PATH: cannot create: ERRNO" or "PATH: cannot
+ * write: ERRNO"; nothing appears at path unless the whole write succeeded. */
+typedef rf_status (*rf__put_fn)(FILE *f, void *ctx, char *errbuf, size_t errlen);
+rf_status rf__write_atomic(const char *path, rf__put_fn put, void *ctx, char *errbuf,
+                           size_t errlen);
 
 /* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
 static inline int rf__mul_size(size_t a, size_t b, size_t *out) {

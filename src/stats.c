@@ -164,33 +164,27 @@ static char *dump_text(const json_t *doc, size_t *len) {
   return text;
 }
 
+typedef struct text_job {
+  const char *text, *path;
+  size_t n;
+} text_job;
+
+/* The text and a newline (an rf__put_fn). */
+static rf_status put_text(FILE *f, void *ctx, char *errbuf, size_t errlen) {
+  const text_job *j = ctx;
+  if (fwrite(j->text, 1, j->n, f) != j->n || fputc('\n', f) == EOF)
+    return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot write: %s", j->path, strerror(errno));
+  return RF_OK;
+}
+
 static rf_status dump_atomic(const char *path, const json_t *doc, char *errbuf, size_t errlen) {
-  size_t tmplen = strlen(path) + 32;
-  char *tmp = rf__malloc(tmplen);
   size_t n = 0;
   char *text = dump_text(doc, &n);
-  FILE *f = NULL;
   rf_status st;
-  if (!tmp || !text) {
-    st = rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-    goto fail;
-  }
-  st = rf__atomic_open(path, tmp, tmplen, &f);
-  if (st != RF_OK) {
-    st = rf__errf(errbuf, errlen, st, "%s: cannot create: %s", path, strerror(errno));
-    goto fail;
-  }
-  if (fwrite(text, 1, n, f) != n || fputc('\n', f) == EOF) {
-    st = rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot write: %s", path, strerror(errno));
-    goto fail;
-  }
-  st = rf__atomic_commit(path, tmp, f);
-  f = NULL;
-  if (st != RF_OK) st = rf__errf(errbuf, errlen, st, "%s: cannot write: %s", path, strerror(errno));
-fail:
-  if (f) rf__atomic_abort(tmp, f);
+  if (!text) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  text_job job = {text, path, n};
+  st = rf__write_atomic(path, put_text, &job, errbuf, errlen);
   free(text);
-  free(tmp);
   return st;
 }
 

@@ -96,3 +96,20 @@ void rf__atomic_abort(const char *tmp, FILE *f) {
   if (tmp) sys.unlink(tmp);
   errno = e;
 }
+
+rf_status rf__write_atomic(const char *path, rf__put_fn put, void *ctx, char *errbuf,
+                           size_t errlen) {
+  size_t tmplen = strlen(path) + 32;
+  char *tmp = rf__malloc(tmplen);
+  FILE *f = NULL;
+  rf_status st;
+  if (!tmp) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  if ((st = rf__atomic_open(path, tmp, tmplen, &f)) != RF_OK)
+    st = rf__errf(errbuf, errlen, st, "%s: cannot create: %s", path, strerror(errno));
+  else if ((st = put(f, ctx, errbuf, errlen)) != RF_OK)
+    rf__atomic_abort(tmp, f);
+  else if ((st = rf__atomic_commit(path, tmp, f)) != RF_OK)
+    st = rf__errf(errbuf, errlen, st, "%s: cannot write: %s", path, strerror(errno));
+  free(tmp);
+  return st;
+}
