@@ -1,5 +1,5 @@
-/* Run statistics: adding per-worker counters, and the stats JSON of DESIGN.md
- * section 4 (rf-render --stats), written with jansson, crash-safe.
+/* Run statistics: adding per-worker counters, and the stats JSON of
+ * rf-render --stats, written with jansson, crash-safe.
  *
  * Totals at the top level: counters are sums over workers; phases, render_s
  * and stall_s are the maximum over workers (workers run concurrently, so the
@@ -57,7 +57,7 @@ static void set_str(json_t *o, const char *key, const char *v, int *bad) {
   set_new(o, key, v ? json_string(v) : json_null(), bad);
 }
 
-/* The counters common to the totals and each worker, in DESIGN.md's order. */
+/* The counters common to the totals and each worker, in the document's order. */
 static void put_counters(json_t *o, const rf_worker_stats *s, int *bad) {
   set_u64(o, "rays", s->rays, bad);
   set_u64(o, "samples", s->samples, bad);
