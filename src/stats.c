@@ -8,6 +8,7 @@
  */
 #include <errno.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -18,19 +19,32 @@
 static double max_d(double a, double b) { return a > b ? a : b; }
 static uint64_t max_u(uint64_t a, uint64_t b) { return a > b ? a : b; }
 
+/* The counters common to the totals and each worker, summed by
+ * rf_worker_stats_add and written in this order. */
+#define COUNTER(f) {#f, offsetof(rf_worker_stats, f)}
+static const struct counter {
+  const char *key;
+  size_t off;
+} counters[] = {
+    COUNTER(rays),       COUNTER(samples),        COUNTER(cells_needed),
+    COUNTER(fetches),    COUNTER(refetches),      COUNTER(wasted_fetches),
+    COUNTER(cache_hits), COUNTER(decompressions), COUNTER(bytes_read),
+    COUNTER(read_calls), COUNTER(messages),       COUNTER(bytes_sent),
+};
+#undef COUNTER
+#define NCOUNTERS (sizeof counters / sizeof counters[0])
+
+static uint64_t counter_of(const rf_worker_stats *s, size_t i) {
+  uint64_t v;
+  memcpy(&v, (const char *)s + counters[i].off, sizeof v);
+  return v;
+}
+
 void rf_worker_stats_add(rf_worker_stats *a, const rf_worker_stats *b) {
-  a->rays += b->rays;
-  a->samples += b->samples;
-  a->cells_needed += b->cells_needed;
-  a->fetches += b->fetches;
-  a->refetches += b->refetches;
-  a->wasted_fetches += b->wasted_fetches;
-  a->cache_hits += b->cache_hits;
-  a->decompressions += b->decompressions;
-  a->bytes_read += b->bytes_read;
-  a->read_calls += b->read_calls;
-  a->messages += b->messages;
-  a->bytes_sent += b->bytes_sent;
+  for (size_t i = 0; i < NCOUNTERS; i++) {
+    uint64_t sum = counter_of(a, i) + counter_of(b, i);
+    memcpy((char *)a + counters[i].off, &sum, sizeof sum);
+  }
   a->phases += b->phases;
   a->skipped_cells += b->skipped_cells;
   a->render_s = max_d(a->render_s, b->render_s);
@@ -57,20 +71,8 @@ static void set_str(json_t *o, const char *key, const char *v, int *bad) {
   set_new(o, key, v ? json_string(v) : json_null(), bad);
 }
 
-/* The counters common to the totals and each worker, in the document's order. */
 static void put_counters(json_t *o, const rf_worker_stats *s, int *bad) {
-  set_u64(o, "rays", s->rays, bad);
-  set_u64(o, "samples", s->samples, bad);
-  set_u64(o, "cells_needed", s->cells_needed, bad);
-  set_u64(o, "fetches", s->fetches, bad);
-  set_u64(o, "refetches", s->refetches, bad);
-  set_u64(o, "wasted_fetches", s->wasted_fetches, bad);
-  set_u64(o, "cache_hits", s->cache_hits, bad);
-  set_u64(o, "decompressions", s->decompressions, bad);
-  set_u64(o, "bytes_read", s->bytes_read, bad);
-  set_u64(o, "read_calls", s->read_calls, bad);
-  set_u64(o, "messages", s->messages, bad);
-  set_u64(o, "bytes_sent", s->bytes_sent, bad);
+  for (size_t i = 0; i < NCOUNTERS; i++) set_u64(o, counters[i].key, counter_of(s, i), bad);
 }
 
 static void put_times(json_t *o, const rf_worker_stats *s, int *bad) {
