@@ -56,12 +56,18 @@ static int bad(char *err, const opt *op, const char *val, const char *what) {
   return -1;
 }
 
-static int parse_i64(const char *s, const char *end, long long *out) {
-  char buf[32];
+/* [s, end) into buf as a string; -1 if empty, too long or starting blank. */
+static int copy_value(const char *s, const char *end, char *buf, size_t cap) {
   size_t n = (size_t)(end - s);
-  if (n == 0 || n >= sizeof buf || isspace((unsigned char)s[0])) return -1;
+  if (n == 0 || n >= cap || isspace((unsigned char)s[0])) return -1;
   memcpy(buf, s, n);
   buf[n] = '\0';
+  return 0;
+}
+
+static int parse_i64(const char *s, const char *end, long long *out) {
+  char buf[32];
+  if (copy_value(s, end, buf, sizeof buf) != 0) return -1;
   char *e;
   errno = 0;
   long long v = strtoll(buf, &e, 10);
@@ -72,10 +78,7 @@ static int parse_i64(const char *s, const char *end, long long *out) {
 
 static int parse_dbl(const char *s, const char *end, double *out) {
   char buf[64];
-  size_t n = (size_t)(end - s);
-  if (n == 0 || n >= sizeof buf || isspace((unsigned char)s[0])) return -1;
-  memcpy(buf, s, n);
-  buf[n] = '\0';
+  if (copy_value(s, end, buf, sizeof buf) != 0) return -1;
   char *e;
   errno = 0;
   double v = strtod(buf, &e);
