@@ -31,6 +31,7 @@ typedef struct rf__reader {
    * holds one line starting with path. */
   rf_status (*read)(FILE *f, const char *path, const rf_read_hints *hints, rf_volume **out,
                     char *errbuf, size_t errlen);
+  /* (A reader with open_stream may read with rf__read_streamed.) */
   /* Optional (NULL: rf_volume_slabs reads the whole volume with read and
    * slices it). Parse f's header and fill *src (zeroed by the caller, which
    * keeps owning f and path until rf__slabsrc_close) so that src->st is
@@ -67,6 +68,10 @@ rf_status rf__read_exact(FILE *f, void *buf, size_t n, size_t *got);
 int rf__host_little(void);
 /* Reverse the bytes of each of n values of width bytes (2 or 4). */
 void rf__swap_bytes(void *buf, size_t n, size_t width);
+
+/* A new string: name relative to the directory of the file path (name
+ * itself if it is absolute or path has no directory); NULL if out of memory. */
+char *rf__path_beside(const char *path, const char *name);
 
 /* 1 if path ends in ext (case-insensitive, ext includes the dot). */
 int rf__has_ext(const char *path, const char *ext);
@@ -160,6 +165,22 @@ typedef struct rf__slabsrc {
 
 /* Release what an open_stream left in src (not the header FILE). */
 void rf__slabsrc_close(rf__slabsrc *src);
+
+typedef rf_status (*rf__open_stream_fn)(FILE *f, const char *path, const rf_read_hints *hints,
+                                        rf__slabsrc *src, char *errbuf, size_t errlen);
+
+/* A read method from an open_stream one: the whole volume is allocated and
+ * decoded from the stream open_stream leaves (a compressed one read to its
+ * end if src->check_end), or is src->whole; the same checks, messages and
+ * decoding as rf_volume_slabs. */
+rf_status rf__read_streamed(rf__open_stream_fn open_stream, FILE *f, const char *path,
+                            const rf_read_hints *hints, rf_volume **out, char *errbuf,
+                            size_t errlen);
+
+/* rf_volume_create with the readers' message ("cannot allocate the
+ * XxYxZ volume", naming path) on failure. */
+rf_status rf__volume_alloc(rf_volume **out, const rf_volume_info *info, const char *path,
+                           char *errbuf, size_t errlen);
 
 /* The reader the table picks for f, or NULL; reads f's first bytes (the caller
  * seeks back). */
