@@ -12,6 +12,7 @@ rf_src += files(
   'rayfront.c',
   'traverse.c',
   'render.c',
+  'renderer.c',
   'tally.c',
   'worker.c',
   'reference.c',

@@ -378,7 +378,8 @@ static rf_status rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
   rf__key_range(&kf, &w->x.g, &kmin, &layers);
   if (s == RF_OK) s = rf__ftbl_build(&sw.ftbl, &w->x.g, &kf, sw.mark);
   for (int64_t a = 0; s == RF_OK && a < sw.ftbl.n; a++) {
-    s = layer_hooks(w, phase, f0, &next_layer, sw.ftbl.key[a] - kmin, layers);
+    if (rf__cancelled(w)) s = RF_EABORT;
+    if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, sw.ftbl.key[a] - kmin, layers);
     if (s == RF_OK) s = request_ahead(&sw);
     if (s == RF_OK) s = activate(&sw, a);
   }

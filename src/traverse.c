@@ -166,6 +166,7 @@ static rf_status baseline_frame(rf__worker *w, lru_cache *l, int frame) {
      * serves peers (MPI) answer them while this worker renders. */
     int none = 0;
     if (s == RF_OK) s = rf__prov_poll(w->prov, l->arrived, l->C, &none);
+    if (s == RF_OK && (i & 63) == 63 && rf__cancelled(w)) s = RF_EABORT;
   }
   free(order);
   return s;

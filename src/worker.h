@@ -53,6 +53,12 @@ rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *
                           int32_t **out, int64_t *n);
 
 /* ---- worker services (worker.c) ---- */
+/* 1 once the caller asked to stop (rf_render_settings.cancel). */
+static inline int rf__cancelled(const rf__worker *w) {
+  const volatile int *c = w->x.s->cancel;
+  return c && __atomic_load_n(c, __ATOMIC_RELAXED) != 0;
+}
+
 /* Wait for any slot arrival, accounting stall time. */
 rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n);
 void rf__write_pixel(rf__worker *w, const rf__ray *r);

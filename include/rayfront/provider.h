@@ -206,7 +206,11 @@ typedef struct rf_source_settings {
   int workers;             /* provider instances to configure, one per worker thread */
   uint64_t seed;           /* seeds back-ends that deal cells to homes at random */
   int io_threads;          /* per instance, 0 = the back-end's default */
-  char reserved[60];
+  /* A volume already in memory, used instead of reading `volume` by the
+   * back-ends that hold cells in memory (shm); borrowed during source_open.
+   * NULL: read the path. */
+  const rf_volume *resident;
+  char reserved[52];
 } rf_source_settings;
 
 /* A volume opened by a back-end for s->workers workers of one process. */

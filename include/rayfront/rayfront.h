@@ -15,6 +15,7 @@
 #include "rayfront/render.h"
 #include "rayfront/gen.h"
 #include "rayfront/store.h"
+#include "rayfront/renderer.h"
 
 #define RF_VERSION_STRING "0.2.0"
 

@@ -75,7 +75,12 @@ typedef struct rf_render_settings {
   rf_layer_hook on_layer;   /* optional */
   rf_progress_hook on_progress; /* optional */
   void *user;               /* passed to the hooks */
-  char reserved[64];
+  /* Optional: the render stops with RF_EABORT soon after *cancel becomes
+   * non-zero (set from any thread; read between cells and between rays). A
+   * viewer drops a stale frame this way. Threads only: under MPI every rank
+   * must be cancelled alike. */
+  const volatile int *cancel;
+  char reserved[56];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);

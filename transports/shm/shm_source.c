@@ -29,17 +29,22 @@ static rf_status shm_source_open(rf_source *out, const rf_source_settings *s, ch
   out->impl = p;
   if (!p) return rf__errf(eb, el, RF_ENOMEM, "out of memory");
   if (eb && el) eb[0] = '\0';
-  rf_status st = rf_volume_read(s->volume, &s->hints, &vol, eb, el);
-  if (st != RF_OK) {
-    if (eb && el && !eb[0]) rf__errf(eb, el, st, "%s: %s", s->volume, rf_strerror(st));
-    return st;
+  const rf_volume *use = s->resident;
+  rf_status st = RF_OK;
+  if (!use) {
+    st = rf_volume_read(s->volume, &s->hints, &vol, eb, el);
+    if (st != RF_OK) {
+      if (eb && el && !eb[0]) rf__errf(eb, el, st, "%s: %s", s->volume, rf_strerror(st));
+      return st;
+    }
+    use = vol;
   }
-  rf_volume_minmax(vol, &out->lo, &out->hi);
-  st = rf_shm_create(&p->shm, vol, s->cell, s->workers, s->seed);
+  rf_volume_minmax(use, &out->lo, &out->hi);
+  st = rf_shm_create(&p->shm, use, s->cell, s->workers, s->seed);
   rf_volume_close(&vol); /* the shm holds its own copy of the cells */
   if (st != RF_OK)
-    return rf__errf(eb, el, st, "%s: cannot cut into cells of %d voxels: %s", s->volume,
-                    s->cell, rf_strerror(st));
+    return rf__errf(eb, el, st, "%s: cannot cut into cells of %d voxels: %s",
+                    s->volume ? s->volume : "the volume", s->cell, rf_strerror(st));
   p->cfg = calloc((size_t)s->workers, sizeof *p->cfg);
   p->configs = calloc((size_t)s->workers, sizeof *p->configs);
   if (!p->cfg || !p->configs) return rf__errf(eb, el, RF_ENOMEM, "out of memory");
