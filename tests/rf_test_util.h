@@ -1,14 +1,26 @@
-/* Helpers shared by the engine tests: small deterministic volumes, a shm
- * render in one call, and image comparison. */
+/* Helpers shared by the tests: small deterministic volumes, a shm render in
+ * one call, image comparison; scratch directories and whole files; stores
+ * written from volumes. With <cmocka.h> included first: group fixtures for
+ * the scratch directory, asserting file writes and volume reads, and a
+ * runner for the built tools. With "mpi/rf_mpi.h" included first: the
+ * counted CHECK of the MPI tests (a failed check must not leave the other
+ * ranks stuck in a collective) and rf_mpi settings for a raw volume. */
 #ifndef RF_TEST_UTIL_H
 #define RF_TEST_UTIL_H
 
+#include <dirent.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "rayfront/rayfront.h"
+#include "rayfront/store.h"
 #include "shm/rf_shm.h"
 
 /* A volume with structure at every scale: a few soft blobs, a shell, and
@@ -93,5 +105,357 @@ static inline double rft_coverage(const rf_image *a) {
     for (size_t i = 0; i < n; i++) s += rf_image_cframe(a, f)[4 * i + 3];
   return s;
 }
+
+/* A table row for inputs that must be refused: the text, the status it
+ * gets, a word its message contains. */
+typedef struct rft_bad_text {
+  const char *text;
+  rf_status want;
+  const char *word;
+} rft_bad_text;
+
+/* ---- files and scratch directories ------------------------------------ */
+
+/* A fresh directory under TMPDIR (or /tmp), malloc'ed; NULL on failure. */
+static inline char *rft_tmpdir(const char *tag) {
+  const char *base = getenv("TMPDIR");
+  char *p = malloc(512);
+  if (!p) return NULL;
+  snprintf(p, 512, "%s/rf-%s-XXXXXX", base && *base ? base : "/tmp", tag);
+  if (mkdtemp(p)) return p;
+  free(p);
+  return NULL;
+}
+
+/* Remove path and, if it is a directory, everything below it. */
+static inline int rft_remove_all(const char *path) {
+  struct stat st;
+  if (lstat(path, &st) != 0) return -1;
+  if (S_ISDIR(st.st_mode)) {
+    DIR *d = opendir(path);
+    struct dirent *e;
+    char sub[1024];
+    while (d && (e = readdir(d))) {
+      if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
+      if ((size_t)snprintf(sub, sizeof sub, "%s/%.*s", path, 255, e->d_name) < sizeof sub)
+        rft_remove_all(sub);
+    }
+    if (d) closedir(d);
+  }
+  return remove(path);
+}
+
+/* Remove a directory from rft_tmpdir with its contents, and free the name. */
+static inline void rft_rmtree(char *dir) {
+  if (dir) rft_remove_all(dir);
+  free(dir);
+}
+
+/* Entries in dir, "." and ".." excluded. */
+static inline int rft_count_files(const char *dir) {
+  DIR *d = opendir(dir);
+  struct dirent *e;
+  int n = 0;
+  while (d && (e = readdir(d)))
+    if (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) n++;
+  if (d) closedir(d);
+  return n;
+}
+
+/* The whole file, malloc'ed (NULL if it cannot be read); its size in *n. */
+static inline uint8_t *rft_read_file(const char *path, size_t *n) {
+  FILE *f = fopen(path, "rb");
+  uint8_t *b = NULL;
+  long len;
+  *n = 0;
+  if (!f) return NULL;
+  fseek(f, 0, SEEK_END);
+  len = ftell(f);
+  fseek(f, 0, SEEK_SET);
+  b = malloc(len > 0 ? (size_t)len : 1);
+  if (b && fread(b, 1, (size_t)len, f) != (size_t)len) {
+    free(b);
+    b = NULL;
+  }
+  fclose(f);
+  *n = (size_t)len;
+  return b;
+}
+
+static inline int rft_write_file(const char *path, const void *b, size_t n) {
+  FILE *f = fopen(path, "wb");
+  if (!f) return -1;
+  int ok = fwrite(b, 1, n, f) == n;
+  return fclose(f) == 0 && ok ? 0 : -1;
+}
+
+/* At most n - 1 bytes of the file into buf, NUL-terminated ("" if absent). */
+static inline void rft_slurp(const char *path, char *buf, size_t n) {
+  FILE *f = fopen(path, "rb");
+  size_t got = f ? fread(buf, 1, n - 1, f) : 0;
+  buf[got] = '\0';
+  if (f) fclose(f);
+}
+
+/* Write vol to path as a store with cell edge cell, level 3 and threads threads. */
+static inline rf_status rft_store(const char *path, const rf_volume *vol, int cell, int threads) {
+  rf_store_writer_settings s;
+  char err[512];
+  rf_store_writer_settings_default(&s);
+  s.cell = cell;
+  s.threads = threads;
+  rf_status st = rf_store_write_volume(path, vol, &s, err, sizeof err);
+  if (st != RF_OK) fprintf(stderr, "rft_store: %s\n", err);
+  return st;
+}
+
+/* The test program's scratch directory (rft_scratch_open, or the group
+ * fixtures below); NULL when there is none. */
+static inline char **rft_dir_slot(void) {
+  static char *dir;
+  return &dir;
+}
+#define rft_dir (*rft_dir_slot())
+
+static inline int rft_scratch_open(const char *tag) {
+  rft_dir = rft_tmpdir(tag);
+  return rft_dir ? 0 : -1;
+}
+
+static inline void rft_scratch_close(void) {
+  rft_rmtree(rft_dir);
+  rft_dir = NULL;
+}
+
+/* A path in the scratch directory (4 rotating buffers). */
+static inline const char *rft_path(const char *name) {
+  static char buf[4][1024];
+  static int which;
+  which = (which + 1) % 4;
+  snprintf(buf[which], sizeof buf[which], "%s/%s", rft_dir, name);
+  return buf[which];
+}
+
+/* ---- with CMocka ------------------------------------------------------ */
+#ifdef CMOCKA_H_
+
+#ifndef RFT_TAG
+#define RFT_TAG "test" /* the scratch directory is TMPDIR/rf-RFT_TAG-XXXXXX */
+#endif
+
+/* Group fixtures: a fresh scratch directory, removed with its contents. */
+static inline int rft_setup(void **state) {
+  (void)state;
+  return rft_scratch_open(RFT_TAG);
+}
+
+static inline int rft_teardown(void **state) {
+  (void)state;
+  rft_scratch_close();
+  return 0;
+}
+
+/* Teardown that fails the group unless the tests left the directory empty. */
+static inline int rft_teardown_empty(void **state) {
+  (void)state;
+  int rc = rmdir(rft_dir);
+  if (rc == 0) {
+    free(rft_dir);
+    rft_dir = NULL;
+  }
+  return rc;
+}
+
+/* Write a then b (either may be empty) to a new file at path. */
+static inline void rft_write(const char *path, const void *a, size_t na, const void *b, size_t nb) {
+  FILE *f = fopen(path, "wb");
+  assert_non_null(f);
+  if (na) assert_int_equal(fwrite(a, 1, na, f), na);
+  if (nb) assert_int_equal(fwrite(b, 1, nb, f), nb);
+  assert_int_equal(fclose(f), 0);
+}
+
+/* Write text to name in the scratch directory; returns its path (rft_path's). */
+static inline const char *rft_write_text(const char *name, const char *text) {
+  const char *path = rft_path(name);
+  FILE *f = fopen(path, "w");
+  assert_non_null(f);
+  fputs(text, f);
+  fclose(f);
+  return path;
+}
+
+#ifdef RF_SLABS_CHECK_H
+/* A read that must succeed; the slab reader must agree (slabs_check.h). */
+static inline rf_volume *rft_read_ok(const char *path, const rf_read_hints *h) {
+  rf_volume *v = NULL;
+  char err[512] = "";
+  rf_status s = rf_volume_read(path, h, &v, err, sizeof err);
+  if (s != RF_OK) print_error("read %s: %s (%s)\n", path, rf_status_name(s), err);
+  assert_int_equal(s, RF_OK);
+  assert_non_null(v);
+  sc_check(path, h, v, RF_OK);
+  return v;
+}
+
+/* A read that must fail with status want and one error line naming the file
+ * and containing word. */
+static inline void rft_read_fails(const char *path, const rf_read_hints *h, rf_status want,
+                                  const char *word) {
+  rf_volume *v = (rf_volume *)(uintptr_t)1;
+  char err[512] = "";
+  rf_status s = rf_volume_read(path, h, &v, err, sizeof err);
+  const char *base = strrchr(path, '/') + 1;
+  if (s != want || !strstr(err, word) || !strstr(err, base))
+    print_error("%s: got %s '%s', want %s containing '%s'\n", path, rf_status_name(s), err,
+                rf_status_name(want), word);
+  assert_int_equal(s, want);
+  assert_null(v);
+  assert_non_null(strstr(err, word));
+  assert_non_null(strstr(err, base));
+  assert_null(strchr(err, '\n'));
+  sc_check(path, h, NULL, want);
+}
+
+/* A read that succeeds or fails cleanly: a negative status, no volume, a
+ * non-empty message (a single line if one_line). */
+static inline rf_status rft_read_any(const char *path, int one_line) {
+  rf_volume *v = NULL;
+  char err[256] = "";
+  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
+  sc_check(path, NULL, v, s);
+  if (s == RF_OK) {
+    assert_non_null(v);
+    rf_volume_close(&v);
+  } else {
+    assert_true(s < 0);
+    assert_null(v);
+    assert_true(err[0] != '\0');
+    if (one_line) assert_null(strchr(err, '\n'));
+  }
+  return s;
+}
+#endif
+
+/* A built tool's exit code and what it wrote. */
+typedef struct rft_outcome {
+  int rc;
+  char out[8192], err[8192];
+} rft_outcome;
+
+/* The path of a built tool (RF_TOOLS_DIR, or "." without it). */
+static inline const char *rft_tool(const char *name) {
+  static char buf[2][1024];
+  static int which;
+  const char *tools = getenv("RF_TOOLS_DIR");
+  which ^= 1;
+  snprintf(buf[which], sizeof buf[which], "%s/%s", tools ? tools : ".", name);
+  return buf[which];
+}
+
+/* Run exe with the space-separated args, no shell; a word starting "D/" (at
+ * the start, after a space or after '=') has the D replaced by dir. Its
+ * stdout and stderr are captured outside dir. */
+static inline void rft_exec(const char *exe, const char *args, const char *dir, rft_outcome *r) {
+  char line[4096], *argv[64], outp[600], errp[600];
+  const char *base = getenv("TMPDIR") && *getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
+  int argc = 0;
+  argv[argc++] = (char *)exe;
+  char *p = line;
+  for (const char *s = args; *s && p < line + sizeof line - 600; s++) {
+    if (s[0] == 'D' && s[1] == '/' && (s == args || s[-1] == ' ' || s[-1] == '='))
+      p += snprintf(p, 600, "%s", dir);
+    else
+      *p++ = *s;
+  }
+  *p = 0;
+  for (char *t = strtok(line, " "); t && argc < 63; t = strtok(NULL, " ")) argv[argc++] = t;
+  argv[argc] = NULL;
+  snprintf(outp, sizeof outp, "%s/rf-run-out.%ld", base, (long)getpid());
+  snprintf(errp, sizeof errp, "%s/rf-run-err.%ld", base, (long)getpid());
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    int o = open(outp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    int e = open(errp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+    if (o < 0 || e < 0 || dup2(o, 1) < 0 || dup2(e, 2) < 0) _exit(127);
+    execv(exe, argv);
+    _exit(127);
+  }
+  int status;
+  assert_int_equal(waitpid(pid, &status, 0), pid);
+  assert_true(WIFEXITED(status));
+  r->rc = WEXITSTATUS(status);
+  rft_slurp(outp, r->out, sizeof r->out);
+  rft_slurp(errp, r->err, sizeof r->err);
+  unlink(outp);
+  unlink(errp);
+}
+
+/* Run the shell command cmd; returns its exit code (-1 if it did not exit). */
+static inline int rft_shell(const char *cmd) {
+  int st = system(cmd);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+#endif /* CMOCKA_H_ */
+
+/* ---- with MPI --------------------------------------------------------- */
+#ifdef RAYFRONT_MPI_H
+
+/* Failed checks so far, this rank and the number of ranks (set by main). */
+static int g_fail __attribute__((unused)), g_rank __attribute__((unused)),
+    g_size __attribute__((unused));
+
+#define CHECK(cond)                                                             \
+  do {                                                                          \
+    if (!(cond)) {                                                              \
+      g_fail++;                                                                 \
+      fprintf(stderr, "rank %d: %s:%d: check failed: %s\n", g_rank, __FILE__, \
+              __LINE__, #cond);                                                 \
+    }                                                                           \
+  } while (0)
+
+/* MPI_Init, and this rank and the number of ranks into g_rank and g_size. */
+static inline void rft_mpi_init(int *argc, char ***argv) {
+  MPI_Init(argc, argv);
+  MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+}
+
+/* The failed checks of all ranks (collective). */
+static inline int rft_mpi_failures(void) {
+  int fails = 0;
+  MPI_Allreduce(&g_fail, &fails, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
+  return fails;
+}
+
+/* The end of an MPI test's main: agree on the failures, rank 0 removes the
+ * n files and prints the verdict; MPI_Finalize. Returns the exit code. */
+static inline int rft_mpi_end(const char *const *files, int n) {
+  int fails = rft_mpi_failures();
+  MPI_Barrier(MPI_COMM_WORLD);
+  if (g_rank == 0) {
+    for (int i = 0; i < n; i++) unlink(files[i]);
+    printf("%s: %d failed checks\n", fails ? "FAIL" : "ok", fails);
+  }
+  MPI_Finalize();
+  return fails ? 1 : 0;
+}
+
+/* Settings for the raw volume file path holding vol, in cells of cell. */
+static inline void rft_mpi_raw_settings(rf_mpi_settings *ms, const char *path,
+                                        const rf_volume *vol, int cell) {
+  const rf_volume_info *vi = rf_volume_get_info(vol);
+  rf_mpi_settings_default(ms);
+  ms->volume = path;
+  ms->hints.have_dims = ms->hints.have_dtype = ms->hints.have_spacing = 1;
+  memcpy(ms->hints.dims, vi->dims, sizeof ms->hints.dims);
+  memcpy(ms->hints.spacing, vi->spacing, sizeof ms->hints.spacing);
+  ms->hints.dtype = vi->dtype;
+  ms->cell = cell;
+}
+
+#endif /* RAYFRONT_MPI_H */
 
 #endif

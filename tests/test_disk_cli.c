@@ -12,57 +12,15 @@
 #include <sys/wait.h>
 #include <cmocka.h>
 
+#define RFT_TAG "disk-cli"
+
 #include "store/store_internal.h"
-#include "disk_test_util.h"
-
-static char *dir;
-
-typedef struct outcome {
-  int rc;
-  char out[8192], err[8192];
-} outcome;
-
-static void slurp(const char *path, char *buf, size_t n) {
-  FILE *f = fopen(path, "rb");
-  size_t got = f ? fread(buf, 1, n - 1, f) : 0;
-  buf[got] = '\0';
-  if (f) fclose(f);
-}
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 
 /* Run tool (in RF_TOOLS_DIR) with space-separated args; "D/" is the dir. */
-static void run(const char *tool, const char *args, outcome *r) {
-  char line[4096], *argv[64], exe[1024], outp[700], errp[700];
-  const char *tools = getenv("RF_TOOLS_DIR");
-  int argc = 0;
-  snprintf(exe, sizeof exe, "%s/%s", tools ? tools : ".", tool);
-  argv[argc++] = exe;
-  char *p = line;
-  for (const char *s = args; *s && p < line + sizeof line - 600; s++) {
-    if (s[0] == 'D' && s[1] == '/' && (s == args || s[-1] == ' ' || s[-1] == '=')) p += snprintf(p, 600, "%s", dir);
-    else *p++ = *s;
-  }
-  *p = 0;
-  for (char *t = strtok(line, " "); t && argc < 63; t = strtok(NULL, " ")) argv[argc++] = t;
-  argv[argc] = NULL;
-  snprintf(outp, sizeof outp, "%s/.out", dir);
-  snprintf(errp, sizeof errp, "%s/.err", dir);
-  pid_t pid = fork();
-  assert_true(pid >= 0);
-  if (pid == 0) {
-    int o = open(outp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    int e = open(errp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    if (o < 0 || e < 0 || dup2(o, 1) < 0 || dup2(e, 2) < 0) _exit(127);
-    execv(exe, argv);
-    _exit(127);
-  }
-  int status;
-  assert_int_equal(waitpid(pid, &status, 0), pid);
-  assert_true(WIFEXITED(status));
-  r->rc = WEXITSTATUS(status);
-  slurp(outp, r->out, sizeof r->out);
-  slurp(errp, r->err, sizeof r->err);
-  unlink(outp);
-  unlink(errp);
+static void run(const char *tool, const char *args, rft_outcome *r) {
+  rft_exec(rft_tool(tool), args, rft_dir, r);
 }
 
 static int lines(const char *s) {
@@ -71,14 +29,14 @@ static int lines(const char *s) {
   return n;
 }
 
-static void expect_one_line(const outcome *r, const char *needle) {
+static void expect_one_line(const rft_outcome *r, const char *needle) {
   if (r->rc != 1 || lines(r->err) != 1 || !strstr(r->err, needle))
     fail_msg("want exit 1 and one line with '%s', got rc %d: %s", needle, r->rc, r->err);
 }
 
 static void gen_brick_info_verify(void **state) {
   (void)state;
-  outcome r;
+  rft_outcome r;
   run("rf-gen", "head --size=40 --cell=8 -o D/gen.rfb", &r);
   assert_int_equal(r.rc, 0);
   run("rf-gen", "head --size=40 -o D/h.nrrd", &r);
@@ -88,9 +46,9 @@ static void gen_brick_info_verify(void **state) {
   /* Streamed from the generator or built from the file: the same bytes. */
   char a[700], b[700];
   size_t na, nb;
-  snprintf(a, sizeof a, "%s/gen.rfb", dir);
-  snprintf(b, sizeof b, "%s/built.rfb", dir);
-  uint8_t *fa = rfd_read_file(a, &na), *fb = rfd_read_file(b, &nb);
+  snprintf(a, sizeof a, "%s/gen.rfb", rft_dir);
+  snprintf(b, sizeof b, "%s/built.rfb", rft_dir);
+  uint8_t *fa = rft_read_file(a, &na), *fb = rft_read_file(b, &nb);
   assert_int_equal(na, nb);
   assert_memory_equal(fa, fb, na);
   free(fa);
@@ -113,7 +71,7 @@ static void gen_brick_info_verify(void **state) {
 static void render_disk_equals_shm(void **state) {
   (void)state;
   const char *trav[] = {"rayfront", "scanline", "spiral", "hilbert"};
-  outcome r;
+  rft_outcome r;
   char args[1024], a[700], b[700];
   for (int t = 0; t < 4; t++) {
     snprintf(args, sizeof args,
@@ -129,9 +87,9 @@ static void render_disk_equals_shm(void **state) {
     if (r.rc) fail_msg("disk: %s", r.err);
     for (int f = 0; f < 2; f++) {
       size_t na, nb;
-      snprintf(a, sizeof a, "%s/s-%d.png", dir, f);
-      snprintf(b, sizeof b, "%s/d-%d.png", dir, f);
-      uint8_t *fa = rfd_read_file(a, &na), *fb = rfd_read_file(b, &nb);
+      snprintf(a, sizeof a, "%s/s-%d.png", rft_dir, f);
+      snprintf(b, sizeof b, "%s/d-%d.png", rft_dir, f);
+      uint8_t *fa = rft_read_file(a, &na), *fb = rft_read_file(b, &nb);
       assert_non_null(fa);
       assert_int_equal(na, nb);
       assert_memory_equal(fa, fb, na);
@@ -139,8 +97,8 @@ static void render_disk_equals_shm(void **state) {
       free(fb);
     }
     char js[700], json[8192];
-    snprintf(js, sizeof js, "%s/d.json", dir);
-    slurp(js, json, sizeof json);
+    snprintf(js, sizeof js, "%s/d.json", rft_dir);
+    rft_slurp(js, json, sizeof json);
     assert_non_null(strstr(json, "\"provider\": \"disk\""));
     assert_non_null(strstr(json, "\"decompressions\""));
   }
@@ -156,10 +114,10 @@ static void bad_stores_one_line_each(void **state) {
   (void)state;
   char good[700], bad[700];
   size_t n;
-  outcome r;
-  snprintf(good, sizeof good, "%s/gen.rfb", dir);
-  snprintf(bad, sizeof bad, "%s/bad.rfb", dir);
-  uint8_t *bytes = rfd_read_file(good, &n);
+  rft_outcome r;
+  snprintf(good, sizeof good, "%s/gen.rfb", rft_dir);
+  snprintf(bad, sizeof bad, "%s/bad.rfb", rft_dir);
+  uint8_t *bytes = rft_read_file(good, &n);
   struct {
     size_t len;
     long flip; /* -1: none */
@@ -182,7 +140,7 @@ static void bad_stores_one_line_each(void **state) {
     size_t len = cases[i].len ? cases[i].len : n;
     if (cases[i].flip == 8) c[8] = 7; /* a future version */
     else if (cases[i].flip >= 0) c[cases[i].flip] ^= 0x20;
-    assert_int_equal(rfd_write_file(bad, c, i == 0 ? 0 : len), 0);
+    assert_int_equal(rft_write_file(bad, c, i == 0 ? 0 : len), 0);
     free(c);
     for (int k = 0; k < 3; k++) {
       run(cmds[k][0], cmds[k][1], &r);
@@ -202,7 +160,7 @@ static void bad_stores_one_line_each(void **state) {
            (unsigned long long)e->offset);
   bytes[e->offset + e->csize - 1] ^= 1;
   rf_store_close(&d);
-  assert_int_equal(rfd_write_file(bad, bytes, n), 0);
+  assert_int_equal(rft_write_file(bad, bytes, n), 0);
   run("rf-brick", "info D/bad.rfb", &r);
   assert_int_equal(r.rc, 0); /* header and index are sound */
   run("rf-brick", "verify D/bad.rfb", &r);
@@ -217,23 +175,11 @@ static void bad_stores_one_line_each(void **state) {
   free(bytes);
 }
 
-static int setup(void **state) {
-  (void)state;
-  dir = rfd_tmpdir("disk-cli");
-  return dir ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  rfd_rmtree(dir);
-  return 0;
-}
-
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(gen_brick_info_verify),
       cmocka_unit_test(render_disk_equals_shm),
       cmocka_unit_test(bad_stores_one_line_each),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

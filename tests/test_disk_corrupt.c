@@ -13,9 +13,10 @@
 #include <cmocka.h>
 
 #include "store/store_internal.h"
-#include "disk_test_util.h"
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 
-static char *dir, good[600], bad[600];
+static char good[600], bad[600];
 static uint8_t *orig;
 static size_t orig_n;
 static rf_volume *vol;
@@ -80,7 +81,7 @@ static void every_flipped_byte_is_caught(void **state) {
     for (size_t off = 0; off < orig_n; off++) {
       memcpy(buf, orig, orig_n);
       buf[off] ^= masks[m];
-      assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
+      assert_int_equal(rft_write_file(bad, buf, orig_n), 0);
       check_flip_caught(ref, off);
     }
   rf_store_close(&ref);
@@ -92,7 +93,7 @@ static void every_truncation_fails(void **state) {
   char err[512];
   for (size_t n = 0; n < orig_n; n++) {
     rf_store *d = NULL;
-    assert_int_equal(rfd_write_file(bad, orig, n), 0);
+    assert_int_equal(rft_write_file(bad, orig, n), 0);
     rf_status s = rf_store_open(&d, bad, NULL, err, sizeof err);
     if (s != RF_ETRUNC) fail_msg("truncated to %zu: %s: %s", n, rf_status_name(s), err);
     assert_null(d);
@@ -107,7 +108,7 @@ static void write_with_header(void (*f)(rf__store_header *h), size_t extra) {
   rf__store_header_decode(buf, &h);
   f(&h);
   rf__store_header_encode(&h, buf);
-  assert_int_equal(rfd_write_file(bad, buf, orig_n + extra), 0);
+  assert_int_equal(rft_write_file(bad, buf, orig_n + extra), 0);
   free(buf);
 }
 
@@ -127,14 +128,14 @@ static rf_status open_bad(char *err, size_t n) {
 static void bad_files_each_say_why(void **state) {
   (void)state;
   char err[512], missing[640];
-  snprintf(missing, sizeof missing, "%s/missing.rfb", dir);
+  snprintf(missing, sizeof missing, "%s/missing.rfb", rft_dir);
   rf_store *d = NULL;
   assert_int_equal(rf_store_open(&d, missing, NULL, err, sizeof err), RF_ENOENT);
   assert_non_null(strstr(err, "missing.rfb"));
-  assert_int_equal(rfd_write_file(bad, "", 0), 0);
+  assert_int_equal(rft_write_file(bad, "", 0), 0);
   assert_int_equal(open_bad(err, sizeof err), RF_ETRUNC);
   assert_non_null(strstr(err, "empty"));
-  assert_int_equal(rfd_write_file(bad, "P5\n# not a store at all, just some text\n", 40), 0);
+  assert_int_equal(rft_write_file(bad, "P5\n# not a store at all, just some text\n", 40), 0);
   assert_int_equal(open_bad(err, sizeof err), RF_EFORMAT);
   assert_non_null(strstr(err, "magic"));
   write_with_header(future_version, 0);
@@ -149,7 +150,7 @@ static void bad_files_each_say_why(void **state) {
   assert_int_equal(open_bad(err, sizeof err), RF_EFORMAT);
   write_with_header(other_ghost, 0);
   assert_int_equal(open_bad(err, sizeof err), RF_EFORMAT);
-  assert_int_equal(rf_store_open(&d, dir, NULL, err, sizeof err), RF_EFORMAT);
+  assert_int_equal(rf_store_open(&d, rft_dir, NULL, err, sizeof err), RF_EFORMAT);
 }
 
 /* An index whose CRC is recomputed after changing a cell's recorded range
@@ -167,7 +168,7 @@ static void index_range_is_checked_against_data(void **state) {
   size_t ixn = (size_t)rf__store_index_bytes(12) - 4;
   uint32_t crc = rf__store_crc(ix, ixn);
   for (int i = 0; i < 4; i++) ix[ixn + (size_t)i] = (uint8_t)(crc >> (8 * i));
-  assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
+  assert_int_equal(rft_write_file(bad, buf, orig_n), 0);
   rf_store *d = NULL;
   assert_int_equal(rf_store_open(&d, bad, NULL, NULL, 0), RF_OK);
   float *cell = malloc(rf_store_grid(d)->cell_values * sizeof(float));
@@ -194,7 +195,7 @@ static void consistent_nonsense_headers(void **state) {
     for (int i = 0; i < 4; i++) buf[at + i] = (uint8_t)(val >> (8 * i));
     uint32_t crc = rf__store_crc(buf, RF__STORE_HEADER_CRC_AT);
     for (int i = 0; i < 4; i++) buf[RF__STORE_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
-    assert_int_equal(rfd_write_file(bad, buf, orig_n), 0);
+    assert_int_equal(rft_write_file(bad, buf, orig_n), 0);
     char err[512];
     rf_store *d = NULL;
     rf_status s = rf_store_open(&d, bad, NULL, err, sizeof err);
@@ -270,13 +271,12 @@ static void io_faults_surface(void **state) {
 
 static int setup(void **state) {
   (void)state;
-  dir = rfd_tmpdir("corrupt");
-  if (!dir) return -1;
-  snprintf(good, sizeof good, "%s/good.rfb", dir);
-  snprintf(bad, sizeof bad, "%s/bad.rfb", dir);
+  if (rft_scratch_open("corrupt") != 0) return -1;
+  snprintf(good, sizeof good, "%s/good.rfb", rft_dir);
+  snprintf(bad, sizeof bad, "%s/bad.rfb", rft_dir);
   vol = rft_volume(9, 7, 6, RF_DTYPE_UINT16, 1); /* 3 x 2 x 2 cells of 4 */
-  if (rfd_store(good, vol, 4, 2) != RF_OK) return -1;
-  orig = rfd_read_file(good, &orig_n);
+  if (rft_store(good, vol, 4, 2) != RF_OK) return -1;
+  orig = rft_read_file(good, &orig_n);
   return orig ? 0 : -1;
 }
 
@@ -284,7 +284,7 @@ static int teardown(void **state) {
   (void)state;
   free(orig);
   rf_volume_close(&vol);
-  rfd_rmtree(dir);
+  rft_scratch_close();
   return 0;
 }
 

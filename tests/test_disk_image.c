@@ -10,21 +10,16 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "disk_test_util.h"
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 
-static char *dir;
 static rf_volume *vol;
 static rf_tf *tf;
 
 static void base_settings(rf_render_settings *s) {
   rf_render_settings_default(s);
   s->tf = tf;
-  s->width = 36;
-  s->height = 30;
-  s->frames = 2;
-  s->rotate = 5;
-  s->step = 0.5;
-  s->stripe = 4;
+  s->width = 36, s->height = 30, s->frames = 2, s->rotate = 5, s->step = 0.5, s->stripe = 4;
 }
 
 static rf_status render_disk(const char *store_path, const rf_render_settings *s, int io_threads,
@@ -79,8 +74,8 @@ static void disk_equals_shm_everywhere(void **state) {
   const int caches[] = {1, 2, 7, 1000};
   char path[600];
   for (int ci = 0; ci < 3; ci++) {
-    snprintf(path, sizeof path, "%s/v%d.rfb", dir, cells[ci]);
-    assert_int_equal(rfd_store(path, vol, cells[ci], 2), RF_OK);
+    snprintf(path, sizeof path, "%s/v%d.rfb", rft_dir, cells[ci]);
+    assert_int_equal(rft_store(path, vol, cells[ci], 2), RF_OK);
     for (int t = 0; t < 4; t++)
       for (int k = 0; k < 4; k++) {
         rf_render_settings s;
@@ -98,8 +93,8 @@ static void disk_equals_shm_everywhere(void **state) {
 static void rayfront_decompresses_once_baselines_repeat(void **state) {
   (void)state;
   char path[600];
-  snprintf(path, sizeof path, "%s/c.rfb", dir);
-  assert_int_equal(rfd_store(path, vol, 4, 2), RF_OK);
+  snprintf(path, sizeof path, "%s/c.rfb", rft_dir);
+  assert_int_equal(rft_store(path, vol, 4, 2), RF_OK);
   for (int t = 0; t < 4; t++) {
     rf_render_settings s;
     rf_image *img = NULL;
@@ -133,9 +128,9 @@ static void rayfront_decompresses_once_baselines_repeat(void **state) {
 
 static int setup(void **state) {
   (void)state;
-  dir = rfd_tmpdir("image");
+  rft_scratch_open("image");
   vol = rft_volume(33, 30, 28, RF_DTYPE_UINT8, 1);
-  if (!dir || !vol || rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0) != RF_OK) return -1;
+  if (!rft_dir || !vol || rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0) != RF_OK) return -1;
   rf_tf_set_range(tf, 0, 255);
   rf_tf_prepare(tf, 0.5);
   return 0;
@@ -145,7 +140,7 @@ static int teardown(void **state) {
   (void)state;
   rf_tf_close(&tf);
   rf_volume_close(&vol);
-  rfd_rmtree(dir);
+  rft_scratch_close();
   return 0;
 }
 

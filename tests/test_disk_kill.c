@@ -13,9 +13,9 @@
 #include <time.h>
 #include <cmocka.h>
 
-#include "disk_test_util.h"
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 
-static char *dir;
 static char target[600];
 static int kill_at_write = -1, kill_at_fsync, kill_at_rename, fsyncs;
 
@@ -50,14 +50,14 @@ static void child_write(int threads) {
 /* Nothing in dir opens as a valid store, except a complete target, and a
  * temporary when the kill came between its header and the rename. */
 static int check_dir(int target_may_exist, int tmp_may_be_whole) {
-  DIR *d = opendir(dir);
+  DIR *d = opendir(rft_dir);
   struct dirent *e;
   char path[1024];
   int opened = 0;
   while ((e = readdir(d))) {
     rf_store *s = NULL;
     if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..")) continue;
-    snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+    snprintf(path, sizeof path, "%s/%s", rft_dir, e->d_name);
     int is_target = strcmp(path, target) == 0;
     if (is_target && !target_may_exist) fail_msg("%s exists after the kill", path);
     if (rf_store_open(&s, path, NULL, NULL, 0) == RF_OK) {
@@ -166,7 +166,7 @@ static void write_expect_failure(const char *needle) {
   s.io = &io;
   assert_int_equal(rf_store_write_volume(target, v, &s, err, sizeof err), RF_EWRITE);
   if (!strstr(err, needle)) fail_msg("'%s' lacks '%s'", err, needle);
-  assert_int_equal(rfd_count_files(dir), 0);
+  assert_int_equal(rft_count_files(rft_dir), 0);
   rf_volume_close(&v);
 }
 
@@ -187,15 +187,14 @@ static void writer_io_failures_leave_nothing(void **state) {
 
 static int setup(void **state) {
   (void)state;
-  dir = rfd_tmpdir("kill");
-  if (!dir) return -1;
-  snprintf(target, sizeof target, "%s/store.rfb", dir);
+  if (rft_scratch_open("kill") != 0) return -1;
+  snprintf(target, sizeof target, "%s/store.rfb", rft_dir);
   return 0;
 }
 
 static int teardown(void **state) {
   (void)state;
-  rfd_rmtree(dir);
+  rft_scratch_close();
   return 0;
 }
 

@@ -10,9 +10,10 @@
 #include <cmocka.h>
 
 #include "store/store_internal.h"
-#include "disk_test_util.h"
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 
-static char *dir, path[600];
+static char path[600];
 static rf_volume *vol;
 static rf_store *store;
 
@@ -168,11 +169,11 @@ static void corrupt_cell_fails_the_load(void **state) {
   (void)state;
   char bad[640], err[512];
   size_t n;
-  snprintf(bad, sizeof bad, "%s/bad.rfb", dir);
-  uint8_t *bytes = rfd_read_file(path, &n);
+  snprintf(bad, sizeof bad, "%s/bad.rfb", rft_dir);
+  uint8_t *bytes = rft_read_file(path, &n);
   const rf__store_entry *e = rf__store_entry_at(store, 11);
   bytes[e->offset + e->csize / 2] ^= 0x10;
-  assert_int_equal(rfd_write_file(bad, bytes, n), 0);
+  assert_int_equal(rft_write_file(bad, bytes, n), 0);
   free(bytes);
   rf_store *d = NULL;
   assert_int_equal(rf_store_open(&d, bad, NULL, NULL, 0), RF_OK);
@@ -208,11 +209,10 @@ static void corrupt_cell_fails_the_load(void **state) {
 
 static int setup(void **state) {
   (void)state;
-  dir = rfd_tmpdir("prov");
-  if (!dir) return -1;
-  snprintf(path, sizeof path, "%s/p.rfb", dir);
+  if (rft_scratch_open("prov") != 0) return -1;
+  snprintf(path, sizeof path, "%s/p.rfb", rft_dir);
   vol = rft_volume(30, 27, 22, RF_DTYPE_INT16, 1); /* 5 x 5 x 4 cells of 6 */
-  if (rfd_store(path, vol, 6, 2) != RF_OK) return -1;
+  if (rft_store(path, vol, 6, 2) != RF_OK) return -1;
   return rf_store_open(&store, path, NULL, NULL, 0) == RF_OK ? 0 : -1;
 }
 
@@ -220,7 +220,7 @@ static int teardown(void **state) {
   (void)state;
   rf_store_close(&store);
   rf_volume_close(&vol);
-  rfd_rmtree(dir);
+  rft_scratch_close();
   return 0;
 }
 

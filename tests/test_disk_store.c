@@ -9,9 +9,11 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "disk_test_util.h"
+#define RFT_TAG "store"
 
-static char *dir;
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
+
 
 static void check_cells(const char *path, const rf_volume *vol, int cell) {
   rf_store *d = NULL;
@@ -48,11 +50,11 @@ static void roundtrip_every_dtype_and_cell(void **state) {
   const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
   const int cells[] = {2, 3, 5, 8, 16, 32};
   char path[600];
-  snprintf(path, sizeof path, "%s/rt.rfb", dir);
+  snprintf(path, sizeof path, "%s/rt.rfb", rft_dir);
   for (int t = 0; t < 4; t++) {
     rf_volume *v = rft_volume(13, 11, 9, types[t], 0.75);
     for (size_t c = 0; c < sizeof cells / sizeof *cells; c++) {
-      assert_int_equal(rfd_store(path, v, cells[c], 1 + (int)c % 3), RF_OK);
+      assert_int_equal(rft_store(path, v, cells[c], 1 + (int)c % 3), RF_OK);
       check_cells(path, v, cells[c]);
     }
     rf_volume_close(&v);
@@ -64,9 +66,9 @@ static void info_describes_the_store(void **state) {
   char path[600];
   rf_store *d = NULL;
   rf_store_info in;
-  snprintf(path, sizeof path, "%s/info.rfb", dir);
+  snprintf(path, sizeof path, "%s/info.rfb", rft_dir);
   rf_volume *v = rft_volume(20, 17, 12, RF_DTYPE_UINT16, 0.5);
-  assert_int_equal(rfd_store(path, v, 8, 2), RF_OK);
+  assert_int_equal(rft_store(path, v, 8, 2), RF_OK);
   assert_int_equal(rf_store_open(&d, path, NULL, NULL, 0), RF_OK);
   rf_store_get_info(d, &in);
   assert_int_equal(in.version, RF_STORE_FORMAT_VERSION);
@@ -99,10 +101,10 @@ static void file_independent_of_feeding(void **state) {
   rf_volume *v = rft_volume(10, 9, 23, RF_DTYPE_INT16, 1);
   const rf_volume_info *in = rf_volume_get_info(v);
   size_t plane = 10 * 9 * 2;
-  snprintf(a, sizeof a, "%s/whole.rfb", dir);
-  snprintf(b, sizeof b, "%s/pieces.rfb", dir);
-  assert_int_equal(rfd_store(a, v, 4, 1), RF_OK);
-  uint8_t *fa = rfd_read_file(a, &na);
+  snprintf(a, sizeof a, "%s/whole.rfb", rft_dir);
+  snprintf(b, sizeof b, "%s/pieces.rfb", rft_dir);
+  assert_int_equal(rft_store(a, v, 4, 1), RF_OK);
+  uint8_t *fa = rft_read_file(a, &na);
   const int pieces[][4] = {{1, 1, 1, 1}, {3, 7, 2, 5}, {23, 0, 0, 0}, {5, 5, 5, 5}};
   for (int p = 0; p < 4; p++) {
     rf_store_writer *w = NULL;
@@ -120,7 +122,7 @@ static void file_independent_of_feeding(void **state) {
     }
     assert_int_equal(rf_store_writer_finish(w, NULL, 0), RF_OK);
     rf_store_writer_close(&w);
-    uint8_t *fb = rfd_read_file(b, &nb);
+    uint8_t *fb = rft_read_file(b, &nb);
     assert_int_equal(na, nb);
     assert_memory_equal(fa, fb, na);
     free(fb);
@@ -136,7 +138,7 @@ static void writer_rejects_bad_use(void **state) {
   rf_store_writer_settings s;
   rf_volume *v = rft_volume(8, 8, 8, RF_DTYPE_UINT8, 1);
   const rf_volume_info *in = rf_volume_get_info(v);
-  snprintf(path, sizeof path, "%s/bad.rfb", dir);
+  snprintf(path, sizeof path, "%s/bad.rfb", rft_dir);
   rf_store_writer_settings_default(&s);
   s.cell = 1;
   assert_int_equal(rf_store_writer_open(&w, path, in, &s, err, sizeof err), RF_ERANGE);
@@ -150,21 +152,21 @@ static void writer_rejects_bad_use(void **state) {
   assert_int_equal(rf_store_writer_open(&w, path, &bad, &s, err, sizeof err), RF_EDTYPE);
   assert_null(w);
   /* Too few planes: finish fails, nothing at path, no temporary left. */
-  int before = rfd_count_files(dir);
+  int before = rft_count_files(rft_dir);
   assert_int_equal(rf_store_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
   assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 5, NULL, 0), RF_OK);
   assert_int_equal(rf_store_writer_finish(w, err, sizeof err), RF_ETRUNC);
   assert_non_null(strstr(err, "5 of 8"));
   rf_store_writer_close(&w);
   assert_int_equal(access(path, F_OK), -1);
-  assert_int_equal(rfd_count_files(dir), before);
+  assert_int_equal(rft_count_files(rft_dir), before);
   /* Too many planes. */
   assert_int_equal(rf_store_writer_open(&w, path, in, &s, NULL, 0), RF_OK);
   assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 6, NULL, 0), RF_OK);
   assert_int_equal(rf_store_writer_put(w, rf_volume_cdata(v), 3, err, sizeof err), RF_ERANGE);
   assert_int_equal(rf_store_writer_finish(w, NULL, 0), RF_ERANGE); /* sticky */
   rf_store_writer_close(&w);
-  assert_int_equal(rfd_count_files(dir), before);
+  assert_int_equal(rft_count_files(rft_dir), before);
   /* An unwritable place. */
   assert_int_equal(rf_store_writer_open(&w, "/nonexistent-dir/x.rfb", in, &s, err, sizeof err),
                    RF_EWRITE);
@@ -182,7 +184,7 @@ static void dataset_streams_into_store(void **state) {
   rf_store_writer_settings s;
   rf_store_writer_settings_default(&s);
   s.cell = 8;
-  snprintf(path, sizeof path, "%s/gen.rfb", dir);
+  snprintf(path, sizeof path, "%s/gen.rfb", rft_dir);
   assert_int_equal(rf_store_write_dataset(path, RF_DATASET_HEAD, dims, &s, NULL, 0), RF_OK);
   rf_volume_info in = {{21, 18, 26}, {1, 1, 1}, RF_DTYPE_UINT8};
   rf_volume *v = NULL;
@@ -190,18 +192,6 @@ static void dataset_streams_into_store(void **state) {
   assert_int_equal(rf_dataset_slab(RF_DATASET_HEAD, dims, 0, 26, rf_volume_data(v)), RF_OK);
   check_cells(path, v, 8);
   rf_volume_close(&v);
-}
-
-static int setup(void **state) {
-  (void)state;
-  dir = rfd_tmpdir("store");
-  return dir ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  rfd_rmtree(dir);
-  return 0;
 }
 
 int main(void) {
@@ -212,5 +202,5 @@ int main(void) {
       cmocka_unit_test(writer_rejects_bad_use),
       cmocka_unit_test(dataset_streams_into_store),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

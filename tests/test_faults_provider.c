@@ -16,12 +16,13 @@
 #include <stddef.h>
 #include <cmocka.h>
 
-#include "disk_test_util.h"
+#include "disk/rf_disk.h"
+#include "rf_test_util.h"
 #include "fake_provider.h"
 
 static rf_volume *vol;
 static rf_tf *tf;
-static char *dir, store[600];
+static char store[600];
 
 static int setup(void **state) {
   (void)state;
@@ -31,9 +32,9 @@ static int setup(void **state) {
   rf_volume_minmax(vol, &lo, &hi);
   rf_tf_set_range(tf, lo, hi);
   if (rf_tf_prepare(tf, 0.6) != RF_OK) return -1;
-  if (!(dir = rfd_tmpdir("faults"))) return -1;
-  snprintf(store, sizeof store, "%s/v.rfb", dir);
-  return rfd_store(store, vol, 6, 2) == RF_OK ? 0 : -1;
+  if (rft_scratch_open("faults") != 0) return -1;
+  snprintf(store, sizeof store, "%s/v.rfb", rft_dir);
+  return rft_store(store, vol, 6, 2) == RF_OK ? 0 : -1;
 }
 
 static int teardown(void **state) {
@@ -41,22 +42,15 @@ static int teardown(void **state) {
   fault_install(NULL);
   rf_volume_close(&vol);
   rf_tf_close(&tf);
-  rfd_rmtree(dir);
+  rft_scratch_close();
   return 0;
 }
 
 static void settings(rf_render_settings *s, rf_traversal t, int workers) {
   rf_render_settings_default(s);
-  s->tf = tf;
-  s->width = 24;
-  s->height = 20;
-  s->frames = 2;
-  s->rotate = 7;
-  s->step = 0.6;
-  s->cache_cells = 3;
-  s->workers = workers;
-  s->stripe = 4;
-  s->traversal = t;
+  s->tf = tf, s->traversal = t, s->workers = workers;
+  s->width = 24, s->height = 20, s->frames = 2, s->rotate = 7, s->step = 0.6;
+  s->cache_cells = 3, s->stripe = 4;
 }
 
 /* Render with one fake provider per worker; worker `failing` fails its
@@ -258,15 +252,15 @@ static rf_status op_render_disk(void *user) {
 static rf_status op_write_store(void *user) {
   (void)user;
   char path[700];
-  snprintf(path, sizeof path, "%s/w.rfb", dir);
+  snprintf(path, sizeof path, "%s/w.rfb", rft_dir);
   rf_store_writer_settings ws;
   rf_store_writer_settings_default(&ws);
   ws.cell = 5;
   ws.threads = 2;
   rf_status st = rf_store_write_volume(path, vol, &ws, NULL, 0);
   /* Nothing but the finished store may be left: the temporary never. */
-  int n = rfd_count_files(dir);
-  if (n != (st == RF_OK ? 2 : 1)) fail_msg("%d files in %s after %s", n, dir, rf_status_name(st));
+  int n = rft_count_files(rft_dir);
+  if (n != (st == RF_OK ? 2 : 1)) fail_msg("%d files in %s after %s", n, rft_dir, rf_status_name(st));
   if (st == RF_OK) unlink(path);
   return st;
 }
@@ -335,7 +329,7 @@ static int failing_close(int fd) {
 static void test_writer_close_failure(void **state) {
   (void)state;
   char path[700], err[512];
-  snprintf(path, sizeof path, "%s/c.rfb", dir);
+  snprintf(path, sizeof path, "%s/c.rfb", rft_dir);
   rf_store_io io = {0};
   io.open = counting_open;
   io.close = failing_close;
@@ -349,7 +343,7 @@ static void test_writer_close_failure(void **state) {
   assert_true(fail_close_fd >= 0);
   for (int fd = 0; fd < 1024; fd++)
     if (closes[fd] > 1) fail_msg("descriptor %d closed %d times", fd, closes[fd]);
-  assert_int_equal(rfd_count_files(dir), 1); /* the fixture's store only */
+  assert_int_equal(rft_count_files(rft_dir), 1); /* the fixture's store only */
 }
 
 int main(void) {
