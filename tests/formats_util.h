@@ -1,7 +1,8 @@
 /* Helpers shared by the format tests (NIfTI, MetaImage, NRRD ascii, the
- * render check): a scratch directory, writing files, encoding values in any
- * stored type and byte order, the raw reference read, and voxel-by-voxel
- * volume comparison. Header-only; each test includes it once. */
+ * render check): encoding values in any stored type and byte order, the
+ * raw reference read, and voxel-by-voxel volume comparison; the scratch
+ * directory, file writes and checked reads come from rf_test_util.h.
+ * Header-only; each test includes it once. */
 #ifndef RF_FORMATS_UTIL_H
 #define RF_FORMATS_UTIL_H
 
@@ -26,41 +27,8 @@
 #include "readers/readers.h"
 #include "slabs_check.h"
 
-static char fu_dir[256];
-
-static inline int fu_rm(const char *p, const struct stat *st, int flag, struct FTW *ftw) {
-  (void)st, (void)flag, (void)ftw;
-  return remove(p);
-}
-
-static inline int fu_setup(void **state) {
-  (void)state;
-  const char *base = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
-  snprintf(fu_dir, sizeof fu_dir, "%s/rf-formats-XXXXXX", base);
-  return mkdtemp(fu_dir) ? 0 : -1;
-}
-
-static inline int fu_teardown(void **state) {
-  (void)state;
-  return nftw(fu_dir, fu_rm, 8, FTW_DEPTH | FTW_PHYS);
-}
-
-/* A path in the scratch directory (4 rotating buffers). */
-static inline const char *fu_path(const char *name) {
-  static char buf[4][512];
-  static int which;
-  which = (which + 1) % 4;
-  snprintf(buf[which], sizeof buf[which], "%s/%s", fu_dir, name);
-  return buf[which];
-}
-
-static inline void fu_write(const char *path, const void *a, size_t na, const void *b, size_t nb) {
-  FILE *f = fopen(path, "wb");
-  assert_non_null(f);
-  if (na) assert_int_equal(fwrite(a, 1, na, f), na);
-  if (nb) assert_int_equal(fwrite(b, 1, nb, f), nb);
-  assert_int_equal(fclose(f), 0);
-}
+#define RFT_TAG "formats"
+#include "rf_test_util.h"
 
 /* Write through zlib's gz API (a gzip file, as nibabel writes .nii.gz). */
 static inline void fu_write_gz(const char *path, const void *a, size_t na, const void *b, size_t nb) {
@@ -142,17 +110,6 @@ static inline rf__stype fu_stype(rf_dtype d) {
   return RF__ST_U8;
 }
 
-static inline rf_volume *fu_read_ok(const char *path) {
-  rf_volume *v = NULL;
-  char err[512] = "";
-  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
-  if (s != RF_OK) print_error("read %s: %s (%s)\n", path, rf_status_name(s), err);
-  assert_int_equal(s, RF_OK);
-  assert_non_null(v);
-  sc_check(path, NULL, v, RF_OK);
-  return v;
-}
-
 /* The same voxels given raw: values v (already what the volume should hold)
  * written as a little-endian raw file of type d, read with hints. */
 static inline rf_volume *fu_raw_ref(const int64_t dims[3], const double sp[3], rf_dtype d,
@@ -165,8 +122,8 @@ static inline rf_volume *fu_raw_ref(const int64_t dims[3], const double sp[3], r
   memcpy(h.dims, dims, sizeof h.dims);
   memcpy(h.spacing, sp, sizeof h.spacing);
   h.dtype = d;
-  const char *p = fu_path("ref.raw");
-  fu_write(p, b, n * rf_dtype_size(d), NULL, 0);
+  const char *p = rft_path("ref.raw");
+  rft_write(p, b, n * rf_dtype_size(d), NULL, 0);
   free(b);
   rf_volume *r = NULL;
   char err[256] = "";
@@ -193,53 +150,17 @@ static inline void fu_same_volume(const rf_volume *a, const rf_volume *b) {
       }
 }
 
-/* Read must fail with status want and a one-line message naming the file
- * and containing word. */
-static inline void fu_fails(const char *path, rf_status want, const char *word) {
-  rf_volume *v = (rf_volume *)(uintptr_t)1;
-  char err[512] = "";
-  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
-  const char *base = strrchr(path, '/') + 1;
-  if (s != want || !strstr(err, word) || !strstr(err, base))
-    print_error("%s: got %s '%s', want %s containing '%s'\n", base, rf_status_name(s), err,
-                rf_status_name(want), word);
-  assert_int_equal(s, want);
-  assert_null(v);
-  assert_non_null(strstr(err, word));
-  assert_non_null(strstr(err, base));
-  assert_null(strchr(err, '\n'));
-  sc_check(path, NULL, NULL, want);
-}
-
-/* Read succeeds or fails cleanly (negative status, no volume, a message). */
-static inline rf_status fu_read_any(const char *path) {
-  rf_volume *v = NULL;
-  char err[256] = "";
-  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
-  sc_check(path, NULL, v, s);
-  if (s == RF_OK) {
-    assert_non_null(v);
-    rf_volume_close(&v);
-  } else {
-    assert_true(s < 0);
-    assert_null(v);
-    assert_true(err[0] != '\0');
-    assert_null(strchr(err, '\n'));
-  }
-  return s;
-}
-
 /* Every prefix (step `stride`) and `rounds` random mutations of file[0, n)
  * written to name are read or refused cleanly; gz writes through gzip. */
 static inline void fu_mutations(const char *name, const unsigned char *file, size_t n, size_t stride,
                          int rounds) {
   unsigned char *mut = malloc(n);
-  const char *p = fu_path(name);
+  const char *p = rft_path(name);
   uint64_t seed = 987654321;
   assert_non_null(mut);
   for (size_t len = 0; len < n; len += stride) {
-    fu_write(p, file, len, NULL, 0);
-    fu_read_any(p);
+    rft_write(p, file, len, NULL, 0);
+    rft_read_any(p, 1);
   }
   for (int r = 0; r < rounds; r++) {
     memcpy(mut, file, n);
@@ -247,8 +168,8 @@ static inline void fu_mutations(const char *name, const unsigned char *file, siz
       seed = seed * 6364136223846793005ull + 1442695040888963407ull;
       mut[(seed >> 33) % n] = (unsigned char)(seed >> 20);
     }
-    fu_write(p, mut, n, NULL, 0);
-    fu_read_any(p);
+    rft_write(p, mut, n, NULL, 0);
+    rft_read_any(p, 1);
   }
   free(mut);
 }

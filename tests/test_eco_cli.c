@@ -5,32 +5,19 @@
  * always one "tool: ..." line on stderr). */
 #include "formats_util.h"
 
-typedef struct outcome {
-  int rc;
-  char out[8192], err[2048];
-} outcome;
-
-static void slurp(const char *path, char *buf, size_t n) {
-  FILE *f = fopen(path, "rb");
-  size_t k = f ? fread(buf, 1, n - 1, f) : 0;
-  buf[k] = '\0';
-  if (f) fclose(f);
-}
-
 /* Run TOOL ARGS (a shell fragment) from RF_TOOLS_DIR. */
-static void run(const char *tool, const char *args, outcome *r) {
+static void run(const char *tool, const char *args, rft_outcome *r) {
   char cmd[4096];
   const char *dir = getenv("RF_TOOLS_DIR") ? getenv("RF_TOOLS_DIR") : "tools";
-  snprintf(cmd, sizeof cmd, "cd '%s' && '%s/%s' %s >out.txt 2>err.txt", fu_dir, dir, tool, args);
-  int st = system(cmd);
-  r->rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  slurp(fu_path("out.txt"), r->out, sizeof r->out);
-  slurp(fu_path("err.txt"), r->err, sizeof r->err);
+  snprintf(cmd, sizeof cmd, "cd '%s' && '%s/%s' %s >out.txt 2>err.txt", rft_dir, dir, tool, args);
+  r->rc = rft_shell(cmd);
+  rft_slurp(rft_path("out.txt"), r->out, sizeof r->out);
+  rft_slurp(rft_path("err.txt"), r->err, sizeof r->err);
 }
 
 static void test_list_presets(void **state) {
   (void)state;
-  outcome r;
+  rft_outcome r;
   run("rf-render", "--list-presets", &r);
   assert_int_equal(r.rc, 0);
   for (size_t i = 0; i < rf_tf_preset_count(); i++) {
@@ -48,7 +35,7 @@ static void test_list_presets(void **state) {
 
 static void cmp_files(const char *a, const char *b) {
   static char x[1 << 16], y[1 << 16];
-  FILE *f = fopen(fu_path(a), "rb"), *g = fopen(fu_path(b), "rb");
+  FILE *f = fopen(rft_path(a), "rb"), *g = fopen(rft_path(b), "rb");
   assert_non_null(f);
   assert_non_null(g);
   size_t n = fread(x, 1, sizeof x, f), m = fread(y, 1, sizeof y, g);
@@ -65,7 +52,7 @@ static void test_render_formats(void **state) {
   size_t n = 16 * 12 * 10;
   for (size_t i = 0; i < n; i++) v[i] = (double)((i * 37) % 200) + (i % 16 > 4 && i % 16 < 12 ? 50 : 0);
   unsigned char *le = fu_encode(RF__ST_U16, v, n, 0), *be = fu_encode(RF__ST_U16, v, n, 1);
-  fu_write(fu_path("v.raw"), le, 2 * n, NULL, 0);
+  rft_write(rft_path("v.raw"), le, 2 * n, NULL, 0);
   unsigned char h[352] = {0};
   static const int dim[] = {3, 16, 12, 10, 1, 1, 1, 1};
   fu_put(h, RF__ST_S32, 348, 1);
@@ -74,19 +61,19 @@ static void test_render_formats(void **state) {
   for (int i = 0; i < 3; i++) fu_put(h + 80 + 4 * i, RF__ST_F32, 1.0, 1);
   fu_put(h + 108, RF__ST_F32, 352, 1);
   memcpy(h + 344, "n+1", 4);
-  fu_write_gz(fu_path("v.nii.gz"), h, 352, be, 2 * n);
+  fu_write_gz(rft_path("v.nii.gz"), h, 352, be, 2 * n);
   const char *mh = "ObjectType = Image\nNDims = 3\nDimSize = 16 12 10\nElementType = MET_USHORT\n"
                    "ElementByteOrderMSB = True\nElementDataFile = LOCAL\n";
-  fu_write(fu_path("v.mha"), mh, strlen(mh), be, 2 * n);
+  rft_write(rft_path("v.mha"), mh, strlen(mh), be, 2 * n);
   free(le), free(be);
-  FILE *f = fopen(fu_path("pv.json"), "w");
+  FILE *f = fopen(rft_path("pv.json"), "w");
   fputs("[{\"Name\": \"Other\", \"RGBPoints\": [0, 0, 0, 0]},\n"
         " {\"Name\": \"Warm\", \"ColorSpace\": \"Lab\", \"RGBPoints\": [0, 0, 0, 1, 250, 1, 0.5, 0],"
         " \"Points\": [0, 0, 0.5, 0, 60, 0, 0.5, 0, 250, 0.4, 0.5, 0]}]\n", f);
   fclose(f);
   const char *common = "--tf=pv.json#Warm --size=40 --workers=2 --cell=4 --quiet";
   char args[1024];
-  outcome r;
+  rft_outcome r;
   snprintf(args, sizeof args, "--volume=v.raw --dims=16,12,10 --dtype=uint16 %s --output=raw.png", common);
   run("rf-render", args, &r);
   if (r.rc) print_error("%s\n", r.err);
@@ -116,9 +103,9 @@ static void test_exit_codes(void **state) {
       {"rf-gen", "head --bogus -o x.nrrd", 2, "unknown option"},
       {"rf-gen", "head --size=8 -o no/dir/x.nrrd", 1, "x.nrrd"},
   };
-  fu_write(fu_path("bad.nii"), "not a nifti file at all, but long enough? no.", 45, NULL, 0);
+  rft_write(rft_path("bad.nii"), "not a nifti file at all, but long enough? no.", 45, NULL, 0);
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-    outcome r;
+    rft_outcome r;
     char prefix[32];
     run(cases[i].tool, cases[i].args, &r);
     snprintf(prefix, sizeof prefix, "%s: ", cases[i].tool);
@@ -137,5 +124,5 @@ int main(void) {
       cmocka_unit_test(test_render_formats),
       cmocka_unit_test(test_exit_codes),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

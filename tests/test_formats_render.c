@@ -32,7 +32,7 @@ static void write_nifti(const char *path, const rf_volume_info *in, rf__stype t,
   unsigned char *b = malloc(2 * NV * w);
   assert_non_null(b);
   for (size_t i = 0; i < 2 * NV; i++) fu_put(b + i * w, t, i < NV ? vals[i] : 1.0, 1);
-  (gz ? fu_write_gz : fu_write)(path, h, 352, b, 2 * NV * w);
+  (gz ? fu_write_gz : rft_write)(path, h, 352, b, 2 * NV * w);
   free(b);
 }
 
@@ -43,7 +43,7 @@ static void write_mha(const char *path, const rf_volume_info *in, const double *
            "ElementSpacing = %.17g %.17g %.17g\nDimSize = %d %d %d\nElementType = MET_SHORT\n"
            "ElementDataFile = LOCAL\n", in->spacing[0], in->spacing[1], in->spacing[2], NX, NY, NZ);
   unsigned char *b = fu_encode(RF__ST_S16, vals, NV, 1);
-  fu_write(path, h, strlen(h), b, 2 * NV);
+  rft_write(path, h, strlen(h), b, 2 * NV);
   free(b);
 }
 
@@ -54,7 +54,7 @@ static void write_ascii(const char *path, const rf_volume_info *in, const double
            "spacings: %.17g %.17g %.17g\nencoding: ascii\n\n", NX, NY, NZ, in->spacing[0],
            in->spacing[1], in->spacing[2]);
   for (size_t i = 0; i < NV; i++) p += sprintf(p, "%d%c", (int)vals[i], (i + 1) % NX ? ' ' : '\n');
-  fu_write(path, h, strlen(h), t, (size_t)(p - t));
+  rft_write(path, h, strlen(h), t, (size_t)(p - t));
   free(t);
 }
 
@@ -81,7 +81,7 @@ static rf_image *render_ref(const rf_render_settings *s, const rf_volume *v) {
 /* Read path, check it against the raw volume, render it both ways. */
 static void same_render(const char *path, const rf_volume *raw, const rf_image *want,
                         const rf_render_settings *s) {
-  rf_volume *v = fu_read_ok(path);
+  rf_volume *v = rft_read_ok(path, NULL);
   rf_image *a = NULL, *b = NULL;
   fu_same_volume(v, raw);
   a = render_ref(s, v);
@@ -107,15 +107,15 @@ static void run(rf_dtype dt) {
   assert_true(rft_coverage(want) > 0.05 * s.width * s.height * s.frames);
   const rf_volume_info *in = rf_volume_get_info(raw);
   if (dt == RF_DTYPE_INT16) {
-    write_nifti(fu_path("r.nii.gz"), in, RF__ST_S16, 4, 16, vals, 1);
-    same_render(fu_path("r.nii.gz"), raw, want, &s);
-    write_mha(fu_path("r.mha"), in, vals);
-    same_render(fu_path("r.mha"), raw, want, &s);
-    write_ascii(fu_path("r.nrrd"), in, vals);
-    same_render(fu_path("r.nrrd"), raw, want, &s);
+    write_nifti(rft_path("r.nii.gz"), in, RF__ST_S16, 4, 16, vals, 1);
+    same_render(rft_path("r.nii.gz"), raw, want, &s);
+    write_mha(rft_path("r.mha"), in, vals);
+    same_render(rft_path("r.mha"), raw, want, &s);
+    write_ascii(rft_path("r.nrrd"), in, vals);
+    same_render(rft_path("r.nrrd"), raw, want, &s);
   } else {
-    write_nifti(fu_path("r64.nii"), in, RF__ST_F64, 64, 64, vals, 0);
-    same_render(fu_path("r64.nii"), raw, want, &s);
+    write_nifti(rft_path("r64.nii"), in, RF__ST_F64, 64, 64, vals, 0);
+    same_render(rft_path("r64.nii"), raw, want, &s);
   }
   rf_image_close(&want);
   rf_tf_close(&tf);
@@ -139,5 +139,5 @@ int main(void) {
       cmocka_unit_test(test_int16_everywhere),
       cmocka_unit_test(test_float64_nifti),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

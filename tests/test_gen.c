@@ -4,7 +4,6 @@
  * skull brighter than brain; spheres: 252 separate blobs; transparent: in
  * [20, 200] everywhere), argument checks, and rf-gen's output and errors. */
 #define _GNU_SOURCE
-#include <ftw.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -19,27 +18,10 @@
 
 #include "gen_internal.h"
 #include "rayfront/rayfront.h"
+#define RFT_TAG "gen"
+#include "rf_test_util.h"
 
 static const rf_dataset all[] = {RF_DATASET_TRANSPARENT, RF_DATASET_HEAD, RF_DATASET_SPHERES};
-static char tmpdir[256];
-
-static int rm_entry(const char *p, const struct stat *st, int flag, struct FTW *ftw) {
-  (void)st, (void)flag, (void)ftw;
-  return remove(p);
-}
-
-static int setup(void **state) {
-  (void)state;
-  const char *base = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
-  snprintf(tmpdir, sizeof tmpdir, "%s/rf-gen-XXXXXX", base);
-  return mkdtemp(tmpdir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  return nftw(tmpdir, rm_entry, 8, FTW_DEPTH | FTW_PHYS);
-}
-
 static rf_volume *gen(rf_dataset d, int64_t x, int64_t y, int64_t z) {
   const int64_t dims[3] = {x, y, z};
   rf_volume *v = NULL;
@@ -235,21 +217,18 @@ static int run_gen(const char *args, char *err, size_t errlen) {
   const char *tools = getenv("RF_TOOLS_DIR");
   char cmd[2048], errfile[512];
   if (!tools) tools = "tools";
-  snprintf(errfile, sizeof errfile, "%s/stderr.txt", tmpdir);
+  snprintf(errfile, sizeof errfile, "%s/stderr.txt", rft_dir);
   snprintf(cmd, sizeof cmd, "'%s/rf-gen' %s >/dev/null 2>'%s'", tools, args, errfile);
-  int st = system(cmd);
-  FILE *f = fopen(errfile, "rb");
-  size_t n = f ? fread(err, 1, errlen - 1, f) : 0;
-  err[n] = '\0';
-  if (f) fclose(f);
+  int rc = rft_shell(cmd);
+  rft_slurp(errfile, err, errlen);
   remove(errfile);
-  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return rc;
 }
 
 static void test_rf_gen_writes(void **state) {
   (void)state;
   char args[1024], out[512], err[1024];
-  snprintf(out, sizeof out, "%s/s.nrrd", tmpdir);
+  snprintf(out, sizeof out, "%s/s.nrrd", rft_dir);
   snprintf(args, sizeof args, "spheres --size=20,16,12 -o '%s'", out);
   assert_int_equal(run_gen(args, err, sizeof err), 0);
   rf_volume *r = NULL, *v = gen(RF_DATASET_SPHERES, 20, 16, 12);
@@ -296,7 +275,7 @@ static void test_rf_gen_errors(void **state) {
     if ((x = strstr(args, "X/"))) { /* X/ stands for the test directory */
       char rest[512];
       snprintf(rest, sizeof rest, "%s", x + 2);
-      snprintf(x, sizeof args - (size_t)(x - args), "'%s/%s'", tmpdir, rest);
+      snprintf(x, sizeof args - (size_t)(x - args), "'%s/%s'", rft_dir, rest);
     }
     int rc = run_gen(args, err, sizeof err);
     if (rc != cases[i].rc || !strstr(err, cases[i].word) || strncmp(err, "rf-gen: ", 8) != 0)
@@ -305,11 +284,11 @@ static void test_rf_gen_errors(void **state) {
     assert_non_null(strstr(err, cases[i].word));
     assert_int_equal(strchr(err, '\n') - err, (long)strlen(err) - 1); /* one line */
   }
-  FILE *f = fopen(tmpdir, "r");
+  FILE *f = fopen(rft_dir, "r");
   assert_non_null(f); /* the directory is still there, and holds nothing */
   fclose(f);
   char path[512];
-  snprintf(path, sizeof path, "%s/a.nrrd", tmpdir);
+  snprintf(path, sizeof path, "%s/a.nrrd", rft_dir);
   assert_null(fopen(path, "rb"));
 }
 
@@ -326,5 +305,5 @@ int main(void) {
       cmocka_unit_test(test_rf_gen_writes),
       cmocka_unit_test(test_rf_gen_errors),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -35,7 +35,7 @@ static void expected(rf__stype t, const double *v, size_t n, double *e) {
 }
 
 static void check(const char *path, rf__stype t, const double *e) {
-  rf_volume *v = fu_read_ok(path), *r = fu_raw_ref(DIMS, SP, fu_dtype(t), e);
+  rf_volume *v = rft_read_ok(path, NULL), *r = fu_raw_ref(DIMS, SP, fu_dtype(t), e);
   fu_same_volume(v, r);
   rf_volume_close(&v);
   rf_volume_close(&r);
@@ -56,12 +56,12 @@ static void test_types_orders_files(void **state) {
       expected(types[i].t, v, 60, e);
       unsigned char *b = fu_encode(types[i].t, v, 60, msb);
       header(h, sizeof h, types[i].name, keys[k++ % 3], msb, "", "LOCAL");
-      fu_write(fu_path("t.mha"), h, strlen(h), b, 60 * w);
-      check(fu_path("t.mha"), types[i].t, e);
+      rft_write(rft_path("t.mha"), h, strlen(h), b, 60 * w);
+      check(rft_path("t.mha"), types[i].t, e);
       header(h, sizeof h, types[i].name, keys[k++ % 3], msb, "", "t data.raw");
-      fu_write(fu_path("t.mhd"), h, strlen(h), NULL, 0);
-      fu_write(fu_path("t data.raw"), b, 60 * w, NULL, 0);
-      check(fu_path("t.mhd"), types[i].t, e);
+      rft_write(rft_path("t.mhd"), h, strlen(h), NULL, 0);
+      rft_write(rft_path("t data.raw"), b, 60 * w, NULL, 0);
+      check(rft_path("t.mhd"), types[i].t, e);
       free(b);
     }
 }
@@ -84,25 +84,25 @@ static void test_variants(void **state) {
   char h2[2048];
   snprintf(h2, sizeof h2, "%.*s%s%s", (int)(strstr(h, "ElementDataFile") - h), h, extra,
            "ElementDataFile = LOCAL\n");
-  fu_write(fu_path("z.mha"), h2, strlen(h2), z, zn);
-  check(fu_path("z.mha"), RF__ST_S16, e);
+  rft_write(rft_path("z.mha"), h2, strlen(h2), z, zn);
+  check(rft_path("z.mha"), RF__ST_S16, e);
   snprintf(h2, sizeof h2, "%.*s%s%s", (int)(strstr(h, "ElementDataFile") - h), h, extra,
            "ElementDataFile = z.zraw\n");
-  fu_write(fu_path("z.mhd"), h2, strlen(h2), NULL, 0);
-  fu_write(fu_path("z.zraw"), z, zn, NULL, 0);
-  check(fu_path("z.mhd"), RF__ST_S16, e);
+  rft_write(rft_path("z.mhd"), h2, strlen(h2), NULL, 0);
+  rft_write(rft_path("z.zraw"), z, zn, NULL, 0);
+  check(rft_path("z.mhd"), RF__ST_S16, e);
   memset(junk, 0x5a, sizeof junk);
   header(h, sizeof h, "MET_SHORT", "ByteOrderMSB", 1, "HeaderSize = 100\n", "hs.raw");
-  fu_write(fu_path("hs.mhd"), h, strlen(h), NULL, 0);
-  fu_write(fu_path("hs.raw"), junk, 100, b, 120);
-  check(fu_path("hs.mhd"), RF__ST_S16, e);
+  rft_write(rft_path("hs.mhd"), h, strlen(h), NULL, 0);
+  rft_write(rft_path("hs.raw"), junk, 100, b, 120);
+  check(rft_path("hs.mhd"), RF__ST_S16, e);
   header(h, sizeof h, "MET_SHORT", "ByteOrderMSB", 1, "HeaderSize = -1\n", "hs.raw");
-  fu_write(fu_path("hs1.mhd"), h, strlen(h), NULL, 0);
-  check(fu_path("hs1.mhd"), RF__ST_S16, e);
+  rft_write(rft_path("hs1.mhd"), h, strlen(h), NULL, 0);
+  check(rft_path("hs1.mhd"), RF__ST_S16, e);
   const char *crlf = "ObjectType = Image\r\nNDims = 2\r\nDimSize = 6 10\r\nElementType = "
                      "MET_SHORT\r\nElementByteOrderMSB = True\r\nElementDataFile = LOCAL\r\n";
-  fu_write(fu_path("2d.mha"), crlf, strlen(crlf), b, 120);
-  rf_volume *r = fu_read_ok(fu_path("2d.mha"));
+  rft_write(rft_path("2d.mha"), crlf, strlen(crlf), b, 120);
+  rf_volume *r = rft_read_ok(rft_path("2d.mha"), NULL);
   const rf_volume_info *in = rf_volume_get_info(r);
   assert_true(in->dims[0] == 6 && in->dims[1] == 10 && in->dims[2] == 1);
   assert_true(in->spacing[0] == 1 && in->spacing[1] == 1 && in->spacing[2] == 1);
@@ -119,19 +119,14 @@ static void test_bad_fields(void **state) {
     rf_status want;
     const char *word;
   } cases[] = {
-      {"nondims.mha", "DimSize = 5 4 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
-       RF_EFORMAT, "missing NDims"},
-      {"nosize.mha", "NDims = 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EFORMAT,
-       "missing DimSize"},
-      {"notype.mha", "NDims = 3\nDimSize = 5 4 3\nElementDataFile = LOCAL\n", RF_EFORMAT,
-       "missing ElementType"},
-      {"nofile.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\n", RF_EFORMAT,
-       "missing ElementDataFile"},
+      {"nondims.mha", "DimSize = 5 4 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EFORMAT, "missing NDims"},
+      {"nosize.mha", "NDims = 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EFORMAT, "missing DimSize"},
+      {"notype.mha", "NDims = 3\nDimSize = 5 4 3\nElementDataFile = LOCAL\n", RF_EFORMAT, "missing ElementType"},
+      {"nofile.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\n", RF_EFORMAT, "missing ElementDataFile"},
       {"ndims4.mha", "NDims = 4\n", RF_EFORMAT, "NDims is 4"},
       {"ndims0.mha", "NDims = 0\n", RF_ERANGE, "NDims is 0"},
       {"ndimsx.mha", "NDims = three\n", RF_EFORMAT, "NDims 'three' is not an integer"},
-      {"count.mha", "NDims = 3\nDimSize = 5 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n",
-       RF_EFORMAT, "DimSize has 2 values, NDims is 3"},
+      {"count.mha", "NDims = 3\nDimSize = 5 4\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EFORMAT, "DimSize has 2 values, NDims is 3"},
       {"size0.mha", "NDims = 3\nDimSize = 5 0 3\n", RF_ERANGE, "DimSize value 0"},
       {"sizefr.mha", "NDims = 3\nDimSize = 5 2.5 3\n", RF_ERANGE, "DimSize value 2.5"},
       {"sizex.mha", "NDims = 3\nDimSize = 5 x 3\n", RF_EFORMAT, "DimSize has a value"},
@@ -141,17 +136,14 @@ static void test_bad_fields(void **state) {
       {"foo.mha", "ElementType = float\n", RF_EDTYPE, "'float' is not a MetaImage type"},
       {"sp0.mha", "ElementSpacing = 1 0 1\n", RF_ERANGE, "ElementSpacing value 0"},
       {"spnan.mha", "ElementSpacing = 1 nan 1\n", RF_ERANGE, "ElementSpacing value nan"},
-      {"spn.mha", "NDims = 3\nDimSize = 5 4 3\nElementSpacing = 1 1\nElementType = MET_UCHAR\n"
-       "ElementDataFile = LOCAL\n", RF_EFORMAT, "ElementSpacing has 2 values"},
+      {"spn.mha", "NDims = 3\nDimSize = 5 4 3\nElementSpacing = 1 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EFORMAT, "ElementSpacing has 2 values"},
       {"twice.mha", "NDims = 3\nNDims = 3\n", RF_EFORMAT, "NDims appears twice"},
-      {"order2.mha", "ByteOrderMSB = True\nBinaryDataByteOrderMSB = True\n", RF_EFORMAT,
-       "appears twice"},
+      {"order2.mha", "ByteOrderMSB = True\nBinaryDataByteOrderMSB = True\n", RF_EFORMAT, "appears twice"},
       {"bool.mha", "ByteOrderMSB = maybe\n", RF_EFORMAT, "ByteOrderMSB is 'maybe'"},
       {"ascii.mha", "BinaryData = False\n", RF_EFORMAT, "BinaryData False"},
       {"chan.mha", "ElementNumberOfChannels = 3\n", RF_EFORMAT, "ElementNumberOfChannels is 3"},
       {"obj.mha", "ObjectType = Mesh\n", RF_EFORMAT, "ObjectType is 'Mesh'"},
-      {"oblique.mha", "TransformMatrix = 0.7 0.7 0 -0.7 0.7 0 0 0 1\n", RF_EFORMAT,
-       "not axis-aligned"},
+      {"oblique.mha", "TransformMatrix = 0.7 0.7 0 -0.7 0.7 0 0 0 1\n", RF_EFORMAT, "not axis-aligned"},
       {"mat8.mha", "TransformMatrix = 1 0 0 0 1 0 0 0\n", RF_EFORMAT, "has 8 values"},
       {"list.mha", "ElementDataFile = LIST\n", RF_EFORMAT, "LIST"},
       {"pat.mha", "ElementDataFile = slice%03d.raw 1 3 1\n", RF_EFORMAT, "pattern"},
@@ -160,18 +152,12 @@ static void test_bad_fields(void **state) {
       {"hs.mha", "HeaderSize = -2\n", RF_ERANGE, "HeaderSize is -2"},
       {"csize.mha", "CompressedDataSize = -5\n", RF_ERANGE, "CompressedDataSize is -5"},
       {"nul.mha", "NDims = 3\nDim\0Size = 1\n", RF_EFORMAT, "NUL byte"},
-      {"absent.mhd", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\n"
-       "ElementDataFile = absent.raw\n", RF_ENOENT, "absent.raw"},
-      {"trunc.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_SHORT\n"
-       "ElementDataFile = LOCAL\n", RF_ETRUNC, "expected 120"},
-      {"huge.mha", "NDims = 3\nDimSize = 100000 100000 1000\nElementType = MET_UCHAR\n"
-       "ElementDataFile = LOCAL\n", RF_ETRUNC, "expected"},
-      {"hugez.mha", "NDims = 3\nDimSize = 100000 100000 1000\nElementType = MET_UCHAR\n"
-       "CompressedData = True\nElementDataFile = LOCAL\n", RF_ETRUNC, "cannot hold"},
-      {"ovf.mha", "NDims = 3\nDimSize = 4294967296 4294967296 4294967296\n"
-       "ElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EOVERFLOW, "too large"},
-      {"badz.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\n"
-       "CompressedData = True\nElementDataFile = LOCAL\n", RF_ECORRUPT, "corrupt zlib"},
+      {"absent.mhd", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\nElementDataFile = absent.raw\n", RF_ENOENT, "absent.raw"},
+      {"trunc.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_SHORT\nElementDataFile = LOCAL\n", RF_ETRUNC, "expected 120"},
+      {"huge.mha", "NDims = 3\nDimSize = 100000 100000 1000\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_ETRUNC, "expected"},
+      {"hugez.mha", "NDims = 3\nDimSize = 100000 100000 1000\nElementType = MET_UCHAR\nCompressedData = True\nElementDataFile = LOCAL\n", RF_ETRUNC, "cannot hold"},
+      {"ovf.mha", "NDims = 3\nDimSize = 4294967296 4294967296 4294967296\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n", RF_EOVERFLOW, "too large"},
+      {"badz.mha", "NDims = 3\nDimSize = 5 4 3\nElementType = MET_UCHAR\nCompressedData = True\nElementDataFile = LOCAL\n", RF_ECORRUPT, "corrupt zlib"},
   };
   char junk[100];
   memset(junk, 'x', sizeof junk);
@@ -179,14 +165,14 @@ static void test_bad_fields(void **state) {
     size_t n = strlen(cases[i].text);
     if (strcmp(cases[i].name, "nul.mha") == 0) n = 22;
     size_t nj = strcmp(cases[i].name, "nofile.mha") == 0 ? 0 : 100;
-    fu_write(fu_path(cases[i].name), cases[i].text, n, junk, nj);
-    fu_fails(fu_path(cases[i].name), cases[i].want, cases[i].word);
+    rft_write(rft_path(cases[i].name), cases[i].text, n, junk, nj);
+    rft_read_fails(rft_path(cases[i].name), NULL, cases[i].want, cases[i].word);
   }
   char h[5000];
   memset(h, 'a', sizeof h);
   memcpy(h, "Comment = ", 10);
-  fu_write(fu_path("line.mha"), h, sizeof h, NULL, 0);
-  fu_fails(fu_path("line.mha"), RF_EFORMAT, "longer than");
+  rft_write(rft_path("line.mha"), h, sizeof h, NULL, 0);
+  rft_read_fails(rft_path("line.mha"), NULL, RF_EFORMAT, "longer than");
 }
 
 static void test_bad_data(void **state) {
@@ -198,23 +184,23 @@ static void test_bad_data(void **state) {
   v[33] = -1e200;
   unsigned char *b = fu_encode(RF__ST_F64, v, 60, 0), *z = fu_zlib(b, 480, &zn);
   header(h, sizeof h, "MET_DOUBLE", "ByteOrderMSB", 0, "", "LOCAL");
-  fu_write(fu_path("f64.mha"), h, strlen(h), b, 480);
-  fu_fails(fu_path("f64.mha"), RF_ERANGE, "voxel 33 value -1e+200");
+  rft_write(rft_path("f64.mha"), h, strlen(h), b, 480);
+  rft_read_fails(rft_path("f64.mha"), NULL, RF_ERANGE, "voxel 33 value -1e+200");
   header(h, sizeof h, "MET_DOUBLE", "ByteOrderMSB", 0, "", "short.raw");
-  fu_write(fu_path("short.mhd"), h, strlen(h), NULL, 0);
-  fu_write(fu_path("short.raw"), b, 479, NULL, 0);
-  fu_fails(fu_path("short.mhd"), RF_ETRUNC, "data is 479 bytes, expected 480");
+  rft_write(rft_path("short.mhd"), h, strlen(h), NULL, 0);
+  rft_write(rft_path("short.raw"), b, 479, NULL, 0);
+  rft_read_fails(rft_path("short.mhd"), NULL, RF_ETRUNC, "data is 479 bytes, expected 480");
   header(h, sizeof h, "MET_UCHAR", "ByteOrderMSB", 0, "HeaderSize = 500\n", "short.raw");
-  fu_write(fu_path("hs.mhd"), h, strlen(h), NULL, 0);
-  fu_fails(fu_path("hs.mhd"), RF_ETRUNC, "HeaderSize 500 is beyond");
+  rft_write(rft_path("hs.mhd"), h, strlen(h), NULL, 0);
+  rft_read_fails(rft_path("hs.mhd"), NULL, RF_ETRUNC, "HeaderSize 500 is beyond");
   header(h, sizeof h, "MET_DOUBLE", "ByteOrderMSB", 0, "CompressedData = True\n", "LOCAL");
   char *cd = strstr(h, "CompressedData = False\n");
   memmove(cd, cd + 23, strlen(cd + 23) + 1);
-  fu_write(fu_path("zcut.mha"), h, strlen(h), z, zn / 2);
-  fu_fails(fu_path("zcut.mha"), RF_ETRUNC, "zlib data ends after");
+  rft_write(rft_path("zcut.mha"), h, strlen(h), z, zn / 2);
+  rft_read_fails(rft_path("zcut.mha"), NULL, RF_ETRUNC, "zlib data ends after");
   z[zn - 1] ^= 1; /* the Adler-32 */
-  fu_write(fu_path("zsum.mha"), h, strlen(h), z, zn);
-  fu_fails(fu_path("zsum.mha"), RF_ECORRUPT, "corrupt zlib");
+  rft_write(rft_path("zsum.mha"), h, strlen(h), z, zn);
+  rft_read_fails(rft_path("zsum.mha"), NULL, RF_ECORRUPT, "corrupt zlib");
   free(b);
   free(z);
 }
@@ -249,5 +235,5 @@ int main(void) {
       cmocka_unit_test(test_bad_fields),         cmocka_unit_test(test_bad_data),
       cmocka_unit_test(test_mutations),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -41,7 +41,7 @@ static void nii_header(unsigned char h[352], const nii *o) {
 static void nii_write(const char *path, const nii *o, const void *data, size_t n, int gz) {
   unsigned char h[352];
   nii_header(h, o);
-  (gz ? fu_write_gz : fu_write)(path, h, 352, data, n);
+  (gz ? fu_write_gz : rft_write)(path, h, 352, data, n);
 }
 
 static const struct {
@@ -65,7 +65,7 @@ static void check_against_raw(const char *path, const nii *o, rf__stype t, const
   int64_t dims[3] = {o->dim[0], o->ndim > 1 ? o->dim[1] : 1, o->ndim > 2 ? o->dim[2] : 1};
   double sp[3] = {o->pixdim[0], o->ndim > 1 ? o->pixdim[1] : 1, o->ndim > 2 ? o->pixdim[2] : 1};
   rf_dtype d = o->slope != 0 && !(o->slope == 1 && o->inter == 0) ? RF_DTYPE_FLOAT32 : fu_dtype(t);
-  rf_volume *v = fu_read_ok(path), *r = fu_raw_ref(dims, sp, d, e);
+  rf_volume *v = rft_read_ok(path, NULL), *r = fu_raw_ref(dims, sp, d, e);
   fu_same_volume(v, r);
   rf_volume_close(&v);
   rf_volume_close(&r);
@@ -83,7 +83,7 @@ static void test_types_orders_gzip(void **state) {
         fu_values(types[i].t, 60, v);
         expected(types[i].t, v, 60, e, 0, 0, 0);
         unsigned char *b = fu_encode(types[i].t, v, 60, big);
-        const char *p = fu_path(gz ? "t.nii.gz" : "t.nii");
+        const char *p = rft_path(gz ? "t.nii.gz" : "t.nii");
         nii_write(p, &o, b, 60 * rf__stype_size(types[i].t), gz);
         check_against_raw(p, &o, types[i].t, e);
         free(b);
@@ -100,15 +100,15 @@ static void test_dimensions(void **state) {
   expected(RF__ST_S16, v, 60, e, 0, 0, 0);
   unsigned char *b = fu_encode(RF__ST_S16, v, 120, 1);
   o.big = 1;
-  nii_write(fu_path("4d.nii.gz"), &o, b, 240, 1);
-  check_against_raw(fu_path("4d.nii.gz"), &o, RF__ST_S16, e);
-  nii_write(fu_path("4d.nii"), &o, b, 120, 0); /* only the first volume is needed */
-  check_against_raw(fu_path("4d.nii"), &o, RF__ST_S16, e);
+  nii_write(rft_path("4d.nii.gz"), &o, b, 240, 1);
+  check_against_raw(rft_path("4d.nii.gz"), &o, RF__ST_S16, e);
+  nii_write(rft_path("4d.nii"), &o, b, 120, 0); /* only the first volume is needed */
+  check_against_raw(rft_path("4d.nii"), &o, RF__ST_S16, e);
   o = nii_default(4, 16);
   o.ndim = 2, o.dim[2] = 7, o.pixdim[2] = 0; /* beyond dim[0]: ignored */
   expected(RF__ST_S16, v, 20, e, 0, 0, 0);
-  nii_write(fu_path("2d.nii"), &o, b, 40, 0);
-  rf_volume *r = fu_read_ok(fu_path("2d.nii"));
+  nii_write(rft_path("2d.nii"), &o, b, 40, 0);
+  rf_volume *r = rft_read_ok(rft_path("2d.nii"), NULL);
   assert_int_equal(rf_volume_get_info(r)->dims[2], 1);
   assert_true(rf_volume_get_info(r)->spacing[2] == 1.0);
   rf_volume_close(&r);
@@ -132,15 +132,15 @@ static void test_scaling(void **state) {
       fu_values(types[i].t, 60, v);
       expected(types[i].t, v, 60, e, scaled, slope, inter);
       unsigned char *b = fu_encode(types[i].t, v, 60, 0);
-      nii_write(fu_path("s.nii"), &o, b, 60 * rf__stype_size(types[i].t), 0);
+      nii_write(rft_path("s.nii"), &o, b, 60 * rf__stype_size(types[i].t), 0);
       if (isnan(slope)) { /* write a NaN slope by hand */
         unsigned char h[352];
         o.slope = NAN;
         nii_header(h, &o);
-        fu_write(fu_path("s.nii"), h, 352, b, 60 * rf__stype_size(types[i].t));
+        rft_write(rft_path("s.nii"), h, 352, b, 60 * rf__stype_size(types[i].t));
         o.slope = 0;
       }
-      check_against_raw(fu_path("s.nii"), &o, types[i].t, e);
+      check_against_raw(rft_path("s.nii"), &o, types[i].t, e);
       free(b);
     }
   }
@@ -157,14 +157,14 @@ static void test_pair(void **state) {
   expected(RF__ST_F32, v, 60, e, 0, 0, 0);
   unsigned char *b = fu_encode(RF__ST_F32, v, 60, 1);
   nii_header(h, &o);
-  fu_write(fu_path("p.hdr"), h, 348, NULL, 0);
-  fu_write(fu_path("p.img"), b, 240, NULL, 0);
-  check_against_raw(fu_path("p.hdr"), &o, RF__ST_F32, e);
-  fu_write_gz(fu_path("q.hdr.gz"), h, 348, NULL, 0);
-  fu_write_gz(fu_path("q.img.gz"), b, 240, NULL, 0);
-  check_against_raw(fu_path("q.hdr.gz"), &o, RF__ST_F32, e);
-  fu_write(fu_path("lonely.hdr"), h, 348, NULL, 0);
-  fu_fails(fu_path("lonely.hdr"), RF_ENOENT, "lonely.img");
+  rft_write(rft_path("p.hdr"), h, 348, NULL, 0);
+  rft_write(rft_path("p.img"), b, 240, NULL, 0);
+  check_against_raw(rft_path("p.hdr"), &o, RF__ST_F32, e);
+  fu_write_gz(rft_path("q.hdr.gz"), h, 348, NULL, 0);
+  fu_write_gz(rft_path("q.img.gz"), b, 240, NULL, 0);
+  check_against_raw(rft_path("q.hdr.gz"), &o, RF__ST_F32, e);
+  rft_write(rft_path("lonely.hdr"), h, 348, NULL, 0);
+  rft_read_fails(rft_path("lonely.hdr"), NULL, RF_ENOENT, "lonely.img");
   free(b);
 }
 
@@ -233,12 +233,12 @@ static void test_bad_fields(void **state) {
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
     nii o = nii_default(2, 8);
     cases[i].edit(&o);
-    const char *p = fu_path(cases[i].name);
+    const char *p = rft_path(cases[i].name);
     nii_write(p, &o, data, sizeof data, rf__has_ext(p, ".gz"));
-    fu_fails(p, cases[i].want, cases[i].word);
+    rft_read_fails(p, NULL, cases[i].want, cases[i].word);
     o.big = 1; /* the same check in the other byte order */
     nii_write(p, &o, data, sizeof data, rf__has_ext(p, ".gz"));
-    fu_fails(p, cases[i].want, cases[i].word);
+    rft_read_fails(p, NULL, cases[i].want, cases[i].word);
   }
 }
 
@@ -249,39 +249,39 @@ static void test_bad_data(void **state) {
   double v[60];
   fu_values(RF__ST_F32, 60, v);
   nii_header(h, &o);
-  fu_write(fu_path("short.nii"), h, 352, data, 239);
-  fu_fails(fu_path("short.nii"), RF_ETRUNC, "file is 591 bytes");
-  fu_write(fu_path("hdr.nii"), h, 200, NULL, 0);
-  fu_fails(fu_path("hdr.nii"), RF_ETRUNC, "after 200 of the 348 header bytes");
-  fu_write(fu_path("empty.nii"), "", 0, NULL, 0);
-  fu_fails(fu_path("empty.nii"), RF_EFORMAT, "after 0 of the 348");
-  fu_write_gz(fu_path("short.nii.gz"), h, 352, data, 100);
-  fu_fails(fu_path("short.nii.gz"), RF_ETRUNC, "gzip data ends after 100 of 240 bytes");
+  rft_write(rft_path("short.nii"), h, 352, data, 239);
+  rft_read_fails(rft_path("short.nii"), NULL, RF_ETRUNC, "file is 591 bytes");
+  rft_write(rft_path("hdr.nii"), h, 200, NULL, 0);
+  rft_read_fails(rft_path("hdr.nii"), NULL, RF_ETRUNC, "after 200 of the 348 header bytes");
+  rft_write(rft_path("empty.nii"), "", 0, NULL, 0);
+  rft_read_fails(rft_path("empty.nii"), NULL, RF_EFORMAT, "after 0 of the 348");
+  fu_write_gz(rft_path("short.nii.gz"), h, 352, data, 100);
+  rft_read_fails(rft_path("short.nii.gz"), NULL, RF_ETRUNC, "gzip data ends after 100 of 240 bytes");
   /* gzip cut short, and a broken CRC */
-  fu_write_gz(fu_path("ok.nii.gz"), h, 352, data, 240);
-  FILE *f = fopen(fu_path("ok.nii.gz"), "rb");
+  fu_write_gz(rft_path("ok.nii.gz"), h, 352, data, 240);
+  FILE *f = fopen(rft_path("ok.nii.gz"), "rb");
   unsigned char gz[2048];
   size_t n = fread(gz, 1, sizeof gz, f);
   fclose(f);
-  fu_write(fu_path("cut.nii.gz"), gz, n - 6, NULL, 0);
-  fu_fails(fu_path("cut.nii.gz"), RF_ETRUNC, "gzip");
+  rft_write(rft_path("cut.nii.gz"), gz, n - 6, NULL, 0);
+  rft_read_fails(rft_path("cut.nii.gz"), NULL, RF_ETRUNC, "gzip");
   gz[n - 6] ^= 0x40;
-  fu_write(fu_path("crc.nii.gz"), gz, n, NULL, 0);
-  fu_fails(fu_path("crc.nii.gz"), RF_ECORRUPT, "corrupt gzip");
+  rft_write(rft_path("crc.nii.gz"), gz, n, NULL, 0);
+  rft_read_fails(rft_path("crc.nii.gz"), NULL, RF_ECORRUPT, "corrupt gzip");
   /* a float64 beyond float32 */
   o = nii_default(64, 64);
   double big[60] = {0};
   big[17] = 1e300;
   unsigned char *b = fu_encode(RF__ST_F64, big, 60, 0);
-  nii_write(fu_path("f64.nii"), &o, b, 480, 0);
-  fu_fails(fu_path("f64.nii"), RF_ERANGE, "voxel 17 value 1e+300 is outside the float32 range");
+  nii_write(rft_path("f64.nii"), &o, b, 480, 0);
+  rft_read_fails(rft_path("f64.nii"), NULL, RF_ERANGE, "voxel 17 value 1e+300 is outside the float32 range");
   free(b);
   /* scaling that overflows float32 */
   o = nii_default(2, 8);
   o.slope = 3e38f;
   memset(data, 200, sizeof data);
-  nii_write(fu_path("sover.nii"), &o, data, 60, 0);
-  fu_fails(fu_path("sover.nii"), RF_ERANGE, "outside the float32 range");
+  nii_write(rft_path("sover.nii"), &o, data, 60, 0);
+  rft_read_fails(rft_path("sover.nii"), NULL, RF_ERANGE, "outside the float32 range");
 }
 
 static void test_mutations(void **state) {
@@ -296,8 +296,8 @@ static void test_mutations(void **state) {
   memcpy(file + 352, b, 120);
   free(b);
   fu_mutations("m.nii", file, sizeof file, 1, 1500);
-  fu_write_gz(fu_path("m.nii.gz"), file, sizeof file, NULL, 0);
-  FILE *f = fopen(fu_path("m.nii.gz"), "rb");
+  fu_write_gz(rft_path("m.nii.gz"), file, sizeof file, NULL, 0);
+  FILE *f = fopen(rft_path("m.nii.gz"), "rb");
   unsigned char gz[2048];
   size_t n = fread(gz, 1, sizeof gz, f);
   fclose(f);
@@ -311,5 +311,5 @@ int main(void) {
       cmocka_unit_test(test_bad_fields),        cmocka_unit_test(test_bad_data),
       cmocka_unit_test(test_mutations),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

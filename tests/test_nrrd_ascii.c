@@ -28,7 +28,7 @@ static char *ascii_text(const double *v, size_t n, const char *sep) {
 static void check(const char *path, rf__stype t, const double *v) {
   double e[60];
   for (int i = 0; i < 60; i++) e[i] = fu_dtype(t) == RF_DTYPE_FLOAT32 ? (double)(float)v[i] : v[i];
-  rf_volume *a = fu_read_ok(path), *r = fu_raw_ref(DIMS, SP, fu_dtype(t), e);
+  rf_volume *a = rft_read_ok(path, NULL), *r = fu_raw_ref(DIMS, SP, fu_dtype(t), e);
   fu_same_volume(a, r);
   rf_volume_close(&a);
   rf_volume_close(&r);
@@ -47,13 +47,13 @@ static void test_types(void **state) {
              "type: %s\ndimension: 3\nspace: left-posterior-superior\nsizes: 5 4 3\n"
              "space directions: (0.5,0,0) (0,0.75,0) (0,0,2)\nkinds: domain domain domain\n"
              "encoding: ascii\nspace origin: (0,0,0)\n\n", types[i].name);
-    fu_write(fu_path("a.nrrd"), h, strlen(h), text, strlen(text));
-    check(fu_path("a.nrrd"), types[i].t, v);
+    rft_write(rft_path("a.nrrd"), h, strlen(h), text, strlen(text));
+    check(rft_path("a.nrrd"), types[i].t, v);
     snprintf(h, sizeof h, "NRRD0005\ntype: %s\ndimension: 3\nsizes: 5 4 3\nspacings: 0.5 0.75 2\n"
              "encoding: text\nline skip: 1\ndata file: a.txt\n", types[i].name);
-    fu_write(fu_path("a.nhdr"), h, strlen(h), NULL, 0);
-    fu_write(fu_path("a.txt"), "some title line\n", 16, text, strlen(text));
-    check(fu_path("a.nhdr"), types[i].t, v);
+    rft_write(rft_path("a.nhdr"), h, strlen(h), NULL, 0);
+    rft_write(rft_path("a.txt"), "some title line\n", 16, text, strlen(text));
+    check(rft_path("a.nhdr"), types[i].t, v);
     free(text);
   }
 }
@@ -80,14 +80,14 @@ static void test_errors(void **state) {
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
     snprintf(h, sizeof h, "NRRD0004\ntype: %s\ndimension: 3\nsizes: 3 2 2\nencoding: ascii\n\n",
              cases[i].type);
-    fu_write(fu_path(cases[i].name), h, strlen(h), cases[i].data, strlen(cases[i].data));
-    fu_fails(fu_path(cases[i].name), cases[i].want, cases[i].word);
+    rft_write(rft_path(cases[i].name), h, strlen(h), cases[i].data, strlen(cases[i].data));
+    rft_read_fails(rft_path(cases[i].name), NULL, cases[i].want, cases[i].word);
   }
   char longv[400];
   memset(longv, '1', sizeof longv);
   snprintf(h, sizeof h, "NRRD0004\ntype: double\ndimension: 3\nsizes: 3 2 2\nencoding: ascii\n\n");
-  fu_write(fu_path("long.nrrd"), h, strlen(h), longv, sizeof longv);
-  fu_fails(fu_path("long.nrrd"), RF_EFORMAT, "longer than 127 characters");
+  rft_write(rft_path("long.nrrd"), h, strlen(h), longv, sizeof longv);
+  rft_read_fails(rft_path("long.nrrd"), NULL, RF_EFORMAT, "longer than 127 characters");
 }
 
 static void test_mutations(void **state) {
@@ -110,5 +110,5 @@ int main(void) {
       cmocka_unit_test(test_errors),
       cmocka_unit_test(test_mutations),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -4,7 +4,6 @@
  * every bad input gets its own status and an error line naming the problem.
  * Files are written under a fresh mkdtemp directory that is removed after. */
 #define _GNU_SOURCE
-#include <ftw.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -23,42 +22,8 @@
 
 #include "rayfront/rayfront.h"
 #include "readers/readers.h"
-
-static char tmpdir[256];
-
-static int rm_entry(const char *p, const struct stat *st, int flag, struct FTW *ftw) {
-  (void)st, (void)flag, (void)ftw;
-  return remove(p);
-}
-
-static int setup(void **state) {
-  (void)state;
-  const char *base = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
-  snprintf(tmpdir, sizeof tmpdir, "%s/rf-readers-XXXXXX", base);
-  return mkdtemp(tmpdir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  return nftw(tmpdir, rm_entry, 8, FTW_DEPTH | FTW_PHYS);
-}
-
-/* A path inside the test directory (static buffer: use before the next call). */
-static const char *tpath(const char *name) {
-  static char buf[2][512];
-  static int which;
-  which ^= 1;
-  snprintf(buf[which], sizeof buf[which], "%s/%s", tmpdir, name);
-  return buf[which];
-}
-
-static void write_bytes(const char *path, const void *a, size_t na, const void *b, size_t nb) {
-  FILE *f = fopen(path, "wb");
-  assert_non_null(f);
-  assert_int_equal(fwrite(a, 1, na, f), na);
-  if (nb) assert_int_equal(fwrite(b, 1, nb, f), nb);
-  assert_int_equal(fclose(f), 0);
-}
+#define RFT_TAG "readers"
+#include "rf_test_util.h"
 
 /* gzip-compress src (one member, zlib's deflate with a gzip wrapper). */
 static unsigned char *gzip_bytes(const void *src, size_t n, size_t *out_n) {
@@ -78,42 +43,14 @@ static unsigned char *gzip_bytes(const void *src, size_t n, size_t *out_n) {
   return dst;
 }
 
-static rf_volume *read_ok(const char *path, const rf_read_hints *h) {
-  rf_volume *v = NULL;
-  char err[256] = "";
-  rf_status s = rf_volume_read(path, h, &v, err, sizeof err);
-  if (s != RF_OK) print_error("read %s: %s (%s)\n", path, rf_status_name(s), err);
-  assert_int_equal(s, RF_OK);
-  assert_non_null(v);
-  sc_check(path, h, v, RF_OK);
-  return v;
-}
-
-/* Read must fail with status want and an error line containing each of the
- * given words (and the file's name). */
-static void read_fails(const char *path, const rf_read_hints *h, rf_status want, const char *word) {
-  rf_volume *v = (rf_volume *)(uintptr_t)1;
-  char err[512] = "";
-  rf_status s = rf_volume_read(path, h, &v, err, sizeof err);
-  if (s != want || !strstr(err, word) || !strstr(err, strrchr(path, '/') + 1))
-    print_error("%s: got %s '%s', want %s containing '%s'\n", path, rf_status_name(s), err,
-                rf_status_name(want), word);
-  assert_int_equal(s, want);
-  assert_null(v);
-  assert_non_null(strstr(err, word));
-  assert_non_null(strstr(err, strrchr(path, '/') + 1));
-  assert_null(strchr(err, '\n'));
-  sc_check(path, h, NULL, want);
-}
-
 static void test_missing_and_not_regular(void **state) {
   (void)state;
-  read_fails(tpath("nope.nrrd"), NULL, RF_ENOENT, "no such file");
-  read_fails(tpath("nodir/x.nrrd"), NULL, RF_ENOENT, "no such file");
-  read_fails(tmpdir, NULL, RF_EIO, "not a regular file");
+  rft_read_fails(rft_path("nope.nrrd"), NULL, RF_ENOENT, "no such file");
+  rft_read_fails(rft_path("nodir/x.nrrd"), NULL, RF_ENOENT, "no such file");
+  rft_read_fails(rft_dir, NULL, RF_EIO, "not a regular file");
   rf_volume *v = NULL;
   assert_int_equal(rf_volume_read(NULL, NULL, &v, NULL, 0), RF_EINVAL);
-  assert_int_equal(rf_volume_read(tpath("x"), NULL, NULL, NULL, 0), RF_EINVAL);
+  assert_int_equal(rf_volume_read(rft_path("x"), NULL, NULL, NULL, 0), RF_EINVAL);
 }
 
 static void test_raw_with_hints(void **state) {
@@ -124,12 +61,12 @@ static void test_raw_with_hints(void **state) {
     vals[i] = (uint16_t)(i * 2731 + 7);
     le[2 * i] = (unsigned char)(vals[i] & 0xff), le[2 * i + 1] = (unsigned char)(vals[i] >> 8);
   }
-  write_bytes(tpath("v.raw"), le, sizeof le, NULL, 0);
+  rft_write(rft_path("v.raw"), le, sizeof le, NULL, 0);
   rf_read_hints h;
   rf_read_hints_default(&h);
   h.have_dims = 1, h.dims[0] = 4, h.dims[1] = 3, h.dims[2] = 2;
   h.have_dtype = 1, h.dtype = RF_DTYPE_UINT16;
-  rf_volume *v = read_ok(tpath("v.raw"), &h);
+  rf_volume *v = rft_read_ok(rft_path("v.raw"), &h);
   const rf_volume_info *in = rf_volume_get_info(v);
   assert_int_equal(in->dtype, RF_DTYPE_UINT16);
   assert_true(in->dims[0] == 4 && in->dims[1] == 3 && in->dims[2] == 2);
@@ -139,7 +76,7 @@ static void test_raw_with_hints(void **state) {
   rf_volume_close(&v);
 
   h.have_spacing = 1, h.spacing[0] = 0.5, h.spacing[1] = 2, h.spacing[2] = 3;
-  v = read_ok(tpath("v.raw"), &h);
+  v = rft_read_ok(rft_path("v.raw"), &h);
   assert_true(rf_volume_get_info(v)->spacing[0] == 0.5 && rf_volume_get_info(v)->spacing[2] == 3);
   rf_volume_close(&v);
 }
@@ -149,22 +86,22 @@ static void test_raw_errors(void **state) {
   unsigned char buf[1001] = {0};
   rf_read_hints h;
   rf_read_hints_default(&h);
-  write_bytes(tpath("short.raw"), buf, 999, NULL, 0);
-  write_bytes(tpath("long.raw"), buf, 1001, NULL, 0);
-  read_fails(tpath("short.raw"), NULL, RF_EINVAL, "dims and dtype");
-  read_fails(tpath("short.raw"), &h, RF_EINVAL, "dims and dtype");
+  rft_write(rft_path("short.raw"), buf, 999, NULL, 0);
+  rft_write(rft_path("long.raw"), buf, 1001, NULL, 0);
+  rft_read_fails(rft_path("short.raw"), NULL, RF_EINVAL, "dims and dtype");
+  rft_read_fails(rft_path("short.raw"), &h, RF_EINVAL, "dims and dtype");
   h.have_dims = 1, h.dims[0] = h.dims[1] = h.dims[2] = 10;
   h.have_dtype = 1, h.dtype = RF_DTYPE_UINT8;
-  read_fails(tpath("short.raw"), &h, RF_ETRUNC, "999 bytes");
-  read_fails(tpath("short.raw"), &h, RF_ETRUNC, "needs 1000");
-  read_fails(tpath("long.raw"), &h, RF_EFORMAT, "1001 bytes");
-  read_fails(tpath("long.raw"), &h, RF_EFORMAT, "needs 1000");
+  rft_read_fails(rft_path("short.raw"), &h, RF_ETRUNC, "999 bytes");
+  rft_read_fails(rft_path("short.raw"), &h, RF_ETRUNC, "needs 1000");
+  rft_read_fails(rft_path("long.raw"), &h, RF_EFORMAT, "1001 bytes");
+  rft_read_fails(rft_path("long.raw"), &h, RF_EFORMAT, "needs 1000");
   h.have_spacing = 1, h.spacing[0] = NAN;
-  read_fails(tpath("short.raw"), &h, RF_ERANGE, "spacing");
+  rft_read_fails(rft_path("short.raw"), &h, RF_ERANGE, "spacing");
   h.have_spacing = 0, h.dtype = (rf_dtype)77;
-  read_fails(tpath("short.raw"), &h, RF_EDTYPE, "dtype");
+  rft_read_fails(rft_path("short.raw"), &h, RF_EDTYPE, "dtype");
   h.dtype = RF_DTYPE_UINT8, h.dims[0] = h.dims[1] = h.dims[2] = 4294967296LL;
-  read_fails(tpath("short.raw"), &h, RF_EOVERFLOW, "overflow");
+  rft_read_fails(rft_path("short.raw"), &h, RF_EOVERFLOW, "overflow");
 }
 
 /* A 3x2x2 volume with voxel n = n*n+1, as type t; bytes in order big/little. */
@@ -205,7 +142,7 @@ static void nrrd_file(const char *name, const char *type, const char *extra, con
   char hdr[1024];
   snprintf(hdr, sizeof hdr, "NRRD0004\ntype: %s\ndimension: 3\nsizes: 3 2 2\n%sencoding: %s\n\n",
            type, extra, encoding);
-  write_bytes(tpath(name), hdr, strlen(hdr), data, n);
+  rft_write(rft_path(name), hdr, strlen(hdr), data, n);
 }
 
 static void test_nrrd_types_and_endian(void **state) {
@@ -238,7 +175,7 @@ static void test_nrrd_types_and_endian(void **state) {
       size_t n = make_voxels(types[i].t, big, data, expect);
       nrrd_file("t.nrrd", types[i].spelling, big ? "endian: big\n" : "endian: little\n", "raw",
                 data, n);
-      rf_volume *v = read_ok(tpath("t.nrrd"), NULL);
+      rf_volume *v = rft_read_ok(rft_path("t.nrrd"), NULL);
       check_voxels(v, types[i].t, expect);
       rf_volume_close(&v);
     }
@@ -252,11 +189,11 @@ static void test_nrrd_gzip_attached(void **state) {
   size_t n = make_voxels(RF_DTYPE_FLOAT32, 1, data, expect), gn;
   gz = gzip_bytes(data, n, &gn);
   nrrd_file("g.nrrd", "float", "endian: big\n", "gzip", gz, gn);
-  rf_volume *v = read_ok(tpath("g.nrrd"), NULL);
+  rf_volume *v = rft_read_ok(rft_path("g.nrrd"), NULL);
   check_voxels(v, RF_DTYPE_FLOAT32, expect);
   rf_volume_close(&v);
   nrrd_file("g2.nrrd", "float", "endian: big\n", "gz", gz, gn);
-  v = read_ok(tpath("g2.nrrd"), NULL);
+  v = rft_read_ok(rft_path("g2.nrrd"), NULL);
   check_voxels(v, RF_DTYPE_FLOAT32, expect);
   rf_volume_close(&v);
   free(gz);
@@ -267,7 +204,7 @@ static void test_nrrd_gzip_attached(void **state) {
   memcpy(skipped + 5, data, n);
   gz = gzip_bytes(skipped, 5 + n, &gn);
   nrrd_file("g3.nrrd", "float", "endian: big\nbyte skip: 5\n", "gzip", gz, gn);
-  v = read_ok(tpath("g3.nrrd"), NULL);
+  v = rft_read_ok(rft_path("g3.nrrd"), NULL);
   check_voxels(v, RF_DTYPE_FLOAT32, expect);
   rf_volume_close(&v);
   free(gz);
@@ -284,10 +221,18 @@ static void test_nrrd_gzip_members(void **state) {
   memcpy(both, a, na);
   memcpy(both + na, b, nb);
   nrrd_file("m.nrrd", "uchar", "", "gzip", both, na + nb);
-  rf_volume *v = read_ok(tpath("m.nrrd"), NULL);
+  rf_volume *v = rft_read_ok(rft_path("m.nrrd"), NULL);
   check_voxels(v, RF_DTYPE_UINT8, expect);
   rf_volume_close(&v);
   free(a), free(b);
+}
+
+/* The header hdr written as name reads as the int16 voxels expect. */
+static void header_reads(const char *name, const char *hdr, const double *expect) {
+  rft_write(rft_path(name), hdr, strlen(hdr), NULL, 0);
+  rf_volume *v = rft_read_ok(rft_path(name), NULL);
+  check_voxels(v, RF_DTYPE_INT16, expect);
+  rf_volume_close(&v);
 }
 
 static void test_nrrd_detached(void **state) {
@@ -295,14 +240,14 @@ static void test_nrrd_detached(void **state) {
   unsigned char data[24], padded[64], *gz;
   double expect[12];
   size_t n = make_voxels(RF_DTYPE_INT16, 1, data, expect), gn;
-  assert_int_equal(mkdir(tpath("sub"), 0700), 0);
-  write_bytes(tpath("sub/d.raw"), data, n, NULL, 0);
+  assert_int_equal(mkdir(rft_path("sub"), 0700), 0);
+  rft_write(rft_path("sub/d.raw"), data, n, NULL, 0);
   const char *hdr =
       "NRRD0005\n# a comment\ncontent: test\ntype: short\ndimension: 3\n"
       "sizes: 3 2 2\nspacings: 0.5 1.25 2\nendian: big\nencoding: raw\n"
       "data file: d.raw\nmy key:=my value\n";
-  write_bytes(tpath("sub/d.nhdr"), hdr, strlen(hdr), NULL, 0);
-  rf_volume *v = read_ok(tpath("sub/d.nhdr"), NULL);
+  rft_write(rft_path("sub/d.nhdr"), hdr, strlen(hdr), NULL, 0);
+  rf_volume *v = rft_read_ok(rft_path("sub/d.nhdr"), NULL);
   check_voxels(v, RF_DTYPE_INT16, expect);
   const double *sp = rf_volume_get_info(v)->spacing;
   assert_true(sp[0] == 0.5 && sp[1] == 1.25 && sp[2] == 2);
@@ -311,40 +256,31 @@ static void test_nrrd_detached(void **state) {
   /* line skip and byte skip in the data file */
   memcpy(padded, "two\nlines\nXYZ", 13);
   memcpy(padded + 13, data, n);
-  write_bytes(tpath("sub/p.raw"), padded, 13 + n, NULL, 0);
+  rft_write(rft_path("sub/p.raw"), padded, 13 + n, NULL, 0);
   hdr =
       "NRRD0004\ntype: int16\ndimension: 3\nsizes: 3 2 2\nendian: big\nencoding: raw\n"
       "datafile: p.raw\nline skip: 2\nbyte skip: 3\n";
-  write_bytes(tpath("sub/p.nhdr"), hdr, strlen(hdr), NULL, 0);
-  v = read_ok(tpath("sub/p.nhdr"), NULL);
-  check_voxels(v, RF_DTYPE_INT16, expect);
-  rf_volume_close(&v);
+  header_reads("sub/p.nhdr", hdr, expect);
 
   /* gzip detached, with byte skip -1 being invalid there but fine for raw */
   gz = gzip_bytes(data, n, &gn);
-  write_bytes(tpath("sub/g.raw.gz"), gz, gn, NULL, 0);
+  rft_write(rft_path("sub/g.raw.gz"), gz, gn, NULL, 0);
   free(gz);
   hdr =
       "NRRD0004\ntype: int16\ndimension: 3\nsizes: 3 2 2\nendian: big\nencoding: gzip\n"
       "data file: g.raw.gz\n";
-  write_bytes(tpath("sub/g.nhdr"), hdr, strlen(hdr), NULL, 0);
-  v = read_ok(tpath("sub/g.nhdr"), NULL);
-  check_voxels(v, RF_DTYPE_INT16, expect);
-  rf_volume_close(&v);
+  header_reads("sub/g.nhdr", hdr, expect);
   hdr =
       "NRRD0004\ntype: int16\ndimension: 3\nsizes: 3 2 2\nendian: big\nencoding: raw\n"
       "data file: p.raw\nbyte skip: -1\n";
-  write_bytes(tpath("sub/e.nhdr"), hdr, strlen(hdr), NULL, 0);
-  v = read_ok(tpath("sub/e.nhdr"), NULL);
-  check_voxels(v, RF_DTYPE_INT16, expect);
-  rf_volume_close(&v);
+  header_reads("sub/e.nhdr", hdr, expect);
 
   /* the data file's name is relative to the header, not to the cwd */
   hdr =
       "NRRD0004\ntype: int16\ndimension: 3\nsizes: 3 2 2\nendian: big\nencoding: raw\n"
       "data file: sub/d.raw\n";
-  write_bytes(tpath("sub/wrong.nhdr"), hdr, strlen(hdr), NULL, 0);
-  read_fails(tpath("sub/wrong.nhdr"), NULL, RF_ENOENT, "data file");
+  rft_write(rft_path("sub/wrong.nhdr"), hdr, strlen(hdr), NULL, 0);
+  rft_read_fails(rft_path("sub/wrong.nhdr"), NULL, RF_ENOENT, "data file");
 }
 
 static void test_nrrd_space_directions(void **state) {
@@ -356,14 +292,14 @@ static void test_nrrd_space_directions(void **state) {
             "space: right-anterior-superior\nspace directions: (0,-1.5,0) (2, 0, 0) (0,0,0.25)\n"
             "space origin: (1,2,3)\nkinds: domain domain domain\ncenters: cell cell cell\n",
             "raw", data, n);
-  rf_volume *v = read_ok(tpath("s.nrrd"), NULL);
+  rf_volume *v = rft_read_ok(rft_path("s.nrrd"), NULL);
   const double *sp = rf_volume_get_info(v)->spacing;
   assert_true(sp[0] == 1.5 && sp[1] == 2 && sp[2] == 0.25);
   check_voxels(v, RF_DTYPE_UINT8, expect);
   rf_volume_close(&v);
   /* no spacing at all: 1 */
   nrrd_file("s1.nrrd", "uint8", "", "raw", data, n);
-  v = read_ok(tpath("s1.nrrd"), NULL);
+  v = rft_read_ok(rft_path("s1.nrrd"), NULL);
   sp = rf_volume_get_info(v)->spacing;
   assert_true(sp[0] == 1 && sp[1] == 1 && sp[2] == 1);
   rf_volume_close(&v);
@@ -379,8 +315,8 @@ static void test_nrrd_tolerated(void **state) {
   data[12] = 99;
   const char *hdr =
       "NRRD0001\r\ntype: uchar\r\ndimension: 3\r\nsizes: 3 2 2\r\nencoding: raw\r\n\r\n";
-  write_bytes(tpath("crlf.dat"), hdr, strlen(hdr), data, n + 1);
-  rf_volume *v = read_ok(tpath("crlf.dat"), NULL);
+  rft_write(rft_path("crlf.dat"), hdr, strlen(hdr), data, n + 1);
+  rf_volume *v = rft_read_ok(rft_path("crlf.dat"), NULL);
   check_voxels(v, RF_DTYPE_UINT8, expect);
   rf_volume_close(&v);
 }
@@ -500,8 +436,8 @@ static void test_nrrd_errors(void **state) {
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
     char text[1024];
     snprintf(text, sizeof text, "NRRD0004\n%s\n", cases[i].fields);
-    write_bytes(tpath(cases[i].name), text, strlen(text), "abc", 3);
-    read_fails(tpath(cases[i].name), NULL, cases[i].want, cases[i].word);
+    rft_write(rft_path(cases[i].name), text, strlen(text), "abc", 3);
+    rft_read_fails(rft_path(cases[i].name), NULL, cases[i].want, cases[i].word);
   }
 }
 
@@ -509,20 +445,20 @@ static void test_nrrd_bad_bytes(void **state) {
   (void)state;
   char text[6000];
   /* not NRRD at all, under an NRRD name */
-  write_bytes(tpath("junk.nrrd"), "hello\n", 6, NULL, 0);
-  read_fails(tpath("junk.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
-  write_bytes(tpath("v9.nrrd"), "NRRD0009\n", 9, NULL, 0);
-  read_fails(tpath("v9.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
-  write_bytes(tpath("empty.nrrd"), "", 0, NULL, 0);
-  read_fails(tpath("empty.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
+  rft_write(rft_path("junk.nrrd"), "hello\n", 6, NULL, 0);
+  rft_read_fails(rft_path("junk.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
+  rft_write(rft_path("v9.nrrd"), "NRRD0009\n", 9, NULL, 0);
+  rft_read_fails(rft_path("v9.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
+  rft_write(rft_path("empty.nrrd"), "", 0, NULL, 0);
+  rft_read_fails(rft_path("empty.nrrd"), NULL, RF_EFORMAT, "not an NRRD file");
   /* a line longer than the bound */
   memset(text, 'x', sizeof text);
   memcpy(text, "NRRD0004\ncontent: ", 18);
   text[sizeof text - 1] = '\n';
-  write_bytes(tpath("long.nrrd"), text, sizeof text, NULL, 0);
-  read_fails(tpath("long.nrrd"), NULL, RF_EFORMAT, "longer than");
-  write_bytes(tpath("nul.nrrd"), "NRRD0004\ntype: uc\0har\n", 22, NULL, 0);
-  read_fails(tpath("nul.nrrd"), NULL, RF_EFORMAT, "NUL byte");
+  rft_write(rft_path("long.nrrd"), text, sizeof text, NULL, 0);
+  rft_read_fails(rft_path("long.nrrd"), NULL, RF_EFORMAT, "longer than");
+  rft_write(rft_path("nul.nrrd"), "NRRD0004\ntype: uc\0har\n", 22, NULL, 0);
+  rft_read_fails(rft_path("nul.nrrd"), NULL, RF_EFORMAT, "NUL byte");
 }
 
 static void test_nrrd_bad_gzip(void **state) {
@@ -532,23 +468,23 @@ static void test_nrrd_bad_gzip(void **state) {
   for (size_t i = 0; i < sizeof data; i++) data[i] = (unsigned char)(i * 7 % 251);
   gz = gzip_bytes(data, sizeof data, &gn);
   const char *hdr = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 16 16 16\nencoding: gzip\n\n";
-  write_bytes(tpath("gzcut.nrrd"), hdr, strlen(hdr), gz, gn / 2);
-  read_fails(tpath("gzcut.nrrd"), NULL, RF_ETRUNC, "gzip data ends");
-  write_bytes(tpath("gztrailer.nrrd"), hdr, strlen(hdr), gz, gn - 4);
-  read_fails(tpath("gztrailer.nrrd"), NULL, RF_ETRUNC, "gzip");
+  rft_write(rft_path("gzcut.nrrd"), hdr, strlen(hdr), gz, gn / 2);
+  rft_read_fails(rft_path("gzcut.nrrd"), NULL, RF_ETRUNC, "gzip data ends");
+  rft_write(rft_path("gztrailer.nrrd"), hdr, strlen(hdr), gz, gn - 4);
+  rft_read_fails(rft_path("gztrailer.nrrd"), NULL, RF_ETRUNC, "gzip");
   gz[gn - 6] ^= 0x55; /* the CRC */
-  write_bytes(tpath("gzcrc.nrrd"), hdr, strlen(hdr), gz, gn);
-  read_fails(tpath("gzcrc.nrrd"), NULL, RF_ECORRUPT, "corrupt gzip");
-  write_bytes(tpath("gzjunk.nrrd"), hdr, strlen(hdr), "this is not gzip at all", 23);
-  read_fails(tpath("gzjunk.nrrd"), NULL, RF_ECORRUPT, "corrupt gzip");
+  rft_write(rft_path("gzcrc.nrrd"), hdr, strlen(hdr), gz, gn);
+  rft_read_fails(rft_path("gzcrc.nrrd"), NULL, RF_ECORRUPT, "corrupt gzip");
+  rft_write(rft_path("gzjunk.nrrd"), hdr, strlen(hdr), "this is not gzip at all", 23);
+  rft_read_fails(rft_path("gzjunk.nrrd"), NULL, RF_ECORRUPT, "corrupt gzip");
   free(gz);
   /* a tiny file claiming a huge volume is refused before allocating it */
   hdr = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 100000 100000 10000\nencoding: gzip\n\n";
-  write_bytes(tpath("gzbig.nrrd"), hdr, strlen(hdr), "xx", 2);
-  read_fails(tpath("gzbig.nrrd"), NULL, RF_ETRUNC, "cannot hold");
+  rft_write(rft_path("gzbig.nrrd"), hdr, strlen(hdr), "xx", 2);
+  rft_read_fails(rft_path("gzbig.nrrd"), NULL, RF_ETRUNC, "cannot hold");
   hdr = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 100000 100000 10000\nencoding: raw\n\n";
-  write_bytes(tpath("rawbig.nrrd"), hdr, strlen(hdr), "xx", 2);
-  read_fails(tpath("rawbig.nrrd"), NULL, RF_ETRUNC, "data is 2 bytes");
+  rft_write(rft_path("rawbig.nrrd"), hdr, strlen(hdr), "xx", 2);
+  rft_read_fails(rft_path("rawbig.nrrd"), NULL, RF_ETRUNC, "data is 2 bytes");
 }
 
 /* Error lines are bounded by errlen and errbuf may be NULL. */
@@ -557,28 +493,10 @@ static void test_errbuf_bounds(void **state) {
   char small[12];
   rf_volume *v = NULL;
   memset(small, 'Z', sizeof small);
-  assert_int_equal(rf_volume_read(tpath("nope.nrrd"), NULL, &v, small, 8), RF_ENOENT);
+  assert_int_equal(rf_volume_read(rft_path("nope.nrrd"), NULL, &v, small, 8), RF_ENOENT);
   assert_int_equal(strlen(small), 7);
   assert_int_equal(small[8], 'Z');
-  assert_int_equal(rf_volume_read(tpath("nope.nrrd"), NULL, &v, NULL, 0), RF_ENOENT);
-}
-
-/* One read that must either succeed or fail cleanly: a negative status, no
- * volume, a non-empty error line. */
-static rf_status read_any(const char *path) {
-  rf_volume *v = NULL;
-  char err[256] = "";
-  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
-  sc_check(path, NULL, v, s);
-  if (s == RF_OK) {
-    assert_non_null(v);
-    rf_volume_close(&v);
-  } else {
-    assert_true(s < 0);
-    assert_null(v);
-    assert_true(err[0] != '\0');
-  }
-  return s;
+  assert_int_equal(rf_volume_read(rft_path("nope.nrrd"), NULL, &v, NULL, 0), RF_ENOENT);
 }
 
 /* Every prefix and many random mutations of a valid file are read or
@@ -597,8 +515,8 @@ static void test_nrrd_mutations(void **state) {
   free(gz);
   size_t total = hn + gn;
   for (size_t len = 0; len <= total; len++) {
-    write_bytes(tpath("cut.nrrd"), file, len, NULL, 0);
-    rf_status s = read_any(tpath("cut.nrrd"));
+    rft_write(rft_path("cut.nrrd"), file, len, NULL, 0);
+    rf_status s = rft_read_any(rft_path("cut.nrrd"), 0);
     assert_true(len == total ? s == RF_OK : s != RF_OK);
   }
   uint64_t seed = 12345;
@@ -608,8 +526,8 @@ static void test_nrrd_mutations(void **state) {
       seed = seed * 6364136223846793005ull + 1442695040888963407ull;
       mut[(seed >> 33) % total] = (unsigned char)(seed >> 20);
     }
-    write_bytes(tpath("mut.nrrd"), mut, total, NULL, 0);
-    read_any(tpath("mut.nrrd"));
+    rft_write(rft_path("mut.nrrd"), mut, total, NULL, 0);
+    rft_read_any(rft_path("mut.nrrd"), 0);
   }
 }
 
@@ -647,5 +565,5 @@ int main(void) {
       cmocka_unit_test(test_errbuf_bounds),
       cmocka_unit_test(test_nrrd_mutations),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -19,7 +19,7 @@ static void write_nrrd_gz(const char *path, const int64_t d[3], size_t keep, int
            "NRRD0004\ntype: uint16\ndimension: 3\nsizes: %lld %lld %lld\nencoding: gzip\n"
            "endian: big\n\n",
            (long long)d[0], (long long)d[1], (long long)d[2]);
-  const char *tmp = fu_path("tmp.gz");
+  const char *tmp = rft_path("tmp.gz");
   fu_write_gz(tmp, b, n * 2, NULL, 0);
   FILE *f = fopen(tmp, "rb");
   assert_non_null(f);
@@ -27,7 +27,7 @@ static void write_nrrd_gz(const char *path, const int64_t d[3], size_t keep, int
   size_t zn = fread(z, 1, n * 4 + 1024, f);
   fclose(f);
   if (flip_crc) z[zn - 5] ^= 1; /* the CRC-32 before the length */
-  fu_write(path, h, strlen(h), z, keep ? keep : zn);
+  rft_write(path, h, strlen(h), z, keep ? keep : zn);
   free(z);
   free(b);
   free(v);
@@ -36,7 +36,7 @@ static void write_nrrd_gz(const char *path, const int64_t d[3], size_t keep, int
 static void test_bad_arguments(void **state) {
   (void)state;
   const int64_t d[3] = {5, 4, 6};
-  const char *p = fu_path("args.nrrd");
+  const char *p = rft_path("args.nrrd");
   write_nrrd_gz(p, d, 0, 0);
   rf_volume_slabs *s = (rf_volume_slabs *)(uintptr_t)1;
   char err[256];
@@ -44,7 +44,7 @@ static void test_bad_arguments(void **state) {
   assert_int_equal(rf_volume_slabs_open(NULL, NULL, &s, err, sizeof err), RF_EINVAL);
   assert_null(s);
   assert_int_equal(rf_volume_slabs_open(p, NULL, NULL, err, sizeof err), RF_EINVAL);
-  assert_int_equal(rf_volume_slabs_open(fu_path("none.nrrd"), NULL, &s, err, sizeof err),
+  assert_int_equal(rf_volume_slabs_open(rft_path("none.nrrd"), NULL, &s, err, sizeof err),
                    RF_ENOENT);
   assert_null(s);
   assert_int_equal(rf_volume_slabs_open(p, NULL, &s, err, sizeof err), RF_OK);
@@ -69,7 +69,7 @@ static void test_bad_arguments(void **state) {
 static void test_truncated_surfaces_in_read(void **state) {
   (void)state;
   const int64_t d[3] = {64, 64, 40};
-  const char *p = fu_path("cut.nrrd");
+  const char *p = rft_path("cut.nrrd");
   write_nrrd_gz(p, d, 30000, 0); /* about 3 of 40 incompressible planes */
   rf_volume_slabs *s = NULL;
   char err[256] = "";
@@ -85,14 +85,14 @@ static void test_truncated_surfaces_in_read(void **state) {
   assert_int_equal(rf_volume_slabs_read(s, 1, buf, err, sizeof err), RF_EINVAL);
   rf_volume_slabs_close(&s);
   free(buf);
-  fu_fails(p, RF_ETRUNC, "gzip data ends after");
+  rft_read_fails(p, NULL, RF_ETRUNC, "gzip data ends after");
 }
 
 /* Every plane decodes; the last read checks the CRC and refuses it. */
 static void test_checksum_in_last_read(void **state) {
   (void)state;
   const int64_t d[3] = {9, 8, 10};
-  const char *p = fu_path("crc.nrrd");
+  const char *p = rft_path("crc.nrrd");
   write_nrrd_gz(p, d, 0, 1);
   rf_volume_slabs *s = NULL;
   char err[256] = "";
@@ -108,9 +108,9 @@ static void test_checksum_in_last_read(void **state) {
 static void test_deep_uneven(void **state) {
   (void)state;
   const int64_t d[3] = {33, 17, 301};
-  const char *p = fu_path("deep.nrrd");
+  const char *p = rft_path("deep.nrrd");
   write_nrrd_gz(p, d, 0, 0);
-  rf_volume *v = fu_read_ok(p); /* also slabs of 1, 3, 7 */
+  rf_volume *v = rft_read_ok(p, NULL); /* also slabs of 1, 3, 7 */
   rf_volume_slabs *s = NULL;
   char err[256] = "";
   size_t plane = 33 * 17 * 2;
@@ -136,5 +136,5 @@ int main(void) {
       cmocka_unit_test(test_checksum_in_last_read),
       cmocka_unit_test(test_deep_uneven),
   };
-  return cmocka_run_group_tests(tests, fu_setup, fu_teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

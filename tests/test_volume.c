@@ -4,7 +4,6 @@
  * crash-safe failure). Files go under a fresh mkdtemp directory. */
 #define _GNU_SOURCE
 #include <dirent.h>
-#include <ftw.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -17,34 +16,11 @@
 #include <cmocka.h>
 
 #include "rayfront/rayfront.h"
-
-static char tmpdir[256];
-
-static int rm_entry(const char *p, const struct stat *st, int flag, struct FTW *ftw) {
-  (void)st, (void)flag, (void)ftw;
-  return remove(p);
-}
-
-static int setup(void **state) {
-  (void)state;
-  const char *base = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
-  snprintf(tmpdir, sizeof tmpdir, "%s/rf-volume-XXXXXX", base);
-  return mkdtemp(tmpdir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  return nftw(tmpdir, rm_entry, 8, FTW_DEPTH | FTW_PHYS);
-}
-
-static const char *tpath(const char *name) {
-  static char buf[512];
-  snprintf(buf, sizeof buf, "%s/%s", tmpdir, name);
-  return buf;
-}
+#define RFT_TAG "volume"
+#include "rf_test_util.h"
 
 static int dir_entries(void) {
-  DIR *d = opendir(tmpdir);
+  DIR *d = opendir(rft_dir);
   int n = 0;
   struct dirent *e;
   assert_non_null(d);
@@ -200,8 +176,8 @@ static void test_write_read_roundtrip(void **state) {
   for (size_t i = 0; i < 4; i++) {
     rf_volume *v = patterned(types[i], 7, 5, 3), *r = NULL;
     char err[256] = "";
-    assert_int_equal(rf_volume_write_nrrd(v, tpath("rt.nrrd"), err, sizeof err), RF_OK);
-    assert_int_equal(rf_volume_read(tpath("rt.nrrd"), NULL, &r, err, sizeof err), RF_OK);
+    assert_int_equal(rf_volume_write_nrrd(v, rft_path("rt.nrrd"), err, sizeof err), RF_OK);
+    assert_int_equal(rf_volume_read(rft_path("rt.nrrd"), NULL, &r, err, sizeof err), RF_OK);
     const rf_volume_info *a = rf_volume_get_info(r), *b = rf_volume_get_info(v);
     assert_int_equal(a->dtype, b->dtype);
     assert_memory_equal(a->dims, b->dims, sizeof a->dims);
@@ -212,7 +188,7 @@ static void test_write_read_roundtrip(void **state) {
     rf_volume_close(&r);
   }
   assert_int_equal(dir_entries(), 1); /* no temporary left behind */
-  remove(tpath("rt.nrrd"));
+  remove(rft_path("rt.nrrd"));
 }
 
 /* The header is plain NRRD: magic, type, sizes, spacings, little-endian. */
@@ -220,8 +196,8 @@ static void test_write_header(void **state) {
   (void)state;
   rf_volume *v = patterned(RF_DTYPE_UINT16, 4, 3, 2);
   char text[1024] = "";
-  assert_int_equal(rf_volume_write_nrrd(v, tpath("h.nrrd"), NULL, 0), RF_OK);
-  FILE *f = fopen(tpath("h.nrrd"), "rb");
+  assert_int_equal(rf_volume_write_nrrd(v, rft_path("h.nrrd"), NULL, 0), RF_OK);
+  FILE *f = fopen(rft_path("h.nrrd"), "rb");
   assert_non_null(f);
   size_t n = fread(text, 1, sizeof text - 1, f);
   fclose(f);
@@ -238,30 +214,30 @@ static void test_write_header(void **state) {
   assert_int_equal((unsigned char)data[0], vox[0] & 0xff); /* little-endian on disk */
   assert_int_equal((unsigned char)data[1], vox[0] >> 8);
   rf_volume_close(&v);
-  remove(tpath("h.nrrd"));
+  remove(rft_path("h.nrrd"));
 }
 
 static void test_write_failures(void **state) {
   (void)state;
   rf_volume *v = patterned(RF_DTYPE_UINT8, 2, 2, 2);
   char err[256] = "";
-  assert_int_equal(rf_volume_write_nrrd(v, tpath("no/such/dir/x.nrrd"), err, sizeof err),
+  assert_int_equal(rf_volume_write_nrrd(v, rft_path("no/such/dir/x.nrrd"), err, sizeof err),
                    RF_EWRITE);
   assert_non_null(strstr(err, "x.nrrd"));
-  assert_int_equal(rf_volume_write_nrrd(NULL, tpath("x.nrrd"), err, sizeof err), RF_EINVAL);
+  assert_int_equal(rf_volume_write_nrrd(NULL, rft_path("x.nrrd"), err, sizeof err), RF_EINVAL);
   assert_int_equal(rf_volume_write_nrrd(v, NULL, err, sizeof err), RF_EINVAL);
   assert_int_equal(dir_entries(), 0);
   /* rewriting replaces the old file whole */
-  assert_int_equal(rf_volume_write_nrrd(v, tpath("x.nrrd"), err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_write_nrrd(v, rft_path("x.nrrd"), err, sizeof err), RF_OK);
   rf_volume *big = patterned(RF_DTYPE_FLOAT32, 9, 9, 9), *r = NULL;
-  assert_int_equal(rf_volume_write_nrrd(big, tpath("x.nrrd"), err, sizeof err), RF_OK);
-  assert_int_equal(rf_volume_read(tpath("x.nrrd"), NULL, &r, err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_write_nrrd(big, rft_path("x.nrrd"), err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_read(rft_path("x.nrrd"), NULL, &r, err, sizeof err), RF_OK);
   assert_memory_equal(rf_volume_cdata(r), rf_volume_cdata(big), 9 * 9 * 9 * 4);
   assert_int_equal(dir_entries(), 1);
   rf_volume_close(&r);
   rf_volume_close(&big);
   rf_volume_close(&v);
-  remove(tpath("x.nrrd"));
+  remove(rft_path("x.nrrd"));
 }
 
 int main(void) {
@@ -275,5 +251,5 @@ int main(void) {
       cmocka_unit_test(test_write_header),
       cmocka_unit_test(test_write_failures),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }
