@@ -19,65 +19,17 @@
 #include <cmocka.h>
 #include <jansson.h>
 
-static char dir[] = "/tmp/rf-test-cli-XXXXXX";
+#include "rf_test_util.h"
+
 static char tool[1024];
 
-typedef struct outcome {
-  int rc;
-  char out[4096], err[4096];
-} outcome;
+/* Run rf-render with the space-separated args ("D/" stands for the test dir). */
+static void run(const char *args, rft_outcome *r) { rft_exec(tool, args, rft_dir, r); }
 
-static void slurp(const char *path, char *buf, size_t n) {
-  FILE *f = fopen(path, "rb");
-  size_t got = f ? fread(buf, 1, n - 1, f) : 0;
-  buf[got] = '\0';
-  if (f) fclose(f);
-}
-
-/* Run rf-render with the space-separated args (D stands for the test dir). */
-static void run(const char *args, outcome *r) {
-  char line[4096], *argv[64], outp[1100], errp[1100];
-  int argc = 0;
-  argv[argc++] = tool;
-  snprintf(line, sizeof line, "%s", args);
-  for (char *t = strtok(line, " "); t && argc < 63; t = strtok(NULL, " ")) argv[argc++] = t;
-  argv[argc] = NULL;
-  snprintf(outp, sizeof outp, "/tmp/rf-test-cli-out.%ld", (long)getpid());
-  snprintf(errp, sizeof errp, "/tmp/rf-test-cli-err.%ld", (long)getpid());
-  pid_t pid = fork();
-  assert_true(pid >= 0);
-  if (pid == 0) {
-    int o = open(outp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    int e = open(errp, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-    if (o < 0 || e < 0 || dup2(o, 1) < 0 || dup2(e, 2) < 0) _exit(127);
-    execv(tool, argv);
-    _exit(127);
-  }
-  int status;
-  assert_int_equal(waitpid(pid, &status, 0), pid);
-  assert_true(WIFEXITED(status));
-  r->rc = WEXITSTATUS(status);
-  slurp(outp, r->out, sizeof r->out);
-  slurp(errp, r->err, sizeof r->err);
-  unlink(outp);
-  unlink(errp);
-}
-
-/* Expand "D" (the test directory) in a template. */
-static const char *in_dir(const char *fmt) {
-  static char buf[4096];
-  size_t k = 0;
-  for (const char *p = fmt; *p && k + 64 < sizeof buf; p++) {
-    if (*p == 'D' && (p == fmt || p[-1] == '=' || p[-1] == ' ')) k += (size_t)snprintf(buf + k, sizeof buf - k, "%s", dir);
-    else buf[k++] = *p;
-  }
-  buf[k] = '\0';
-  return buf;
-}
 
 static int count_files(void) {
   int n = 0;
-  DIR *d = opendir(dir);
+  DIR *d = opendir(rft_dir);
   struct dirent *e;
   while (d && (e = readdir(d)))
     if (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) {
@@ -88,7 +40,7 @@ static int count_files(void) {
   return n;
 }
 
-static void one_line(const outcome *r, const char *needle) {
+static void one_line(const rft_outcome *r, const char *needle) {
   size_t n = strlen(r->err);
   if (strncmp(r->err, "rf-render: ", 11) != 0 || n == 0 || r->err[n - 1] != '\n' ||
       strchr(r->err, '\n') != r->err + n - 1)
@@ -114,9 +66,9 @@ static char *read_all(const char *path, size_t *n) {
 
 static void test_render(void **state) {
   (void)state;
-  outcome r;
+  rft_outcome r;
   int before = count_files();
-  run(in_dir(VOL "--frames=3 --cache=2 --output=D/f-%d.png --stats=D/s.json"), &r);
+  run(VOL "--frames=3 --cache=2 --output=D/f-%d.png --stats=D/s.json", &r);
   if (r.rc != 0) fail_msg("rc %d: %s", r.rc, r.err);
   assert_non_null(strstr(r.out, "rf-render: 3 frames -> "));
   assert_non_null(strstr(r.out, "f-%d.png, stats -> "));
@@ -125,7 +77,7 @@ static void test_render(void **state) {
 
   json_error_t je;
   char path[1100];
-  snprintf(path, sizeof path, "%s/s.json", dir);
+  snprintf(path, sizeof path, "%s/s.json", rft_dir);
   json_t *j = json_load_file(path, 0, &je);
   assert_non_null(j);
   assert_int_equal(json_integer_value(json_object_get(j, "frames")), 3);
@@ -144,14 +96,14 @@ static void test_render(void **state) {
   json_decref(j);
 
   /* Another traversal, quiet: the same bytes, nothing on stdout. */
-  run(in_dir(VOL "--frames=3 --traversal=scanline --output=D/g-%d.png --quiet"), &r);
+  run(VOL "--frames=3 --traversal=scanline --output=D/g-%d.png --quiet", &r);
   if (r.rc != 0) fail_msg("rc %d: %s", r.rc, r.err);
   assert_string_equal(r.out, "");
   for (int f = 0; f < 3; f++) {
     size_t na, nb;
     char pa[1100], pb[1100];
-    snprintf(pa, sizeof pa, "%s/f-%d.png", dir, f);
-    snprintf(pb, sizeof pb, "%s/g-%d.png", dir, f);
+    snprintf(pa, sizeof pa, "%s/f-%d.png", rft_dir, f);
+    snprintf(pb, sizeof pb, "%s/g-%d.png", rft_dir, f);
     char *a = read_all(pa, &na), *b = read_all(pb, &nb);
     assert_int_equal(na, nb);
     assert_memory_equal(a, b, na);
@@ -160,36 +112,35 @@ static void test_render(void **state) {
   }
 
   /* Wave images, one per layer. */
-  run(in_dir(VOL "--output=D/one.png --wave=D/w-%d.png --quiet"), &r);
+  run(VOL "--output=D/one.png --wave=D/w-%d.png --quiet", &r);
   if (r.rc != 0) fail_msg("rc %d: %s", r.rc, r.err);
-  snprintf(path, sizeof path, "%s/w-0.png", dir);
+  snprintf(path, sizeof path, "%s/w-0.png", rft_dir);
   assert_int_equal(access(path, F_OK), 0);
 }
 
 static void test_bad_input(void **state) {
   (void)state;
-  outcome r;
+  rft_outcome r;
   int before = count_files();
-  run(in_dir(VOL "--cell=0 --output=D/x.png"), &r);
-  assert_int_equal(r.rc, 2);
-  one_line(&r, "--cell: '0'");
-  run(in_dir(VOL "--frobnicate"), &r);
-  assert_int_equal(r.rc, 2);
-  one_line(&r, "--frobnicate");
-  run(in_dir("--volume=D/none.raw --dims=16,16,16 --dtype=uint8 --output=D/x.png"), &r);
-  assert_int_equal(r.rc, 1);
-  one_line(&r, "none.raw");
-  /* Dims larger than the file. */
-  run(in_dir("--volume=D/v.raw --dims=32,32,32 --dtype=uint8 --output=D/x.png"), &r);
-  assert_int_equal(r.rc, 1);
-  one_line(&r, "v.raw");
-  /* Unwritable outputs: nothing is left, not even the frames before the stats. */
-  run(in_dir(VOL "--frames=2 --output=D/h-%d.png --stats=D/nodir/s.json"), &r);
-  assert_int_equal(r.rc, 1);
-  one_line(&r, "nodir/s.json");
-  run(in_dir(VOL "--output=D/nodir/x.png"), &r);
-  assert_int_equal(r.rc, 1);
-  one_line(&r, "nodir/x.png");
+  static const struct {
+    const char *args;
+    int rc;
+    const char *needle;
+  } cases[] = {
+      {VOL "--cell=0 --output=D/x.png", 2, "--cell: '0'"},
+      {VOL "--frobnicate", 2, "--frobnicate"},
+      {"--volume=D/none.raw --dims=16,16,16 --dtype=uint8 --output=D/x.png", 1, "none.raw"},
+      /* Dims larger than the file. */
+      {"--volume=D/v.raw --dims=32,32,32 --dtype=uint8 --output=D/x.png", 1, "v.raw"},
+      /* Unwritable outputs: nothing is left, not even the frames before the stats. */
+      {VOL "--frames=2 --output=D/h-%d.png --stats=D/nodir/s.json", 1, "nodir/s.json"},
+      {VOL "--output=D/nodir/x.png", 1, "nodir/x.png"},
+  };
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+    run(cases[i].args, &r);
+    assert_int_equal(r.rc, cases[i].rc);
+    one_line(&r, cases[i].needle);
+  }
   assert_int_equal(count_files(), before);
   run("--help", &r);
   assert_int_equal(r.rc, 0);
@@ -199,7 +150,7 @@ static void test_bad_input(void **state) {
 static int setup(void **state) {
   (void)state;
   const char *tools = getenv("RF_TOOLS_DIR");
-  if (!tools || !mkdtemp(dir)) return -1;
+  if (!tools || rft_scratch_open("test-cli") != 0) return -1;
   snprintf(tool, sizeof tool, "%s/rf-render", tools);
   /* A 16^3 uint8 ball: 200 inside radius 6, 0 outside. */
   uint8_t v[16 * 16 * 16];
@@ -210,23 +161,10 @@ static int setup(void **state) {
         v[x + 16 * (y + 16 * z)] = dx * dx + dy * dy + dz * dz < 36 ? 200 : 0;
       }
   char path[1100];
-  snprintf(path, sizeof path, "%s/v.raw", dir);
+  snprintf(path, sizeof path, "%s/v.raw", rft_dir);
   FILE *f = fopen(path, "wb");
   if (!f || fwrite(v, 1, sizeof v, f) != sizeof v) return -1;
   return fclose(f);
-}
-
-static int teardown(void **state) {
-  (void)state;
-  DIR *d = opendir(dir);
-  struct dirent *e;
-  char path[1400];
-  while (d && (e = readdir(d))) {
-    snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
-    if (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) unlink(path);
-  }
-  if (d) closedir(d);
-  return rmdir(dir);
 }
 
 int main(void) {
@@ -234,5 +172,5 @@ int main(void) {
       cmocka_unit_test(test_render),
       cmocka_unit_test(test_bad_input),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, setup, rft_teardown);
 }

@@ -14,22 +14,17 @@
 #include <sys/stat.h>
 #include <cmocka.h>
 
+#define RFT_TAG "faults"
+#include "rf_test_util.h"
+
 #include <jansson.h>
 
 #include "rayfront/rayfront.h"
 
-static char dir[256];
-
-static int setup(void **state) {
-  (void)state;
-  snprintf(dir, sizeof dir, "%s/rf-faults-XXXXXX", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
-  return mkdtemp(dir) ? 0 : -1;
-}
-
 static int teardown(void **state) {
   (void)state;
   fault_install(NULL);
-  fault_rm_rf(dir);
+  rft_scratch_close();
   return 0;
 }
 
@@ -69,7 +64,7 @@ static const writer writers[] = {
 #define NWRITERS (sizeof writers / sizeof writers[0])
 
 static int fixtures(void **state) {
-  if (setup(state)) return -1;
+  if (rft_setup(state)) return -1;
   rgba = malloc(sizeof(float) * W * H * 4);
   for (int i = 0; i < W * H * 4; i++) rgba[i] = (float)((i * 7919) % 1000) / 999.0f;
   rf_volume_info in = {{40, 30, 20}, {1, 1, 2}, RF_DTYPE_UINT16}; /* 48000 bytes */
@@ -85,7 +80,7 @@ static int free_fixtures(void **state) {
   return teardown(state);
 }
 
-static void path_of(const writer *w, char *p, size_t n) { snprintf(p, n, "%s/%s", dir, w->file); }
+static void path_of(const writer *w, char *p, size_t n) { snprintf(p, n, "%s/%s", rft_dir, w->file); }
 
 static long file_size(const char *p) {
   struct stat st;
@@ -103,7 +98,7 @@ static void check_clean_failure(const writer *w, rf_status s, rf_status want_sta
              err);
   if (!strstr(err, path)) fail_msg("%s: error line does not name the file: %s", w->name, err);
   if (want && !strstr(err, want)) fail_msg("%s: error line lacks '%s': %s", w->name, want, err);
-  int n = fault_dir_entries(dir, first, sizeof first);
+  int n = fault_dir_entries(rft_dir, first, sizeof first);
   if (n != 0) fail_msg("%s: %d file(s) left after a failed write, e.g. %s", w->name, n, first);
 }
 
@@ -203,7 +198,7 @@ static void test_existing_file_untouched(void **state) {
       assert_non_null(fgets(buf, sizeof buf, f));
       fclose(f);
       assert_string_equal(buf, "precious\n");
-      assert_int_equal(fault_dir_entries(dir, NULL, 0), 1);
+      assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 1);
     }
     unlink(path);
   }
@@ -248,15 +243,15 @@ static void test_bad_destinations(void **state) {
   for (size_t k = 0; k < NWRITERS; k++) {
     const writer *w = &writers[k];
     char path[512], err[512] = "";
-    snprintf(path, sizeof path, "%s/no/such/dir/%s", dir, w->file);
+    snprintf(path, sizeof path, "%s/no/such/dir/%s", rft_dir, w->file);
     assert_int_equal(w->write(path, err, sizeof err), RF_EWRITE);
     assert_non_null(strstr(err, "No such file or directory"));
-    snprintf(path, sizeof path, "%s/adir", dir);
+    snprintf(path, sizeof path, "%s/adir", rft_dir);
     assert_int_equal(mkdir(path, 0755), 0);
     assert_int_equal(w->write(path, err, sizeof err), RF_EWRITE);
     assert_non_null(strstr(err, "Is a directory"));
     assert_int_equal(rmdir(path), 0);
-    assert_int_equal(fault_dir_entries(dir, NULL, 0), 0);
+    assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 0);
   }
 }
 
@@ -271,7 +266,7 @@ static FILE *recording_fopen(const char *p, const char *mode) {
 static void test_stale_temporary_untouched(void **state) {
   (void)state;
   char victim[512], link[700], path[512], err[512];
-  snprintf(victim, sizeof victim, "%s/victim", dir);
+  snprintf(victim, sizeof victim, "%s/victim", rft_dir);
   FILE *f = fopen(victim, "wb");
   assert_non_null(f);
   fputs("keep\n", f);
@@ -302,7 +297,7 @@ static void test_stale_temporary_untouched(void **state) {
   }
   unlink(path);
   unlink(victim);
-  assert_int_equal(fault_dir_entries(dir, NULL, 0), 0);
+  assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 0);
 }
 
 int main(void) {

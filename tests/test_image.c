@@ -17,13 +17,14 @@
 
 #include <cmocka.h>
 
-#include "rayfront/image.h"
+#define RFT_TAG "test-image"
+#include "rf_test_util.h"
 
-static char dir[] = "/tmp/rf-test-image-XXXXXX";
+#include "rayfront/image.h"
 
 static int dir_entries(void) {
   int n = 0;
-  DIR *d = opendir(dir);
+  DIR *d = opendir(rft_dir);
   struct dirent *e;
   assert_non_null(d);
   while ((e = readdir(d)))
@@ -98,7 +99,7 @@ static void test_png_roundtrip(void **state) {
     px[i] = i < 12 ? special[i] : (float)((i * 37) % 256) / 255.0f + 0.001f * (float)(i % 3);
   px[4 * (W * H - 1) + 0] = 0.25f; /* bottom-right red */
   char path[600];
-  snprintf(path, sizeof path, "%s/f.png", dir);
+  snprintf(path, sizeof path, "%s/f.png", rft_dir);
   char e[256] = "";
   assert_int_equal(rf_image_write_png(img, 1, path, e, sizeof e), RF_OK);
   assert_int_equal(dir_entries(), 1); /* no temporary left */
@@ -138,12 +139,12 @@ static void test_png_fail(void **state) {
   rf_image *img = NULL;
   assert_int_equal(rf_image_create(&img, 4, 4, 1), RF_OK);
   char path[600], e[256] = "";
-  snprintf(path, sizeof path, "%s/no-such-dir/f.png", dir);
+  snprintf(path, sizeof path, "%s/no-such-dir/f.png", rft_dir);
   assert_int_equal(rf_image_write_png(img, 0, path, e, sizeof e), RF_EWRITE);
   assert_non_null(strstr(e, "no-such-dir/f.png"));
   assert_null(strchr(e, '\n'));
   assert_int_equal(dir_entries(), 0);
-  snprintf(path, sizeof path, "%s/f.png", dir);
+  snprintf(path, sizeof path, "%s/f.png", rft_dir);
   e[0] = '\0';
   assert_int_equal(rf_image_write_png(img, 1, path, e, sizeof e), RF_EINVAL);
   assert_true(strlen(e) > 0);
@@ -159,21 +160,11 @@ static void test_png_fail(void **state) {
   rf_image_close(&img);
 }
 
-static int setup(void **state) {
-  (void)state;
-  return mkdtemp(dir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  return rmdir(dir);
-}
-
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_create),
       cmocka_unit_test(test_png_roundtrip),
       cmocka_unit_test(test_png_fail),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown_empty);
 }

@@ -44,14 +44,8 @@ static int teardown(void **state) {
 static void base_settings(rf_render_settings *s, const rf_tf *tf) {
   rf_render_settings_default(s);
   s->tf = tf;
-  s->width = 40;
-  s->height = 34;
-  s->frames = 3;
-  s->rotate = 4;
-  s->step = 0.5;
-  s->cache_cells = 4;
-  s->workers = 2;
-  s->stripe = 4;
+  s->width = 40, s->height = 34, s->frames = 3, s->rotate = 4, s->step = 0.5;
+  s->cache_cells = 4, s->workers = 2, s->stripe = 4;
 }
 
 static void check_identity(const rf_worker_stats *w, int n) {

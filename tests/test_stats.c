@@ -13,11 +13,12 @@
 #include <unistd.h>
 
 #include <cmocka.h>
+
+#define RFT_TAG "test-stats"
+#include "rf_test_util.h"
 #include <jansson.h>
 
 #include "rayfront/stats.h"
-
-static char dir[] = "/tmp/rf-test-stats-XXXXXX";
 
 static const char *const top_keys[] = {
     "provider",   "traversal",    "workers",        "frames",         "phases",
@@ -154,7 +155,7 @@ static void test_write(void **state) {
   for (int w = 0; w < NW; w++) fill(&pw[w], w);
   rf_run_info run = {"shm", "rayfront", NW, 30, 64, 8, 4096, 256, 128, 3.5};
   char path[600], e[256] = "";
-  snprintf(path, sizeof path, "%s/s.json", dir);
+  snprintf(path, sizeof path, "%s/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, NW, e, sizeof e), RF_OK);
   json_t *j = load(path);
   assert_true(json_is_object(j));
@@ -181,7 +182,7 @@ static void test_edge_values(void **state) {
   pw[0].render_s = NAN;
   rf_run_info run = {"disk", NULL, 1, 1, 1, 16, 1, 1, 1, 0};
   char path[600];
-  snprintf(path, sizeof path, "%s/s.json", dir);
+  snprintf(path, sizeof path, "%s/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, 1, NULL, 0), RF_OK);
   json_t *j = load(path);
   assert_true(json_is_null(json_object_get(j, "render_s")));
@@ -197,39 +198,19 @@ static void test_edge_values(void **state) {
   unlink(path);
 }
 
-static int dir_entries(void) {
-  int n = 0;
-  DIR *d = opendir(dir);
-  struct dirent *e;
-  while (d && (e = readdir(d)))
-    if (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")) n++;
-  if (d) closedir(d);
-  return n;
-}
-
 static void test_write_fail(void **state) {
   (void)state;
   rf_worker_stats pw[1];
   memset(pw, 0, sizeof pw);
   rf_run_info run = {"shm", "rayfront", 1, 1, 1, 16, 1, 1, 1, 0};
   char path[600], e[256] = "";
-  snprintf(path, sizeof path, "%s/missing/s.json", dir);
+  snprintf(path, sizeof path, "%s/missing/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, 1, e, sizeof e), RF_EWRITE);
   assert_non_null(strstr(e, "missing/s.json"));
-  assert_int_equal(dir_entries(), 0);
+  assert_int_equal(rft_count_files(rft_dir), 0);
   assert_int_equal(rf_stats_write_json(NULL, &run, pw, 1, NULL, 0), RF_EINVAL);
   assert_int_equal(rf_stats_write_json(path, NULL, pw, 1, NULL, 0), RF_EINVAL);
   assert_int_equal(rf_stats_write_json(path, &run, NULL, 1, NULL, 0), RF_EINVAL);
-}
-
-static int setup(void **state) {
-  (void)state;
-  return mkdtemp(dir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  return rmdir(dir);
 }
 
 int main(void) {
@@ -239,5 +220,5 @@ int main(void) {
       cmocka_unit_test(test_edge_values),
       cmocka_unit_test(test_write_fail),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown_empty);
 }

@@ -14,6 +14,9 @@
 
 #include <cmocka.h>
 
+#define RFT_TAG "test-tf"
+#include "rf_test_util.h"
+
 #include "rayfront/tf.h"
 
 #define N RF_TF_TABLE
@@ -160,16 +163,22 @@ static void test_range(void **state) {
   rf_tf_close(&tf);
 }
 
+/* spec parses with the range [lo, hi] set, and prepares for step. */
+static rf_tf *parse_ranged(const char *spec, double lo, double hi, double step) {
+  rf_tf *tf = parse_ok(spec);
+  double l, h;
+  rf_tf_get_range(tf, &l, &h);
+  assert_true(l == lo && h == hi);
+  assert_int_equal(rf_tf_range_is_set(tf), 1);
+  assert_int_equal(rf_tf_prepare(tf, step), RF_OK);
+  return tf;
+}
+
 static void test_presets(void **state) {
   (void)state;
   const char *names[] = {"head", "spheres", "transparent"};
   for (int k = 0; k < 3; k++) {
-    rf_tf *tf = parse_ok(names[k]);
-    double lo, hi;
-    rf_tf_get_range(tf, &lo, &hi);
-    assert_true(lo == 0 && hi == 255);
-    assert_int_equal(rf_tf_range_is_set(tf), 1);
-    assert_int_equal(rf_tf_prepare(tf, 0.5), RF_OK);
+    rf_tf *tf = parse_ranged(names[k], 0, 255, 0.5);
     rf_tf_close(&tf);
   }
   rf_tf *head = parse_ok("head");
@@ -262,21 +271,9 @@ static void test_empty_exact(void **state) {
 
 /* ---- JSON files ---- */
 
-static char dir[] = "/tmp/rf-test-tf-XXXXXX";
-
-static const char *write_file(const char *name, const char *text) {
-  static char path[512];
-  snprintf(path, sizeof path, "%s/%s", dir, name);
-  FILE *f = fopen(path, "w");
-  assert_non_null(f);
-  fputs(text, f);
-  fclose(f);
-  return path;
-}
-
 static void test_json_file(void **state) {
   (void)state;
-  const char *p = write_file(
+  const char *p = rft_write_text(
       "ok.json",
       "{\"comment\": \"test\", \"range\": [100, 200],\n"
       " \"points\": [[0, 0, 0, 0, 0], [0.5, 1, 0.5, 0, 0], [1, 1, 1, 1, 1]]}\n");
@@ -284,12 +281,7 @@ static void test_json_file(void **state) {
   snprintf(spec, sizeof spec, "file:%s", p);
   const char *specs[] = {spec, p};
   for (int k = 0; k < 2; k++) {
-    rf_tf *tf = parse_ok(specs[k]);
-    double lo, hi;
-    rf_tf_get_range(tf, &lo, &hi);
-    assert_true(lo == 100 && hi == 200);
-    assert_int_equal(rf_tf_range_is_set(tf), 1);
-    assert_int_equal(rf_tf_prepare(tf, 1.0), RF_OK);
+    rf_tf *tf = parse_ranged(specs[k], 100, 200, 1.0);
     const float *t = rf_tf_table(tf);
     for (int i = 0; i < N; i++) {
       double s = (double)i / (N - 1);
@@ -304,7 +296,7 @@ static void test_json_file(void **state) {
     rf_tf_close(&tf);
   }
   /* Without "range": the default [0, 1], not set; constant beyond the ends. */
-  p = write_file("norange.json", "{\"points\": [[0.25, 1, 0, 0, 0.5], [0.75, 0, 0, 1, 0.5]]}");
+  p = rft_write_text("norange.json", "{\"points\": [[0.25, 1, 0, 0, 0.5], [0.75, 0, 0, 1, 0.5]]}");
   rf_tf *tf = parse_ok(p);
   assert_int_equal(rf_tf_range_is_set(tf), 0);
   assert_int_equal(rf_tf_prepare(tf, 1.0), RF_OK);
@@ -316,11 +308,7 @@ static void test_json_file(void **state) {
 
 static void test_json_bad(void **state) {
   (void)state;
-  static const struct {
-    const char *text;
-    rf_status st;
-    const char *needle;
-  } cases[] = {
+  static const rft_bad_text cases[] = {
       {"{\"points\": [[0,0,0,0,0]", RF_EFORMAT, "bad.json:"},
       {"[1, 2]", RF_EFORMAT, "not a JSON object"},
       {"{}", RF_EFORMAT, "\"points\""},
@@ -339,28 +327,19 @@ static void test_json_bad(void **state) {
       {"{\"points\": [[0,0,0,0,0]], \"points\": [[0,0,0,0,0]]}", RF_EFORMAT, "bad.json:"},
   };
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-    const char *p = write_file("bad.json", cases[i].text);
-    expect_bad(p, cases[i].st, cases[i].needle);
+    const char *p = rft_write_text("bad.json", cases[i].text);
+    expect_bad(p, cases[i].want, cases[i].word);
   }
   char missing[600];
-  snprintf(missing, sizeof missing, "file:%s/missing.json", dir);
+  snprintf(missing, sizeof missing, "file:%s/missing.json", rft_dir);
   expect_bad(missing, RF_ENOENT, "missing.json");
 }
 
-static int setup(void **state) {
-  (void)state;
-  return mkdtemp(dir) ? 0 : -1;
-}
-
+/* The tests leave only these files. */
 static int teardown(void **state) {
-  (void)state;
-  char path[600];
   const char *names[] = {"ok.json", "norange.json", "bad.json"};
-  for (int i = 0; i < 3; i++) {
-    snprintf(path, sizeof path, "%s/%s", dir, names[i]);
-    unlink(path);
-  }
-  return rmdir(dir);
+  for (int i = 0; i < 3; i++) unlink(rft_path(names[i]));
+  return rft_teardown_empty(state);
 }
 
 /* A FIFO or a directory named as a tf file is refused at once: opening a
@@ -390,5 +369,5 @@ int main(void) {
       cmocka_unit_test(test_empty_exact), cmocka_unit_test(test_json_file),
       cmocka_unit_test(test_json_bad),   cmocka_unit_test(test_json_not_regular),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, teardown);
 }

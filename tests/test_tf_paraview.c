@@ -15,33 +15,10 @@
 
 #include <cmocka.h>
 
+#define RFT_TAG "pv"
+#include "rf_test_util.h"
+
 #include "rayfront/rayfront.h"
-
-static char dir[256];
-
-static int setup(void **state) {
-  (void)state;
-  snprintf(dir, sizeof dir, "%s/rf-pv-XXXXXX", getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp");
-  return mkdtemp(dir) ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  char cmd[300];
-  snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-  return system(cmd);
-}
-
-/* Write text to a new .json file; returns its path (static, one at a time). */
-static const char *json(const char *name, const char *text) {
-  static char path[512];
-  snprintf(path, sizeof path, "%s/%s", dir, name);
-  FILE *f = fopen(path, "w");
-  assert_non_null(f);
-  fputs(text, f);
-  fclose(f);
-  return path;
-}
 
 /* Parse spec, prepare for dt = 1 (alpha almost unchanged), give the table. */
 static const float *load(const char *spec, rf_tf **tf) {
@@ -62,7 +39,7 @@ static void near(double a, double b, double tol) {
 static void test_rgb_linear_and_range(void **state) {
   (void)state;
   rf_tf *tf = NULL;
-  const float *t = load(json("a.json", "[{\"Name\": \"a\", \"ColorSpace\": \"RGB\", "
+  const float *t = load(rft_write_text("a.json", "[{\"Name\": \"a\", \"ColorSpace\": \"RGB\", "
                                        "\"RGBPoints\": [-1023, 0, 0, 0, 1023, 1, 0.5, 0.25],"
                                        "\"Points\": [-1023, 0, 0.5, 0, 1023, 0.8, 0.5, 0],"
                                        "\"NanColor\": [1, 1, 0], \"Creator\": \"test\"}]"),
@@ -86,7 +63,7 @@ static void test_rgb_linear_and_range(void **state) {
 static void test_opacity_shapes(void **state) {
   (void)state;
   rf_tf *tf = NULL;
-  const float *t = load(json("o.json", "[{\"RGBPoints\": [0, 1, 1, 1, 1, 1, 1, 1],"
+  const float *t = load(rft_write_text("o.json", "[{\"RGBPoints\": [0, 1, 1, 1, 1, 1, 1, 1],"
                                        "\"Points\": [0, 0, 0.25, 0, 1023, 1, 0.5, 1, "
                                        "2046, 0, 0.5, 1]}]"),
                         &tf);
@@ -99,11 +76,11 @@ static void test_opacity_shapes(void **state) {
   assert_true(t[4 * 768 + 3] == 0.0f);    /* x = 1535.5: past it, exactly 0 */
   near(t[4 * 1000], 1.0, 1e-6);            /* colour constant past the last RGB point */
   rf_tf_close(&tf);
-  t = load(json("r.json", "{\"Name\": \"solo\", \"RGBPoints\": [10, 0, 1, 0, 20, 0, 1, 0]}"), &tf);
+  t = load(rft_write_text("r.json", "{\"Name\": \"solo\", \"RGBPoints\": [10, 0, 1, 0, 20, 0, 1, 0]}"), &tf);
   for (int i = 0; i < RF_TF_TABLE; i += 100) near(t[4 * i + 3], i / 1023.0, 1e-6);
   rf_tf_close(&tf);
   /* sharpness 0.5: a smooth curve through the ends, inside [y1, y2] */
-  t = load(json("h.json", "[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 0.2, 0.5, 0.5, "
+  t = load(rft_write_text("h.json", "[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 0.2, 0.5, 0.5, "
                           "1, 0.6, 0.5, 0]}]"), &tf);
   near(t[3], 0.2, 1e-6);
   near(t[4 * 1023 + 3], 0.6, 1e-6);
@@ -119,26 +96,26 @@ static void test_colour_spaces(void **state) {
   char text[512];
   /* Step: the left point's colour up to the next point */
   snprintf(text, sizeof text, "[{\"ColorSpace\": \"Step\", %s}]", rb);
-  const float *t = load(json("s.json", text), &tf);
+  const float *t = load(rft_write_text("s.json", text), &tf);
   near(t[4 * 1022], 1, 0), near(t[4 * 1022 + 2], 0, 0), near(t[4 * 1023 + 2], 1, 0);
   rf_tf_close(&tf);
   /* HSV red -> blue: the short way round passes magenta, without wrap green */
   snprintf(text, sizeof text, "[{\"ColorSpace\": \"HSV\", %s}]", rb);
-  t = load(json("hsv.json", text), &tf);
+  t = load(rft_write_text("hsv.json", text), &tf);
   near(t[4 * 511] + t[4 * 512], 2 * 1.0, 0.02), near(t[4 * 511 + 1], 0, 1e-6);
   near(t[4 * 511 + 2] + t[4 * 512 + 2], 2 * 1.0, 0.02);
   rf_tf_close(&tf);
   snprintf(text, sizeof text, "[{\"ColorSpace\": \"HSV\", \"HSVWrap\": 0, %s}]", rb);
-  t = load(json("hsv0.json", text), &tf);
+  t = load(rft_write_text("hsv0.json", text), &tf);
   near(t[4 * 511 + 1] + t[4 * 512 + 1], 2.0, 0.02), near(t[4 * 511], 0, 0.01);
   rf_tf_close(&tf);
   /* Lab black -> white: L* = 50 half way, sRGB 0.4663 */
-  t = load(json("lab.json", "[{\"ColorSpace\": \"Lab\", \"RGBPoints\": [0, 0, 0, 0, 1, 1, 1, 1]}]"), &tf);
+  t = load(rft_write_text("lab.json", "[{\"ColorSpace\": \"Lab\", \"RGBPoints\": [0, 0, 0, 0, 1, 1, 1, 1]}]"), &tf);
   near((t[4 * 511] + t[4 * 512]) / 2, 0.4663, 0.002);
   near(t[4 * 1023], 1, 1e-4), near(t[0], 0, 1e-6);
   rf_tf_close(&tf);
   /* ParaView's "Cool to Warm": the ends and the grey middle come back */
-  t = load(json("ctw.json",
+  t = load(rft_write_text("ctw.json",
                 "[{\"ColorSpace\": \"Diverging\", \"Name\": \"Cool to Warm\", \"RGBPoints\": "
                 "[0, 0.23137254902, 0.298039215686, 0.752941176471, 0.5, 0.865, 0.865, 0.865, "
                 "1, 0.705882352941, 0.0156862745098, 0.149019607843]}]"), &tf);
@@ -153,7 +130,7 @@ static void test_pick_by_name(void **state) {
   (void)state;
   rf_tf *tf = NULL;
   char spec[600], err[512];
-  const char *p = json("many.json", "[{\"Name\": \"Grey\", \"RGBPoints\": [0, 0.5, 0.5, 0.5]},"
+  const char *p = rft_write_text("many.json", "[{\"Name\": \"Grey\", \"RGBPoints\": [0, 0.5, 0.5, 0.5]},"
                                     " {\"Name\": \"Red\", \"RGBPoints\": [0, 1, 0, 0, 4, 1, 0, 0]}]");
   const float *t = load(p, &tf);
   near(t[0], 0.5, 1e-6); /* the first preset; a single point: range [x, x + 1] */
@@ -171,47 +148,44 @@ static void test_pick_by_name(void **state) {
   snprintf(spec, sizeof spec, "%s#Blue", p);
   assert_int_equal(rf_tf_parse(spec, &tf, err, sizeof err), RF_EINVAL);
   assert_non_null(strstr(err, "no preset named 'Blue'"));
-  p = json("own.json", "{\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}");
+  p = rft_write_text("own.json", "{\"points\": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}");
   snprintf(spec, sizeof spec, "%s#x", p);
   assert_int_equal(rf_tf_parse(spec, &tf, err, sizeof err), RF_EINVAL);
   assert_non_null(strstr(err, "RayFront tf file"));
 }
 
+static const rft_bad_text bad_presets[] = {
+    {"[]", RF_EFORMAT, "preset array is empty"},
+    {"[3]", RF_EFORMAT, "preset 0 is not a JSON object"},
+    {"[{\"Name\": \"x\"}]", RF_EFORMAT, "no \"RGBPoints\""},
+    {"[{\"IndexedColors\": [1, 0, 0]}]", RF_ENOTSUP, "IndexedColors"},
+    {"[{\"RGBPoints\": [0, 1, 1]}]", RF_EFORMAT, "4-tuples"},
+    {"[{\"RGBPoints\": []}]", RF_EFORMAT, "4-tuples"},
+    {"[{\"RGBPoints\": \"red\"}]", RF_EFORMAT, "4-tuples"},
+    {"[{\"RGBPoints\": [0, 1, 1, 2]}]", RF_ERANGE, "RGBPoints[3] is 2"},
+    {"[{\"RGBPoints\": [0, 1, 1, -0.5]}]", RF_ERANGE, "RGBPoints[3] is -0.5"},
+    {"[{\"RGBPoints\": [0, 1, 1, \"x\"]}]", RF_EFORMAT, "RGBPoints[3] is not a finite"},
+    {"[{\"RGBPoints\": [5, 1, 1, 1, 4, 1, 1, 1]}]", RF_EFORMAT, "RGBPoints[4]: x must not"},
+    {"[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 1.5, 0.5, 0]}]", RF_ERANGE, "Points[1] is 1.5"},
+    {"[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 1, 0.5]}]", RF_EFORMAT, "\"Points\""},
+    {"[{\"RGBPoints\": [0, 1, 1, 1], \"ColorSpace\": \"XYZ\"}]", RF_EFORMAT, "ColorSpace 'XYZ'"},
+    {"[{\"RGBPoints\": [0, 1, 1, 1], \"ColorSpace\": 3}]", RF_EFORMAT, "not a string"},
+    {"[{\"RGBPoints\": [-1e300, 1, 1, 1, 1e300, 1, 1, 1]}]", RF_ERANGE, "does not fit"},
+    {"[{\"RGBPoints\": [0, 1, 1, 1]", RF_EFORMAT, "1:"},
+};
+
 static void test_errors(void **state) {
   (void)state;
-  static const struct {
-    const char *text;
-    rf_status want;
-    const char *word;
-  } cases[] = {
-      {"[]", RF_EFORMAT, "preset array is empty"},
-      {"[3]", RF_EFORMAT, "preset 0 is not a JSON object"},
-      {"[{\"Name\": \"x\"}]", RF_EFORMAT, "no \"RGBPoints\""},
-      {"[{\"IndexedColors\": [1, 0, 0]}]", RF_ENOTSUP, "IndexedColors"},
-      {"[{\"RGBPoints\": [0, 1, 1]}]", RF_EFORMAT, "4-tuples"},
-      {"[{\"RGBPoints\": []}]", RF_EFORMAT, "4-tuples"},
-      {"[{\"RGBPoints\": \"red\"}]", RF_EFORMAT, "4-tuples"},
-      {"[{\"RGBPoints\": [0, 1, 1, 2]}]", RF_ERANGE, "RGBPoints[3] is 2"},
-      {"[{\"RGBPoints\": [0, 1, 1, -0.5]}]", RF_ERANGE, "RGBPoints[3] is -0.5"},
-      {"[{\"RGBPoints\": [0, 1, 1, \"x\"]}]", RF_EFORMAT, "RGBPoints[3] is not a finite"},
-      {"[{\"RGBPoints\": [5, 1, 1, 1, 4, 1, 1, 1]}]", RF_EFORMAT, "RGBPoints[4]: x must not"},
-      {"[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 1.5, 0.5, 0]}]", RF_ERANGE, "Points[1] is 1.5"},
-      {"[{\"RGBPoints\": [0, 1, 1, 1], \"Points\": [0, 1, 0.5]}]", RF_EFORMAT, "\"Points\""},
-      {"[{\"RGBPoints\": [0, 1, 1, 1], \"ColorSpace\": \"XYZ\"}]", RF_EFORMAT, "ColorSpace 'XYZ'"},
-      {"[{\"RGBPoints\": [0, 1, 1, 1], \"ColorSpace\": 3}]", RF_EFORMAT, "not a string"},
-      {"[{\"RGBPoints\": [-1e300, 1, 1, 1, 1e300, 1, 1, 1]}]", RF_ERANGE, "does not fit"},
-      {"[{\"RGBPoints\": [0, 1, 1, 1]", RF_EFORMAT, "1:"},
-  };
-  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+  for (size_t i = 0; i < sizeof bad_presets / sizeof bad_presets[0]; i++) {
     rf_tf *tf = (rf_tf *)(uintptr_t)1;
     char err[512] = "";
-    rf_status s = rf_tf_parse(json("bad.json", cases[i].text), &tf, err, sizeof err);
-    if (s != cases[i].want || !strstr(err, cases[i].word) || !strstr(err, "bad.json"))
-      print_error("%s: got %s '%s', want %s with '%s'\n", cases[i].text, rf_status_name(s), err,
-                  rf_status_name(cases[i].want), cases[i].word);
-    assert_int_equal(s, cases[i].want);
+    rf_status s = rf_tf_parse(rft_write_text("bad.json", bad_presets[i].text), &tf, err, sizeof err);
+    if (s != bad_presets[i].want || !strstr(err, bad_presets[i].word) || !strstr(err, "bad.json"))
+      print_error("%s: got %s '%s', want %s with '%s'\n", bad_presets[i].text, rf_status_name(s), err,
+                  rf_status_name(bad_presets[i].want), bad_presets[i].word);
+    assert_int_equal(s, bad_presets[i].want);
     assert_null(tf);
-    assert_non_null(strstr(err, cases[i].word));
+    assert_non_null(strstr(err, bad_presets[i].word));
     assert_null(strchr(err, '\n'));
   }
 }
@@ -236,5 +210,5 @@ int main(void) {
       cmocka_unit_test(test_colour_spaces),        cmocka_unit_test(test_pick_by_name),
       cmocka_unit_test(test_errors),               cmocka_unit_test(test_preset_list),
   };
-  return cmocka_run_group_tests(tests, setup, teardown);
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }
