@@ -14,18 +14,7 @@
 #include <unistd.h>
 
 #include "mpi/rf_mpi.h"
-
-static int g_fail;
-static int g_rank;
-
-#define CHECK(cond)                                                             \
-  do {                                                                          \
-    if (!(cond)) {                                                              \
-      g_fail++;                                                                 \
-      fprintf(stderr, "rank %d: %s:%d: check failed: %s\n", g_rank, __FILE__, \
-              __LINE__, #cond);                                                 \
-    }                                                                           \
-  } while (0)
+#include "rf_test_util.h"
 
 #define DIM_X 37
 #define DIM_Y 29
@@ -345,8 +334,7 @@ static void test_errors(const char *path, const char *small) {
 }
 
 int main(int argc, char **argv) {
-  MPI_Init(&argc, &argv);
-  MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
+  rft_mpi_init(&argc, &argv);
   char path[256] = "", small[256] = "";
   rf_volume *vol = make_volume();
   CHECK(vol != NULL);
@@ -365,15 +353,7 @@ int main(int argc, char **argv) {
     test_misuse(path);
     test_errors(path, small);
   }
-  int fails = 0;
-  MPI_Allreduce(&g_fail, &fails, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
-  MPI_Barrier(MPI_COMM_WORLD);
-  if (g_rank == 0) {
-    unlink(path);
-    unlink(small);
-    printf("%s: %d failed checks\n", fails ? "FAIL" : "ok", fails);
-  }
   rf_volume_close(&vol);
-  MPI_Finalize();
-  return fails ? 1 : 0;
+  const char *files[] = {path, small};
+  return rft_mpi_end(files, 2);
 }

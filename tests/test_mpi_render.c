@@ -13,17 +13,6 @@
 #include "mpi/rf_mpi.h"
 #include "rf_test_util.h"
 
-static int g_fail, g_rank, g_size;
-
-#define CHECK(cond)                                                             \
-  do {                                                                          \
-    if (!(cond)) {                                                              \
-      g_fail++;                                                                 \
-      fprintf(stderr, "rank %d: %s:%d: check failed: %s\n", g_rank, __FILE__, \
-              __LINE__, #cond);                                                 \
-    }                                                                           \
-  } while (0)
-
 #define NX 40
 #define NY 36
 #define NZ 30
@@ -98,14 +87,7 @@ static void run_case(const tcase *c, const char *path, const rf_volume *vol, con
   rf_mpi_settings ms;
   rf_mpi *m = NULL;
   char err[256] = "";
-  rf_mpi_settings_default(&ms);
-  ms.volume = path;
-  ms.hints.have_dims = ms.hints.have_dtype = ms.hints.have_spacing = 1;
-  const rf_volume_info *vi = rf_volume_get_info(vol);
-  memcpy(ms.hints.dims, vi->dims, sizeof ms.hints.dims);
-  memcpy(ms.hints.spacing, vi->spacing, sizeof ms.hints.spacing);
-  ms.hints.dtype = vi->dtype;
-  ms.cell = CELL;
+  rft_mpi_raw_settings(&ms, path, vol, CELL);
   ms.seed = 11;
   ms.latency_ms = c->latency_ms;
   CHECK(rf_mpi_create(&m, &ms, err, sizeof err) == RF_OK);
@@ -138,23 +120,24 @@ static void run_case(const tcase *c, const char *path, const rf_volume *vol, con
   free(pw);
 }
 
+/* rf_mpi on the raw file path and the settings of the first case; 0 if the
+ * create failed (counted). */
+static int open_first_case(const char *path, const rf_volume *vol, const rf_tf *tf, rf_mpi **m,
+                           rf_render_settings *s, char *err, size_t errlen) {
+  rf_mpi_settings ms;
+  rft_mpi_raw_settings(&ms, path, vol, CELL);
+  CHECK(rf_mpi_create(m, &ms, err, errlen) == RF_OK);
+  if (!*m) return 0;
+  settings_for(&cases[0], tf, s);
+  return 1;
+}
+
 /* A render failing on one rank (bad settings there) fails all, naming it. */
 static void run_failure(const char *path, const rf_volume *vol, const rf_tf *tf) {
-  rf_mpi_settings ms;
   rf_mpi *m = NULL;
   char err[256] = "";
-  rf_mpi_settings_default(&ms);
-  ms.volume = path;
-  ms.hints.have_dims = ms.hints.have_dtype = ms.hints.have_spacing = 1;
-  const rf_volume_info *vi = rf_volume_get_info(vol);
-  memcpy(ms.hints.dims, vi->dims, sizeof ms.hints.dims);
-  memcpy(ms.hints.spacing, vi->spacing, sizeof ms.hints.spacing);
-  ms.hints.dtype = vi->dtype;
-  ms.cell = CELL;
-  CHECK(rf_mpi_create(&m, &ms, err, sizeof err) == RF_OK);
-  if (!m) return;
   rf_render_settings s;
-  settings_for(&cases[0], tf, &s);
+  if (!open_first_case(path, vol, tf, &m, &s, err, sizeof err)) return;
   if (g_rank == g_size - 1) s.cache_cells = 0;
   rf_image *img = NULL;
   rf_worker_stats pw[8];
@@ -236,21 +219,10 @@ static int sync_layer(void *user, int worker, int phase, int f0, int layer, int 
 }
 
 static void run_one_fails(const char *path, const rf_volume *vol, const rf_tf *tf) {
-  rf_mpi_settings ms;
   rf_mpi *m = NULL;
   char err[256] = "";
-  rf_mpi_settings_default(&ms);
-  ms.volume = path;
-  ms.hints.have_dims = ms.hints.have_dtype = ms.hints.have_spacing = 1;
-  const rf_volume_info *vi = rf_volume_get_info(vol);
-  memcpy(ms.hints.dims, vi->dims, sizeof ms.hints.dims);
-  memcpy(ms.hints.spacing, vi->spacing, sizeof ms.hints.spacing);
-  ms.hints.dtype = vi->dtype;
-  ms.cell = CELL;
-  CHECK(rf_mpi_create(&m, &ms, err, sizeof err) == RF_OK);
-  if (!m) return;
   rf_render_settings s;
-  settings_for(&cases[0], tf, &s);
+  if (!open_first_case(path, vol, tf, &m, &s, err, sizeof err)) return;
   s.cache_cells = 2;
   rf_image *img = NULL;
   CHECK(rf_image_create(&img, s.width, s.height, s.frames) == RF_OK);
@@ -285,9 +257,7 @@ static int write_raw(const rf_volume *v, const char *path) {
 }
 
 int main(int argc, char **argv) {
-  MPI_Init(&argc, &argv);
-  MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
-  MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+  rft_mpi_init(&argc, &argv);
   char path[256] = "";
   rf_volume *vol = rft_volume(NX, NY, NZ, RF_DTYPE_UINT16, 1.0);
   rf_tf *tf = NULL;
@@ -304,14 +274,8 @@ int main(int argc, char **argv) {
   if (g_size <= 8) run_failure(path, vol, tf);
   if (g_size > 1) run_one_fails(path, vol, tf);
   if (g_rank == 0 && g_size > 1) printf("one rank fails mid-sweep: %s\n", g_fail ? "FAIL" : "ok");
-  int fails = 0;
-  MPI_Allreduce(&g_fail, &fails, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
-  if (g_rank == 0) {
-    unlink(path);
-    printf("%s: %d failed checks\n", fails ? "FAIL" : "ok", fails);
-  }
   rf_tf_close(&tf);
   rf_volume_close(&vol);
-  MPI_Finalize();
-  return fails ? 1 : 0;
+  const char *files[] = {path};
+  return rft_mpi_end(files, 1);
 }

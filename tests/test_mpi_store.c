@@ -13,17 +13,6 @@
 #include "mpi/rf_mpi.h"
 #include "rf_test_util.h"
 
-static int g_fail, g_rank, g_size;
-
-#define CHECK(cond)                                                             \
-  do {                                                                          \
-    if (!(cond)) {                                                              \
-      g_fail++;                                                                 \
-      fprintf(stderr, "rank %d: %s:%d: check failed: %s\n", g_rank, __FILE__, \
-              __LINE__, #cond);                                                 \
-    }                                                                           \
-  } while (0)
-
 #define CELL 8
 #define SEED 5
 
@@ -143,9 +132,7 @@ static void corrupt_copy(const char *from, const char *to) {
 }
 
 int main(int argc, char **argv) {
-  MPI_Init(&argc, &argv);
-  MPI_Comm_rank(MPI_COMM_WORLD, &g_rank);
-  MPI_Comm_size(MPI_COMM_WORLD, &g_size);
+  rft_mpi_init(&argc, &argv);
   char path[256] = "", bad[256] = "", err[256];
   rf_volume *vol = rft_volume(36, 34, 29, RF_DTYPE_INT16, 1.0);
   rf_status st;
@@ -180,14 +167,7 @@ int main(int argc, char **argv) {
   m = open_store("/nonexistent/rayfront.rfb", 0, &st, err, sizeof err);
   CHECK(m == NULL);
   check_agreed(st, err, "/nonexistent/rayfront.rfb");
-  int fails = 0;
-  MPI_Allreduce(&g_fail, &fails, 1, MPI_INT, MPI_SUM, MPI_COMM_WORLD);
-  if (g_rank == 0) {
-    unlink(path);
-    unlink(bad);
-    printf("%s: %d failed checks\n", fails ? "FAIL" : "ok", fails);
-  }
   rf_volume_close(&vol);
-  MPI_Finalize();
-  return fails ? 1 : 0;
+  const char *files[] = {path, bad};
+  return rft_mpi_end(files, 2);
 }

@@ -12,17 +12,6 @@
 #endif
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  const char *path = fuzz_write(FUZZ_FILE, data, size);
-  rf_volume *v = NULL;
-  char err[512];
-  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
-  if (s == RF_OK) {
-    if (rf_volume_info_check(rf_volume_get_info(v)) != RF_OK) abort();
-    double lo, hi;
-    rf_volume_minmax(v, &lo, &hi);
-  } else if (v || !err[0]) {
-    abort();
-  }
-  rf_volume_close(&v);
+  fuzz_read_volume(fuzz_write(FUZZ_FILE, data, size), NULL);
   return 0;
 }

@@ -7,11 +7,6 @@
 
 #include "rayfront/rayfront.h"
 
-static const char *const names[] = {"in.nrrd", "in.nhdr",   "in.raw", "in.nii",
-                                    "in.mhd",  "in.mha",    "in.hdr", "in.dat",
-                                    "in.rfb",  "in.nii.gz", "in.img", "in.hdr.gz",
-                                    "in.NRRD", "in.MHA",    "in",     "in.gz"};
-
 /* All planes through slabs of nz, into one buffer (NULL on any failure). */
 static uint8_t *read_slabs(rf_volume_slabs *s, int nz, size_t *bytes) {
   const rf_volume_info *in = rf_volume_slabs_info(s);
@@ -36,22 +31,9 @@ static uint8_t *read_slabs(rf_volume_slabs *s, int nz, size_t *bytes) {
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   rf_read_hints h;
-  rf_read_hints_default(&h);
   if (size < 2) return 0;
-  const char *name = names[data[0] & 15];
-  uint8_t hb = data[1];
   int nz = 1 + ((data[0] >> 4) & 7);
-  data += 2, size -= 2;
-  if (hb & 1) {
-    h.have_dims = 1;
-    h.dims[0] = 1 + ((hb >> 1) & 7);
-    h.dims[1] = 1 + ((hb >> 4) & 7);
-    h.dims[2] = 1 + (size & 15);
-  }
-  if (hb & 0x80) {
-    h.have_dtype = 1;
-    h.dtype = (rf_dtype)(1 + (size >> 4) % 4);
-  }
+  const char *name = fuzz_volume_input(&data, &size, &h);
   const char *path = fuzz_write(name, data, size);
   rf_volume *v = NULL;
   rf_volume_slabs *s = NULL;

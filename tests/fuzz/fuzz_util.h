@@ -13,6 +13,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "rayfront/rayfront.h"
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 static char fuzz_dir[256];
@@ -64,6 +66,49 @@ static inline int fuzz_names_file(const uint8_t *data, size_t size) {
   for (size_t i = 0; i + 5 <= size; i++)
     if (!memcmp(data + i, "file:", 5) || !memcmp(data + i, ".json", 5)) return 1;
   return 0;
+}
+
+/* The volume targets' inputs: byte 0 picks the file name (so extension-based
+ * probes and the raw fallback are reached), byte 1 optional raw hints (dims
+ * from its low bits: at most 16^3 voxels); *data and *size move past them.
+ * NULL if the input is shorter than that. */
+static inline const char *fuzz_volume_input(const uint8_t **data, size_t *size, rf_read_hints *h) {
+  static const char *const names[] = {"in.nrrd", "in.nhdr",   "in.raw", "in.nii",
+                                      "in.mhd",  "in.mha",    "in.hdr", "in.dat",
+                                      "in.rfb",  "in.nii.gz", "in.img", "in.hdr.gz",
+                                      "in.NRRD", "in.MHA",    "in",     "in.gz"};
+  rf_read_hints_default(h);
+  if (*size < 2) return NULL;
+  const char *name = names[(*data)[0] & 15];
+  uint8_t hb = (*data)[1];
+  *data += 2, *size -= 2;
+  if (hb & 1) {
+    h->have_dims = 1;
+    h->dims[0] = 1 + ((hb >> 1) & 7);
+    h->dims[1] = 1 + ((hb >> 4) & 7);
+    h->dims[2] = 1 + (*size & 15);
+  }
+  if (hb & 0x80) {
+    h->have_dtype = 1;
+    h->dtype = (rf_dtype)(1 + (*size >> 4) % 4);
+  }
+  return name;
+}
+
+/* rf_volume_read of path: a volume read must be consistent; a failure
+ * leaves no volume and a message. */
+static inline void fuzz_read_volume(const char *path, const rf_read_hints *h) {
+  rf_volume *v = NULL;
+  char err[512];
+  rf_status s = rf_volume_read(path, h, &v, err, sizeof err);
+  if (s == RF_OK) {
+    if (rf_volume_info_check(rf_volume_get_info(v)) != RF_OK) abort();
+    double lo, hi;
+    rf_volume_minmax(v, &lo, &hi);
+  } else if (v || !err[0]) {
+    abort();
+  }
+  rf_volume_close(&v);
 }
 
 #endif
