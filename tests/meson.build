@@ -81,6 +81,9 @@ test_defs += [
 test_defs += [['faults_output', ['unit'], files('test_faults_output.c')]]
 test_defs += [['faults_provider', ['unit'], files('test_faults_provider.c'), 300]]
 
+# --- provider conformance: the same cases against every back-end ---
+test_defs += [['conformance', ['unit'], files('test_conformance.c')]]
+
 # --- end of sections ---
 
 foreach t : test_defs
@@ -134,6 +137,14 @@ if mpi_dep.found()
       include_directories: inc, dependencies: [rayfront_mpi_dep])
     mpi_store_exe = executable('test_mpi_store', 'test_mpi_store.c',
       include_directories: inc, dependencies: [rayfront_mpi_dep])
+    mpi_conformance_exe = executable('test_mpi_conformance', 'test_conformance.c',
+      include_directories: inc, dependencies: [rayfront_mpi_dep],
+      c_args: ['-DRFT_CONFORMANCE_MPI'])
+    foreach np : ['1', '2', '3']
+      test('mpi_conformance_np' + np, mpirun,
+        args: ['--oversubscribe', '-np', np, mpi_conformance_exe],
+        env: mpi_env, suite: 'mpi', timeout: 120, is_parallel: false)
+    endforeach
     foreach np : ['1', '2', '3', '4']
       test('mpi_store_np' + np, mpirun,
         args: ['--oversubscribe', '-np', np, mpi_store_exe],
