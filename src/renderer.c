@@ -4,6 +4,7 @@
  * that the engine reads between cells and rays. */
 #include <pthread.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "rf_internal.h"
 

@@ -10,6 +10,7 @@ test_defs = []
 # --- engine (core) ---
 test_defs += [
   ['engine', ['unit'], files('test_engine.c')],
+  ['renderer', ['unit'], files('test_renderer.c')],
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
   ['faces', ['image'], files('test_faces.c'), 300],
@@ -22,7 +23,7 @@ endif
 
 # Every public header compiles on its own (a rule of the public API, after dav1d).
 foreach h : ['rayfront.h', 'export.h', 'status.h', 'volume.h', 'grid.h', 'tf.h', 'view.h',
-             'image.h', 'stats.h', 'provider.h', 'render.h', 'gen.h']
+             'image.h', 'stats.h', 'provider.h', 'render.h', 'gen.h', 'store.h', 'renderer.h']
   src = configure_file(input: 'header_alone.c.in', output: 'header_' + h.replace('.', '_') + '.c',
     configuration: {'HEADER': h})
   test('header_' + h.replace('.h', ''), executable('header_' + h.replace('.', '_'), src,

@@ -1,0 +1,195 @@
+/* The lasting renderer (rayfront/renderer.h): opened once on a volume in
+ * memory or a store, it renders any number of views with the bits of a
+ * one-shot render and of the reference; it refuses settings that disagree
+ * with how it was opened and back-ends that cannot run in a process; a
+ * cancelled render returns RF_EABORT and leaves it usable. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#define RFT_TAG "renderer"
+#include "rf_internal.h"
+#include "rf_test_util.h"
+
+static rf_volume *vol;
+static rf_tf *tf;
+
+static int setup(void **state) {
+  vol = rft_volume(30, 26, 22, RF_DTYPE_UINT16, 1.0);
+  if (!vol || rf_tf_parse("ramp:0.1,0.8,0.6", &tf, NULL, 0) != RF_OK) return -1;
+  double lo, hi;
+  rf_volume_minmax(vol, &lo, &hi);
+  rf_tf_set_range(tf, lo, hi);
+  rf_tf_prepare(tf, 0.5);
+  return rft_setup(state);
+}
+
+static int teardown(void **state) {
+  rf_volume_close(&vol);
+  rf_tf_close(&tf);
+  return rft_teardown(state);
+}
+
+static void view(rf_render_settings *s, double az, double el) {
+  rf_render_settings_default(s);
+  s->tf = tf;
+  s->width = 37;
+  s->height = 29;
+  s->step = 0.5;
+  s->workers = 2;
+  s->stripe = 3;
+  s->cache_cells = 5;
+  s->camera.azimuth = az;
+  s->camera.elevation = el;
+}
+
+static void expect_reference(rf_renderer *r, const rf_render_settings *s) {
+  rf_image *img = NULL, *ref = NULL;
+  char e[512];
+  assert_int_equal(rf_image_create(&img, s->width, s->height, s->frames), RF_OK);
+  assert_int_equal(rf_image_create(&ref, s->width, s->height, s->frames), RF_OK);
+  rf_status st = rf_renderer_render(r, s, img, NULL, e, sizeof e);
+  if (st != RF_OK) fail_msg("render: %s", e);
+  assert_int_equal(rf_render_reference(s, vol, ref), RF_OK);
+  assert_true(rft_same_image(img, ref));
+  assert_true(rft_coverage(img) > 10);
+  rf_image_close(&img);
+  rf_image_close(&ref);
+}
+
+static void renders_many_views(rf_renderer *r) {
+  static const double v[][2] = {{0, 0}, {180, -80}, {270, 45}, {33, 12}};
+  for (size_t i = 0; i < sizeof v / sizeof v[0]; i++) {
+    rf_render_settings s;
+    view(&s, v[i][0], v[i][1]);
+    expect_reference(r, &s);
+  }
+}
+
+static void test_resident(void **state) {
+  (void)state;
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  rf_renderer_settings_default(&rs);
+  rs.resident = vol;
+  rs.cell = 8;
+  rs.workers = 2;
+  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  assert_string_equal(rf_renderer_provider(r), "shm");
+  assert_int_equal(rf_renderer_grid(r)->cell, 8);
+  double lo, hi, vlo, vhi;
+  rf_renderer_value_range(r, &lo, &hi);
+  rf_volume_minmax(vol, &vlo, &vhi);
+  assert_true(lo == vlo && hi == vhi);
+  renders_many_views(r);
+  rf_renderer_close(&r);
+  assert_null(r);
+  rf_renderer_close(&r); /* accepts NULL */
+}
+
+static void test_store(void **state) {
+  (void)state;
+  const char *path = rft_path("v.rfb");
+  assert_int_equal(rft_store(path, vol, 8, 2), RF_OK);
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  rf_renderer_settings_default(&rs);
+  rs.provider = "disk";
+  rs.volume = path;
+  rs.workers = 2;
+  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  renders_many_views(r);
+  rf_renderer_close(&r);
+  /* An explicit cell the store does not have. */
+  char e[512];
+  rs.cell = 16;
+  rs.cell_given = 1;
+  assert_int_equal(rf_renderer_open(&r, &rs, e, sizeof e), RF_EINVAL);
+  assert_null(r);
+  assert_non_null(strstr(e, "the store's cells are 8 voxels, not --cell=16"));
+}
+
+static void test_refusals(void **state) {
+  (void)state;
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  char e[512];
+  rf_renderer_settings_default(&rs);
+  rs.resident = vol;
+  rs.provider = "mpi";
+  assert_int_equal(rf_renderer_open(&r, &rs, e, sizeof e), RF_EINVAL);
+  assert_string_equal(e, "renderer: provider 'mpi' cannot run in this process");
+  rs.provider = "tcp";
+  assert_int_equal(rf_renderer_open(&r, &rs, e, sizeof e), RF_EINVAL);
+  rs.provider = "disk";
+  rs.resident = NULL;
+  rs.volume = rft_path("missing.rfb");
+  assert_int_not_equal(rf_renderer_open(&r, &rs, e, sizeof e), RF_OK);
+  assert_non_null(strstr(e, "missing.rfb"));
+  assert_null(r);
+
+  rf_renderer_settings_default(&rs);
+  rs.resident = vol;
+  rs.workers = 2;
+  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  rf_render_settings s;
+  rf_image *img = NULL;
+  view(&s, 10, 10);
+  assert_int_equal(rf_image_create(&img, s.width, s.height, 1), RF_OK);
+  s.workers = 3;
+  assert_int_equal(rf_renderer_render(r, &s, img, NULL, e, sizeof e), RF_EINVAL);
+  assert_string_equal(e, "renderer: settings ask for 3 workers and seed 1; it was opened with 2 and 1");
+  s.workers = 2;
+  s.step = -1;
+  assert_int_equal(rf_renderer_render(r, &s, img, NULL, e, sizeof e), RF_ERANGE);
+  rf_image_close(&img);
+  rf_renderer_close(&r);
+}
+
+/* A cancel flag already set stops every traversal at once; the renderer
+ * then renders the next view as if nothing had happened. */
+static void test_cancel(void **state) {
+  (void)state;
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  rf_renderer_settings_default(&rs);
+  rs.resident = vol;
+  rs.cell = 4;
+  rs.workers = 2;
+  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  for (int t = 0; t < RF_TRAVERSAL_COUNT; t++) {
+    rf_render_settings s;
+    rf_image *img = NULL;
+    char e[512];
+    static volatile int stop = 1;
+    view(&s, 40, 20);
+    s.traversal = (rf_traversal)t;
+    s.width = s.height = 64; /* more than 64 rays per worker: the baselines look */
+    s.cancel = &stop;
+    assert_int_equal(rf_image_create(&img, s.width, s.height, 1), RF_OK);
+    assert_int_equal(rf_renderer_render(r, &s, img, NULL, e, sizeof e), RF_EABORT);
+    assert_string_equal(e, "render cancelled");
+    rf_image_close(&img);
+    s.cancel = NULL;
+    s.width = 37;
+    s.height = 29;
+    expect_reference(r, &s);
+  }
+  rf_renderer_cancel(r); /* no render in progress: the next one is not affected */
+  rf_render_settings s;
+  view(&s, 0, 0);
+  expect_reference(r, &s);
+  rf_renderer_close(&r);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_resident),
+      cmocka_unit_test(test_store),
+      cmocka_unit_test(test_refusals),
+      cmocka_unit_test(test_cancel),
+  };
+  return cmocka_run_group_tests(tests, setup, teardown);
+}
