@@ -16,29 +16,31 @@
 #include "rf_internal.h"
 #include "rf_test_util.h"
 
+/* The head phantom at 32^3 (its centre on a face of every cell size here). */
 typedef struct fixture {
   rf_volume *vol;
   rf_tf *tf;
 } fixture;
 
+static fixture the_head;
+
 static int setup(void **state) {
-  fixture *f = calloc(1, sizeof *f);
   const int64_t dims[3] = {32, 32, 32};
   rf_dataset head;
-  if (!f || rf_dataset_parse("head", &head) != RF_OK) return -1;
-  if (rf_dataset_volume(head, dims, &f->vol) != RF_OK) return -1;
-  if (rf_tf_parse("head", &f->tf, NULL, 0) != RF_OK) return -1;
-  rf_tf_set_range(f->tf, 0, 255);
-  rf_tf_prepare(f->tf, 0.5);
-  *state = f;
+  *state = &the_head;
+  if (rf_dataset_parse("head", &head) != RF_OK ||
+      rf_dataset_volume(head, dims, &the_head.vol) != RF_OK ||
+      rf_tf_parse("head", &the_head.tf, NULL, 0) != RF_OK)
+    return -1;
+  rf_tf_set_range(the_head.tf, 0, 255);
+  rf_tf_prepare(the_head.tf, 0.5);
   return 0;
 }
 
 static int teardown(void **state) {
-  fixture *f = *state;
-  rf_volume_close(&f->vol);
-  rf_tf_close(&f->tf);
-  free(f);
+  (void)state;
+  rf_volume_close(&the_head.vol);
+  rf_tf_close(&the_head.tf);
   return 0;
 }
 
@@ -86,18 +88,9 @@ static void grazing(void **state, rf_projection proj, int w, int h) {
     for (size_t j = 0; j < sizeof el / sizeof el[0]; j++) {
       rf_render_settings s;
       rf_render_settings_default(&s);
-      s.tf = f->tf;
-      s.width = w;
-      s.height = h;
-      s.frames = 1;
-      s.step = 0.5;
-      s.workers = 2;
-      s.stripe = 3;
-      s.cache_cells = 8;
-      s.skip_empty = 0;
-      s.camera.projection = proj;
-      s.camera.azimuth = az[i];
-      s.camera.elevation = el[j];
+      s.tf = f->tf, s.width = w, s.height = h, s.step = 0.5;
+      s.workers = 2, s.stripe = 3, s.cache_cells = 8, s.skip_empty = 0;
+      s.camera.projection = proj, s.camera.azimuth = az[i], s.camera.elevation = el[j];
       one_view(f, &s);
     }
 }

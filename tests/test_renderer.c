@@ -68,15 +68,21 @@ static void renders_many_views(rf_renderer *r) {
   }
 }
 
-static void test_resident(void **state) {
-  (void)state;
+/* A renderer on the volume in memory, two workers. */
+static rf_renderer *open_resident(int cell) {
   rf_renderer_settings rs;
   rf_renderer *r = NULL;
   rf_renderer_settings_default(&rs);
   rs.resident = vol;
-  rs.cell = 8;
+  rs.cell = cell;
   rs.workers = 2;
   assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  return r;
+}
+
+static void test_resident(void **state) {
+  (void)state;
+  rf_renderer *r = open_resident(8);
   assert_string_equal(rf_renderer_provider(r), "shm");
   assert_int_equal(rf_renderer_grid(r)->cell, 8);
   double lo, hi, vlo, vhi;
@@ -130,10 +136,7 @@ static void test_refusals(void **state) {
   assert_non_null(strstr(e, "missing.rfb"));
   assert_null(r);
 
-  rf_renderer_settings_default(&rs);
-  rs.resident = vol;
-  rs.workers = 2;
-  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  r = open_resident(16);
   rf_render_settings s;
   rf_image *img = NULL;
   view(&s, 10, 10);
@@ -152,13 +155,7 @@ static void test_refusals(void **state) {
  * then renders the next view as if nothing had happened. */
 static void test_cancel(void **state) {
   (void)state;
-  rf_renderer_settings rs;
-  rf_renderer *r = NULL;
-  rf_renderer_settings_default(&rs);
-  rs.resident = vol;
-  rs.cell = 4;
-  rs.workers = 2;
-  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  rf_renderer *r = open_resident(4);
   for (int t = 0; t < RF_TRAVERSAL_COUNT; t++) {
     rf_render_settings s;
     rf_image *img = NULL;
@@ -185,11 +182,7 @@ static void test_cancel(void **state) {
 }
 
 int main(void) {
-  const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_resident),
-      cmocka_unit_test(test_store),
-      cmocka_unit_test(test_refusals),
-      cmocka_unit_test(test_cancel),
-  };
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_resident), cmocka_unit_test(test_store),
+                                     cmocka_unit_test(test_refusals), cmocka_unit_test(test_cancel)};
   return cmocka_run_group_tests(tests, setup, teardown);
 }
