@@ -15,6 +15,7 @@ rf_src += files(
   'renderer.c',
   'tally.c',
   'worker.c',
+  'held.c',
   'reference.c',
   'tf.c',
   'tf_paraview.c',

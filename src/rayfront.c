@@ -3,8 +3,10 @@
  * the worker walks its FTBL with one active cell at a time, advances every
  * ray waiting there until it leaves the cell, and relinks it to its next
  * cell, which is always later in the FTBL. Non-home cells are requested up to
- * C cells ahead of the active one and dropped once it is done, so no cell is
- * loaded twice in a phase and at most C are held, whatever C is.
+ * C cells ahead of the active one; once served a cell stays held (held.c)
+ * until its slot is wanted, so no cell is loaded twice in a phase, at most C
+ * are held whatever C is, and a later sweep uses the held cells it needs
+ * without loading them again.
  *
  * A non-home cell is requested only if a live ray will still sample it, so
  * cells hidden behind opaque matter are never requested at all. That is
@@ -22,8 +24,6 @@
 #include <stdlib.h>
 
 #include "engine.h"
-
-enum { SLOT_FREE = 0, SLOT_INFLIGHT = 1, SLOT_READY = 2 };
 
 /* A ray's marking cursor: the cell its walk ahead of the ray has reached.
  * The rest of the walk's state (the face t values) is a pure function of
@@ -47,15 +47,15 @@ typedef struct sweep {
   uint8_t *mark;      /* per cell: in this worker's FTBL */
   rf__ftbl ftbl;
   int C;
-  float **slot_buf;
-  int *slot_state;
-  int32_t *slot_of;   /* per cell: its slot, -1 */
+  rf__held *held;     /* the worker's slots, kept across sweeps (held.c) */
+  uint8_t *pin;       /* per slot: the sweep still needs its cell (in flight or
+                       * decided needed and not yet activated) */
+  int npinned;
   int *arrived;       /* scratch for poll */
   int64_t next_req;   /* next FTBL position to consider requesting */
   rf__ray **batch;    /* the rays of the active cell (per ray of the phase) */
   rf__ray **batch_tmp; /* the batch sorted by samples left (swapped with batch) */
   int *batch_done;
-  int nfree;
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
 } sweep;
 
@@ -68,11 +68,7 @@ static void sweep_free(sweep *sw) {
   free(sw->pending);
   free(sw->mark);
   rf__ftbl_free(&sw->ftbl);
-  if (sw->slot_buf)
-    for (int i = 0; i < sw->C; i++) free(sw->slot_buf[i]);
-  free(sw->slot_buf);
-  free(sw->slot_state);
-  free(sw->slot_of);
+  free(sw->pin);
   free(sw->arrived);
   free(sw->batch);
   free(sw->batch_tmp);
@@ -195,7 +191,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
 
 static void mark_arrivals(sweep *sw, const int *slots, int n) {
   for (int i = 0; i < n; i++)
-    if (slots[i] >= 0 && slots[i] < sw->C) sw->slot_state[slots[i]] = SLOT_READY;
+    if (slots[i] >= 0 && slots[i] < sw->C) sw->held->state[slots[i]] = RF__SLOT_READY;
 }
 
 static rf_status poll_once(sweep *sw) {
@@ -205,33 +201,53 @@ static rf_status poll_once(sweep *sw) {
   return s;
 }
 
-static int take_free_slot(sweep *sw) {
-  for (int i = 0; i < sw->C; i++)
-    if (sw->slot_state[i] == SLOT_FREE) return i;
-  return -1;
+static void pin(sweep *sw, int slot) {
+  sw->pin[slot] = 1;
+  sw->npinned++;
 }
 
-/* Request non-home cells ahead along the FTBL while slots are free. */
+/* Load cell c into a slot: a free one, else the victim rf__held_victim
+ * picks among the unpinned (a held cell the sweep is done with first). */
+static rf_status fetch(sweep *sw, int64_t c) {
+  rf__worker *w = sw->w;
+  rf__held *h = sw->held;
+  int slot = rf__held_victim(h, sw->pin, sw->ftbl.pos, sw->next_req);
+  if (slot < 0) return RF_EPROVIDER; /* cannot happen: fewer than C are pinned */
+  if (h->state[slot] == RF__SLOT_FREE) {
+    if (++w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
+  } else {
+    h->slot_of[h->cell[slot]] = -1; /* evicted */
+  }
+  if (!h->buf[slot]) {
+    h->buf[slot] = malloc(w->x.g.cell_values * sizeof(float));
+    if (!h->buf[slot]) return RF_ENOMEM;
+  }
+  h->state[slot] = RF__SLOT_INFLIGHT;
+  h->cell[slot] = c;
+  h->slot_of[c] = slot;
+  pin(sw, slot);
+  w->st->fetches++;
+  rf__tally_load(&w->tally, c);
+  return rf__prov_request(w->prov, c, slot, h->buf[slot]);
+}
+
+/* Decide cells ahead along the FTBL while fewer than C slots are pinned;
+ * fetch the needed non-home cells the worker does not hold. */
 static rf_status request_ahead(sweep *sw) {
   rf__worker *w = sw->w;
-  while (sw->nfree > 0 && sw->next_req < sw->ftbl.n) {
+  while (sw->npinned < sw->C && sw->next_req < sw->ftbl.n) {
     int needed;
     int64_t c = sw->ftbl.cells[sw->next_req];
     rf_status s = decide(sw, sw->next_req++, &needed);
     if (s != RF_OK) return s;
     if (w->home[c] || !needed) continue; /* resident, or no ray left */
-    int slot = take_free_slot(sw);
-    if (!sw->slot_buf[slot]) {
-      sw->slot_buf[slot] = malloc(w->x.g.cell_values * sizeof(float));
-      if (!sw->slot_buf[slot]) return RF_ENOMEM;
+    int held = sw->held->slot_of[c];
+    if (held >= 0) { /* kept from an earlier sweep: no load */
+      pin(sw, held);
+      w->st->cache_hits++;
+      continue;
     }
-    sw->slot_state[slot] = SLOT_INFLIGHT;
-    sw->slot_of[c] = slot;
-    sw->nfree--;
-    if (++w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
-    w->st->fetches++;
-    rf__tally_load(&w->tally, c);
-    s = rf__prov_request(w->prov, c, slot, sw->slot_buf[slot]);
+    s = fetch(sw, c);
     if (s != RF_OK) return s;
   }
   return RF_OK;
@@ -239,7 +255,7 @@ static rf_status request_ahead(sweep *sw) {
 
 static rf_status await_slot(sweep *sw, int slot) {
   rf_status s = RF_OK;
-  while (s == RF_OK && sw->slot_state[slot] != SLOT_READY) {
+  while (s == RF_OK && sw->held->state[slot] != RF__SLOT_READY) {
     int n = 0;
     s = rf__wait_arrivals(sw->w, sw->arrived, sw->C, &n);
     if (s == RF_OK) mark_arrivals(sw, sw->arrived, n);
@@ -308,16 +324,15 @@ static rf_status activate(sweep *sw, int64_t a) {
     s = rf__prov_home_cell(w->prov, c, &data);
     return s != RF_OK ? s : serve_cell(sw, a, data);
   }
-  int slot = sw->slot_of[c];
-  if (slot < 0) /* never requested: no ray could reach it */
+  int slot = sw->held->slot_of[c];
+  if (slot < 0 || !sw->pin[slot]) /* not needed: no ray could reach it */
     return sw->first_ray[c] < 0 ? RF_OK : RF_EPROVIDER;
   s = await_slot(sw, slot);
-  if (s == RF_OK) s = serve_cell(sw, a, sw->slot_buf[slot]);
+  if (s == RF_OK) s = serve_cell(sw, a, sw->held->buf[slot]);
   rf__prov_release(w->prov, slot);
-  sw->slot_state[slot] = SLOT_FREE;
-  sw->slot_of[c] = -1;
-  sw->nfree++;
-  w->slots_in_use--;
+  sw->pin[slot] = 0; /* the cell stays held, for a later sweep */
+  sw->npinned--;
+  sw->held->used[slot] = ++sw->held->clock;
   return s;
 }
 
@@ -338,7 +353,7 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   int64_t n = w->x.g.cells_total;
   sw->w = w;
   sw->C = w->x.s->cache_cells;
-  sw->nfree = sw->C;
+  sw->held = w->held;
   /* fl(t/dt) is within 2^-52 t/dt of t/dt: below 2^33 steps, t_out - t_in >
    * dt (1 + 2^-16) puts the two quotients more than 1 apart. */
   sw->dt_sure = w->x.dt * (1.0 + 0x1p-16);
@@ -346,15 +361,16 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->first_ray = malloc((size_t)n * sizeof *sw->first_ray);
   sw->pending = malloc((size_t)n * sizeof *sw->pending);
   sw->mark = malloc((size_t)n);
-  sw->slot_of = malloc((size_t)n * sizeof *sw->slot_of);
-  sw->slot_buf = calloc((size_t)sw->C, sizeof *sw->slot_buf);
-  sw->slot_state = calloc((size_t)sw->C, sizeof *sw->slot_state);
+  sw->pin = calloc((size_t)sw->C, 1);
   sw->arrived = calloc((size_t)sw->C, sizeof *sw->arrived);
-  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->slot_of || !sw->slot_buf ||
-      !sw->slot_state || !sw->arrived)
+  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->pin || !sw->arrived)
     return RF_ENOMEM;
+  rf_status st = rf__held_bind(sw->held, w->prov, &w->x.g, sw->C);
+  if (st != RF_OK) return st;
+  w->slots_in_use = (uint64_t)rf__held_count(sw->held);
+  if (w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
   for (int64_t c = 0; c < n; c++) {
-    sw->first_ray[c] = sw->slot_of[c] = sw->pending[c] = -1;
+    sw->first_ray[c] = sw->pending[c] = -1;
     /* The FTBL: every cell a ray could sample. A superset does no harm (a
      * cell no ray reaches is decided unneeded and activated with no rays),
      * and costs no walk. */
@@ -385,8 +401,9 @@ static rf_status rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
   }
   if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, layers, layers);
   /* Drain anything still in flight (only after an error) before the slots go. */
-  for (int i = 0; i < sw.C && sw.slot_state; i++)
-    if (sw.slot_state[i] == SLOT_INFLIGHT) (void)await_slot(&sw, i);
+  for (int i = 0; i < sw.C && sw.pin; i++)
+    if (sw.held->state[i] == RF__SLOT_INFLIGHT) (void)await_slot(&sw, i);
+  if (s != RF_OK && sw.held) rf__held_flush(sw.held);
   rf__tally_phase_end(&w->tally, w->st);
   sweep_free(&sw);
   return s;

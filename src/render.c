@@ -40,7 +40,7 @@ void rf_render_settings_default(rf_render_settings *s) {
   s->opacity_threshold = 0.99f;
   s->traversal = RF_TRAVERSAL_RAYFRONT;
   s->cache_cells = 64;
-  s->stripe = 8;
+  s->stripe = 0; /* auto */
   s->workers = 1;
   s->ray_budget_bytes = 512ull << 20;
   s->seed = 1;
@@ -62,16 +62,27 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
     return rf__errf(eb, el, RF_ERANGE, "opacity threshold must be in (0, 1]");
   if (!rf_traversal_name(s->traversal)) return rf__errf(eb, el, RF_EINVAL, "unknown traversal");
   if (s->cache_cells < 1) return rf__errf(eb, el, RF_ERANGE, "cache must hold at least 1 cell");
-  if (s->stripe < 1) return rf__errf(eb, el, RF_ERANGE, "stripe must be at least 1 row");
+  if (s->stripe < 0) return rf__errf(eb, el, RF_ERANGE, "stripe must be at least 1 row (0: auto)");
   if (s->workers < 1) return rf__errf(eb, el, RF_ERANGE, "workers must be at least 1");
   if (s->frames_per_phase < 0) return rf__errf(eb, el, RF_ERANGE, "frames per phase < 0");
   return RF_OK;
 }
 
+/* Auto stripes: at least four per worker where the image is tall enough
+ * (at 32 workers and 256 rows the busiest worker took 2.4x the mean samples
+ * with 8-row stripes, 1.04x with 2), and no more than 8 rows, today's
+ * measured best on two workers in memory. */
+int rf_render_stripe_height(const rf_render_settings *s) {
+  if (s->stripe > 0) return s->stripe;
+  int h = s->workers > 0 ? s->height / (4 * s->workers) : 8;
+  return h < 1 ? 1 : h > 8 ? 8 : h;
+}
+
 int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows) {
   int n = 0;
+  const int stripe = rf_render_stripe_height(s);
   for (int y = 0; y < s->height; y++)
-    if ((y / s->stripe) % s->workers == worker) {
+    if ((y / stripe) % s->workers == worker) {
       if (rows) rows[n] = y;
       n++;
     }
@@ -184,7 +195,13 @@ static rf_status (*const traversal_run[RF_TRAVERSAL_COUNT])(rf__worker *w,
 
 rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                            rf_image *img, rf_worker_stats *stats) {
+  return rf_worker_render_cached(s, prov, worker, NULL, img, stats);
+}
+
+rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov, int worker,
+                                  rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats) {
   rf__worker w;
+  rf__held own;
   int *phase_of = NULL;
   if (!s || !prov || !img || !stats || worker < 0 || worker >= s->workers) return RF_EINVAL;
   memset(stats, 0, sizeof *stats);
@@ -199,6 +216,8 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   w.worker = worker;
   w.img = img;
   w.st = stats;
+  memset(&own, 0, sizeof own);
+  w.held = cache ? rf__cell_cache_held(cache) : &own;
   st = ctx_init(&w, s);
   if (st == RF_OK) st = cells_init(&w);
   if (st == RF_OK) st = rf__tally_init(&w.tally, w.x.g.cells_total);
@@ -225,6 +244,8 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   }
   stats->stall_s = w.stall_s;
   stats->render_s = rf__now() - t0;
+  if (st != RF_OK) rf__held_flush(w.held); /* a failed render keeps nothing */
+  rf__held_free(&own);
   rf__tally_free(&w.tally);
   free(w.home);
   free(w.x.empty);
@@ -239,6 +260,7 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
 typedef struct job {
   const rf_render_settings *s;
   rf_provider *prov;
+  rf_cell_cache *cache;
   int worker;
   rf_image *img;
   rf_worker_stats *st;
@@ -247,19 +269,25 @@ typedef struct job {
 
 static void *job_main(void *arg) {
   job *j = arg;
-  j->status = rf_worker_render(j->s, j->prov, j->worker, j->img, j->st);
+  j->status = rf_worker_render_cached(j->s, j->prov, j->worker, j->cache, j->img, j->st);
   return NULL;
 }
 
 rf_status rf_render_threads(const rf_render_settings *s, rf_provider **provs, rf_image *img,
                             rf_worker_stats *per_worker) {
+  return rf_render_threads_cached(s, provs, NULL, img, per_worker);
+}
+
+rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **provs,
+                                   rf_cell_cache **caches, rf_image *img,
+                                   rf_worker_stats *per_worker) {
   if (!s || !provs || !img || !per_worker || s->workers < 1) return RF_EINVAL;
   int n = s->workers, started = 0;
   job *jobs = rf__calloc((size_t)n, sizeof *jobs);
   pthread_t *th = rf__calloc((size_t)n, sizeof *th);
   rf_status st = jobs && th ? RF_OK : RF_ENOMEM;
   for (int i = 0; st == RF_OK && i < n; i++) {
-    jobs[i] = (job){s, provs[i], i, img, &per_worker[i], RF_OK};
+    jobs[i] = (job){s, provs[i], caches ? caches[i] : NULL, i, img, &per_worker[i], RF_OK};
     if (pthread_create(&th[i], NULL, job_main, &jobs[i]) != 0) st = RF_ETHREAD;
     else started++;
   }

@@ -89,13 +89,27 @@ void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]) {
   }
 }
 
+/* The perspective key is sum_a |c_a - e_a| over the eye's cell e. Where the
+ * eye lies outside the grid on an axis (e_a < 0, or e_a >= n_a), every cell
+ * has c_a > e_a (or < e_a), so that axis's term is c_a - e_a (or e_a - c_a):
+ * moving the eye along the axis, still outside, shifts every key by the same
+ * constant, and the FTBL (keys ascending, ties by cell id) is unchanged. So
+ * e_a is clamped to -1 or n_a, and two frames whose clamped eye cells agree
+ * have one order and share a sweep. The order is still front to back for
+ * the real eye: a ray from an eye outside on axis a reaches the grid only
+ * moving towards it (d_a > 0 for e_a < 0), so along the ray c_a - (-1)
+ * grows exactly as c_a - e_a does; on an axis where the eye is inside, each
+ * step of a ray moves c_a away from e_a. Every step of a ray's cell walk
+ * changes one c_a by one, so its key rises by exactly 1 per cell: strictly
+ * increasing along every ray of every frame of the phase (test_engine). */
 void rf__view_keyfn(const rf__view *v, const rf_grid *g, rf__keyfn *kf) {
   memset(kf, 0, sizeof *kf);
   kf->perspective = v->perspective;
   for (int a = 0; a < 3; a++) {
     if (v->perspective) {
       double cw = (double)g->cell * g->spacing[a];
-      kf->eye_cell[a] = (int64_t)floor(v->eye[a] / cw);
+      double e = floor(v->eye[a] / cw);
+      kf->eye_cell[a] = e < 0 ? -1 : e >= g->ncells[a] ? g->ncells[a] : (int64_t)e;
     } else {
       kf->sign[a] = v->dir[a] < 0 ? -1 : 1;
     }

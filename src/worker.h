@@ -22,6 +22,36 @@ void rf__tally_sampled(rf__tally *t, int64_t cell);
 /* Close a phase: add cells_needed, wasted and refetches to st, reset. */
 void rf__tally_phase_end(rf__tally *t, rf_worker_stats *st);
 
+/* ---- the cells a worker holds (held.c) ---- */
+enum { RF__SLOT_FREE = 0, RF__SLOT_INFLIGHT = 1, RF__SLOT_READY = 2 };
+
+typedef struct rf__held {
+  int C;                /* slots */
+  const rf_provider *prov; /* what the cells came from: another means a flush */
+  int64_t cells_total;
+  size_t cell_values;
+  float **buf;          /* per slot: cell_values floats, allocated on first use */
+  int *state;           /* per slot: RF__SLOT_* */
+  int64_t *cell;        /* per slot: the cell held or loading, -1 */
+  uint64_t *used;       /* per slot: when last served (a clock) */
+  int32_t *slot_of;     /* per cell: its slot, -1 */
+  uint64_t clock;
+} rf__held;
+
+/* Make h hold C slots for cells of g from prov: kept as they are if they
+ * match, else emptied and reallocated. Loads cut short are dropped. */
+rf_status rf__held_bind(rf__held *h, const rf_provider *prov, const rf_grid *g, int C);
+void rf__held_flush(rf__held *h);
+void rf__held_free(rf__held *h);
+int rf__held_count(const rf__held *h);
+/* The slot to load into next: a free one; else the unpinned cell the sweep
+ * is done with (FTBL position pos[cell] < next, or absent: pos -1), least
+ * recently served; else the unpinned cell it will use last. -1 if every slot
+ * is pinned. */
+int rf__held_victim(const rf__held *h, const uint8_t *pinned, const int32_t *pos,
+                    int64_t next);
+rf__held *rf__cell_cache_held(rf_cell_cache *c);
+
 /* ---- traversals ---- */
 typedef struct rf__worker {
   rf__ctx x;
@@ -39,6 +69,7 @@ typedef struct rf__worker {
   uint64_t slots_in_use, peak_slots;
   uint64_t layer_calls, layer_calls_total; /* wave hooks made / due */
   int layer_aborted;                       /* a hook asked to stop */
+  rf__held *held;       /* the ray-front's cells, kept across sweeps */
 } rf__worker;
 
 /* The traversals' entry points: render every frame at worker w, phase_of[f]

@@ -76,7 +76,7 @@ static void test_defaults(void **state) {
   assert_int_equal(s->cache_cells, 64);
   assert_int_equal(o.workers, cores < 1 ? 1 : cores);
   assert_int_equal(s->workers, o.workers);
-  assert_int_equal(s->stripe, 8);
+  assert_int_equal(s->stripe, 0); /* auto */
   assert_int_equal(s->seed, 1);
   assert_int_equal(s->traversal, RF_TRAVERSAL_RAYFRONT);
   assert_int_equal(s->camera.projection, RF_PROJECTION_PARALLEL);
@@ -265,7 +265,8 @@ static const struct {
     {"--cache=0", "--cache: '0' is not an integer in [1, 16777216]"},
     {"--workers=0", "--workers: '0' is not an integer in [1, 4096]"},
     {"--workers=-2", "--workers: '-2' is not an integer in [1, 4096]"},
-    {"--stripe=0", "--stripe: '0' is not an integer in [1, 65536]"},
+    {"--stripe=0", "--stripe: '0' is not 'auto' or an integer in [1, 65536]"},
+    {"--stripe=autox", "--stripe: 'autox' is not 'auto' or an integer in [1, 65536]"},
     {"--frames=0", "--frames: '0' is not an integer in [1, 100000]"},
     {"--io-threads=0", "--io-threads: '0' is not an integer in [1, 256]"},
     {"--seed=-1", "--seed: '-1' is not an integer in [0, 2^64)"},

@@ -251,6 +251,20 @@ static int fn_seed(rf_render_opts *o, const opt *op, const char *val, char *err)
   return 0;
 }
 
+/* --stripe=ROWS|auto: auto (0) lets the engine choose from the image height
+ * and the worker count (rf_render_stripe_height). */
+static int fn_stripe(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  long long k;
+  if (strcmp(val, "auto") == 0) {
+    o->settings.stripe = 0;
+    return 0;
+  }
+  if (parse_i64(val, val + strlen(val), &k) != 0 || !in_range(op, (double)k))
+    return bad(err, op, val, "is not 'auto' or an integer in [1, 65536]");
+  o->settings.stripe = (int)k;
+  return 0;
+}
+
 static int fn_fpp(rf_render_opts *o, const opt *op, const char *val, char *err) {
   long long k;
   if (strcmp(val, "auto") == 0) {
@@ -319,7 +333,8 @@ static const opt options[] = {
     INT_OPT("cell", cell, 2, 1024, "N", "cell edge in voxels (16)"),
     INT_OPT("cache", cache, 1, 16777216, "CELLS", "non-home cells a worker may hold (64)"),
     INT_OPT("workers", workers, 1, 4096, "N", "worker threads (number of cores)"),
-    INT_OPT("stripe", settings.stripe, 1, 65536, "ROWS", "rows per screen stripe (8)"),
+    FN_OPT("stripe", fn_stripe, 1, 65536, 0, "ROWS|auto",
+           "rows per screen stripe (auto: height / (4 workers), 1..8)"),
     FN_OPT("seed", fn_seed, 0, 0, 0, "S", "home assignment seed (1)"),
     CHOICE_OPT("traversal", settings.traversal, traversals, "rayfront|scanline|spiral|hilbert",
                "cell / pixel order (rayfront)"),
@@ -479,7 +494,7 @@ void rf_args_defaults(rf_render_opts *o, const rf_render_settings *engine) {
   o->frames_per_phase_auto = 1;
   o->io_threads = 2;
   rf_render_settings *s = &o->settings;
-  s->stripe = 8;
+  s->stripe = 0; /* auto */
   s->seed = 1;
   s->traversal = RF_TRAVERSAL_RAYFRONT;
   s->camera.projection = RF_PROJECTION_PARALLEL;

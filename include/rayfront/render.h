@@ -67,7 +67,7 @@ typedef struct rf_render_settings {
   float opacity_threshold;  /* early ray termination at this opacity (0.99) */
   rf_traversal traversal;
   int cache_cells;          /* C >= 1: non-home cells a worker may hold */
-  int stripe;               /* rows per screen stripe, >= 1 */
+  int stripe;               /* rows per screen stripe; 0 = auto (the default) */
   int workers;              /* total workers (threads or ranks) */
   int frames_per_phase;     /* 0 = auto: as many as the ray budget allows */
   uint64_t ray_budget_bytes;/* auto phases: ray memory per worker (512 MiB) */
@@ -102,13 +102,41 @@ RF_API rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov
 RF_API rf_status rf_render_threads(const rf_render_settings *s, rf_provider **provs,
                                    rf_image *img, rf_worker_stats *per_worker);
 
+/* A worker's cells kept between sweeps and between renders: the ray-front
+ * keeps up to cache_cells non-home cells when a sweep ends, and the next
+ * sweep (of this render or a later one through the same cache and provider)
+ * uses any it needs without a fetch; they count as cache hits, not fetches.
+ * A cache is bound to the provider it was filled from: used with another
+ * (or another cache size), it starts empty. One cache per worker; not
+ * shared between threads. */
+typedef struct rf_cell_cache rf_cell_cache;
+RF_API rf_status rf_cell_cache_open(rf_cell_cache **out);
+/* Frees the cells; sets *c to NULL; accepts NULL. */
+RF_API void rf_cell_cache_close(rf_cell_cache **c);
+/* Cells held (slots loaded or loading). */
+RF_API int rf_cell_cache_cells(const rf_cell_cache *c);
+
+/* rf_worker_render and rf_render_threads with caller-owned caches (one per
+ * worker, borrowed; NULL entries or a NULL array: a cache for this render
+ * only, as the plain calls use). */
+RF_API rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov,
+                                         int worker, rf_cell_cache *cache, rf_image *img,
+                                         rf_worker_stats *stats);
+RF_API rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **provs,
+                                          rf_cell_cache **caches, rf_image *img,
+                                          rf_worker_stats *per_worker);
+
 /* The unbricked reference: one ray at a time straight over the whole volume
  * (clamped voxel reads, no cells), for the no-seams invariant. Fills every
  * pixel of img. */
 RF_API rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
                                      rf_image *img);
 
-/* The image rows worker renders: its stripes of s->stripe rows, dealt to
+/* The stripe height a render uses: s->stripe, or for 0 (auto) height / (4
+ * workers) clamped to 1..8, so that every worker gets several stripes. */
+RF_API int rf_render_stripe_height(const rf_render_settings *s);
+
+/* The image rows worker renders: its stripes of rf_render_stripe_height rows, dealt to
  * the workers in turn. Writes them in ascending order to rows (if not NULL;
  * room for s->height) and returns their count. */
 RF_API int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
