@@ -234,70 +234,6 @@ static inline int rf__walk_seek(const rf__ctx *x, const rf__ray *r, int32_t c[3]
   }
 }
 
-/* ---- the sampling kernel (sample.c) ---- */
-/* Take samples k in [r->k, r->kend) from a stored cell; stop early when the
- * opacity reaches the threshold. Returns the samples taken; sets *done when
- * the ray terminated. */
-uint32_t rf__sample_cell(const rf__ctx *x, const float *cell, rf__ray *r, int *done);
-
-/* Sample k's fixed-point position on axis a: u0 + (k - k0) du, exactly. */
-static inline uint64_t rf__fix_at(const rf__ray *r, int a, int32_t k) {
-  return r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->du[a];
-}
-
-/* The integer corner (biased by RF__FIX_BIAS) and the fraction of a
- * fixed-point coordinate; the fraction keeps 24 bits, so it converts to
- * float exactly and lies in [0, 1). */
-static inline int64_t rf__fix_corner(uint64_t u) { return (int64_t)(u >> RF__FIX_BITS); }
-static inline float rf__fix_frac(uint64_t u) {
-  return (float)(int32_t)((uint32_t)u >> 8) * 0x1p-24f;
-}
-
-/* Advance RF__LANES rays that wait in the same cell together, in lockstep,
- * for as many samples as the shortest has left in the cell, stopping after
- * the sample where any of them terminates (done[l] set). Each ray gets the
- * same bits as from rf__sample_cell; returns the samples taken. */
-#define RF__LANES 4
-uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done);
-
-/* Sample every ray of rays[0, n), all waiting in the same cell, from its k to
- * the end of its span there or to its termination (done[i] set): the work of
- * serving one active cell. Rays are independent, so the order they are
- * processed in changes no bit; each gets the bits of rf__sample_cell.
- * Returns the samples taken. */
-uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                         int *done);
-
-/* Sample position p = o + (k dt) d in voxel coordinates: integer corner and
- * fraction, computed identically by every path (the cell kernel steps the
- * same fixed-point values, which is exact). */
-static inline void rf__sample_coords(const rf__ctx *x, const rf__ray *r, int32_t k, int64_t i[3],
-                                     float f[3]) {
-  (void)x;
-  for (int a = 0; a < 3; a++) {
-    uint64_t u = rf__fix_at(r, a, k);
-    i[a] = rf__fix_corner(u) - RF__FIX_BIAS;
-    f[a] = rf__fix_frac(u);
-  }
-}
-
-/* Trilinear interpolation of v[8] (index bit 0: x+1, bit 1: y+1, bit 2: z+1). */
-static inline float rf__trilerp(const float v[8], const float f[3]) {
-  float x00 = v[0] + f[0] * (v[1] - v[0]);
-  float x10 = v[2] + f[0] * (v[3] - v[2]);
-  float x01 = v[4] + f[0] * (v[5] - v[4]);
-  float x11 = v[6] + f[0] * (v[7] - v[6]);
-  float y0 = x00 + f[1] * (x10 - x00);
-  float y1 = x01 + f[1] * (x11 - x01);
-  return y0 + f[2] * (y1 - y0);
-}
-
-/* Transfer function, shading and compositing of one sample. v8 are the
- * corner values, g8 the corner gradients (NULL without shading). Returns 1 if
- * the ray's opacity reached the threshold. */
-int rf__shade_composite(const rf__ctx *x, const rf__ray *r, float val, const float *g8x,
-                        const float *g8y, const float *g8z, const float f[3], float rgba[4]);
-
 /* ---- FTBL (ftbl.c) ---- */
 int64_t rf__key(const rf__keyfn *kf, const int c[3]);
 /* Smallest key over the whole grid and the number of key values (layers). */
@@ -366,22 +302,6 @@ rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n);
 void rf__write_pixel(rf__worker *w, const rf__ray *r);
 void rf__progress(rf__worker *w, uint64_t add);
 
-
-/* Gather the 8 corner values at integer corner (I,J,K), and with shading the
- * central-difference gradient at each corner, through an accessor AT(i,j,k).
- * Both the cell sampler and the unbricked reference expand this one macro,
- * so they compute every sample with the same operations. */
-#define RF__GATHER(AT, I, J, K, V8, GX, GY, GZ, SHADE, HX, HY, HZ)              \
-  do {                                                                          \
-    for (int rf__c = 0; rf__c < 8; rf__c++) {                                   \
-      int rf__i = (I) + (rf__c & 1), rf__j = (J) + ((rf__c >> 1) & 1);          \
-      int rf__k = (K) + ((rf__c >> 2) & 1);                                     \
-      (V8)[rf__c] = AT(rf__i, rf__j, rf__k);                                    \
-      if (SHADE) {                                                              \
-        (GX)[rf__c] = (AT(rf__i + 1, rf__j, rf__k) - AT(rf__i - 1, rf__j, rf__k)) * (HX); \
-        (GY)[rf__c] = (AT(rf__i, rf__j + 1, rf__k) - AT(rf__i, rf__j - 1, rf__k)) * (HY); \
-        (GZ)[rf__c] = (AT(rf__i, rf__j, rf__k + 1) - AT(rf__i, rf__j, rf__k - 1)) * (HZ); \
-      }                                                                         \
-    }                                                                           \
-  } while (0)
+/* ---- the sampling kernel (kernel.h): it needs the rays and the context ---- */
+#include "kernel.h"
 #endif
