@@ -97,6 +97,7 @@ typedef struct rf__ctx {
   uint8_t *empty;      /* per cell: 1 if skipped (NULL: none) */
   float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
   float light_ka, light_kd, light_ks, light_shine;
+  const struct rf__kernel *kern; /* the batch kernel's variant (kernel.h) */
 } rf__ctx;
 
 /* Fill everything but the grid (x->g, set first) from the settings: cell

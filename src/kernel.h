@@ -1,7 +1,22 @@
 /* The sampling kernel's interface: the fixed-point sample position, the
  * one-ray kernel every traversal shares, the corner gather and trilinear
  * interpolation the reference caster expands too, and the batch kernel that
- * serves a cell's rays (sample.c).
+ * serves a cell's rays, in several variants (src/kernel/) that all give the
+ * same bits.
+ *
+ * Variants. rf__ctx_init picks one per render context (x->kern) with
+ * rf__kernel_select; rf__sample_rays calls through it. The environment
+ * variable RF_KERNEL forces one, for tests and benchmarks:
+ *   RF_KERNEL=scalar  portable C, no vector instructions (four rays in
+ *                     lockstep); the only variant off x86;
+ *   RF_KERNEL=sse2    four SSE2 lanes (x86 baseline);
+ *   RF_KERNEL=avx2    the same lanes compiled for AVX2 (VEX encoding, no
+ *                     FMA), if the CPU has it;
+ *   RF_KERNEL=auto    (or unset, or empty) the best the CPU supports.
+ * A name that is unknown or names a variant this build or CPU lacks falls
+ * back to auto; rf__kernel_select then reports it (*honoured = 0), and the
+ * chosen variant's name is x->kern->name. Further variants (an avx512 one)
+ * are one more rf__kernel descriptor in the table (kernel/select.c).
  *
  * Included by engine.h after the rays and the context are defined.
  */
@@ -31,7 +46,8 @@ static inline float rf__fix_frac(uint64_t u) {
 /* Advance RF__LANES rays that wait in the same cell together, in lockstep,
  * for as many samples as the shortest has left in the cell, stopping after
  * the sample where any of them terminates (done[l] set). Each ray gets the
- * same bits as from rf__sample_cell; returns the samples taken. */
+ * same bits as from rf__sample_cell; returns the samples taken. Portable C:
+ * the scalar variant's step, and the shaded fallback of the others. */
 #define RF__LANES 4
 uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done);
 
@@ -39,9 +55,32 @@ uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r
  * the end of its span there or to its termination (done[i] set): the work of
  * serving one active cell. Rays are independent, so the order they are
  * processed in changes no bit; each gets the bits of rf__sample_cell.
- * Returns the samples taken. */
-uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                         int *done);
+ * Returns the samples taken. n > 0. */
+typedef uint64_t rf__sample_rays_fn(const rf__ctx *x, const float *cell, rf__ray *const *rays,
+                                    int64_t n, int *done);
+
+/* One variant of the batch kernel. */
+typedef struct rf__kernel {
+  const char *name;             /* its RF_KERNEL value */
+  int (*supported)(void);       /* 1 if the CPU can run it, else 0 */
+  rf__sample_rays_fn *sample_rays;
+} rf__kernel;
+
+/* The variants built in, from the most portable to the fastest. */
+int rf__kernel_count(void);
+const rf__kernel *rf__kernel_at(int i);
+/* The variant called name if it is built in and supported; else (and for
+ * NULL, "" and "auto") the last supported one, with *honoured (may be NULL)
+ * 0 if a name other than those was asked for, 1 otherwise. */
+const rf__kernel *rf__kernel_pick(const char *name, int *honoured);
+/* rf__kernel_pick of the environment's RF_KERNEL. */
+const rf__kernel *rf__kernel_select(int *honoured);
+
+/* rf__sample_rays through the context's variant. */
+static inline uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
+                                       int64_t n, int *done) {
+  return n > 0 ? x->kern->sample_rays(x, cell, rays, n, done) : 0;
+}
 
 /* Sample position p = o + (k dt) d in voxel coordinates: integer corner and
  * fraction, computed identically by every path (the cell kernel steps the

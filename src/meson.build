@@ -6,7 +6,7 @@ rf_src += files(
   'provider.c',
   'view.c',
   'ftbl.c',
-  'sample.c',
+  'kernel/select.c', 'kernel/scalar.c', 'kernel/sse2.c', 'kernel/avx2.c',
   'rayfront.c',
   'traverse.c',
   'render.c',

@@ -199,6 +199,7 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->light_kd = 0.75f;
   x->light_ks = 0.35f;
   x->light_shine = 24.0f;
+  x->kern = rf__kernel_select(NULL); /* RF_KERNEL or the best the CPU has */
   return x->tf_tab ? RF_OK : RF_EINVAL;
 }
 

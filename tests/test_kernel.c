@@ -1,11 +1,12 @@
 /* The sampling kernel's paths agree to the bit: rays advanced RF__LANES at a
  * time in lockstep (rf__sample_lanes) and a cell's whole batch of rays
- * (rf__sample_rays, as the ray-front serves a cell) end
- * with exactly the colour, sample index and termination of the one-ray
- * kernel (rf__sample_cell, as the baselines use it), shaded or not, through
- * zero-opacity stretches, early termination, and NaN / infinite voxels. And
- * the fixed-point sample position stepped sample by sample is the one
- * computed afresh for every k. */
+ * (rf__sample_rays, as the ray-front serves a cell, through every variant
+ * of the kernel table this CPU supports) end with exactly the colour,
+ * sample index and termination of the one-ray kernel (rf__sample_cell, as
+ * the baselines use it), shaded or not, through zero-opacity stretches,
+ * early termination, and NaN / infinite voxels. The fixed-point sample
+ * position stepped sample by sample is the one computed afresh for every
+ * k. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -109,6 +110,12 @@ static void same_ray(const rf__ray *a, const rf__ray *b, int done_a, int done_b)
   assert_memory_equal(a->rgba, b->rgba, sizeof a->rgba);
 }
 
+static int supported_kernels(void) {
+  int n = 0;
+  for (int v = 0; v < rf__kernel_count(); v++) n += rf__kernel_at(v)->supported();
+  return n;
+}
+
 /* Serve the visits of one cell as rayfront.c does, and each alone. */
 static void check_cell(const kfix *k, const rf__ray *visits, int nv, int64_t cell) {
   const rf__ctx *x = &k->x;
@@ -139,16 +146,26 @@ static void check_cell(const kfix *k, const rf__ray *visits, int nv, int64_t cel
   for (int l = 0; l < nl; l++) sl += rf__sample_cell(x, data, lane[l], &donel[idx[l]]);
   for (int i = 0; i < nv; i++) same_ray(&lan[i], &one[i], donel[i], done1[i]);
   assert_int_equal(s1, sl);
-  /* The whole batch at once, as serve_cell hands it over. */
+  /* The whole batch at once, as serve_cell hands it over, through each
+   * variant the CPU can run. */
   rf__ray *bat = malloc((size_t)nv * sizeof *bat), **ptr = malloc((size_t)nv * sizeof *ptr);
-  int *doneb = calloc((size_t)nv, sizeof *doneb);
-  memcpy(bat, visits, (size_t)nv * sizeof *bat);
-  for (int i = 0; i < nv; i++) ptr[i] = &bat[i];
-  assert_int_equal(rf__sample_rays(x, data, ptr, nv, doneb), s1);
-  for (int i = 0; i < nv; i++) {
-    same_ray(&bat[i], &one[i], doneb[i], done1[i]);
-    assert_true(doneb[i] || bat[i].k == bat[i].kend); /* left the cell or terminated */
+  int *doneb = malloc((size_t)nv * sizeof *doneb);
+  int ran = 0;
+  for (int v = 0; v < rf__kernel_count(); v++) {
+    rf__ctx xv = *x;
+    xv.kern = rf__kernel_at(v);
+    if (!xv.kern->supported()) continue;
+    memcpy(bat, visits, (size_t)nv * sizeof *bat);
+    memset(doneb, 0, (size_t)nv * sizeof *doneb);
+    for (int i = 0; i < nv; i++) ptr[i] = &bat[i];
+    assert_int_equal(rf__sample_rays(&xv, data, ptr, nv, doneb), s1);
+    for (int i = 0; i < nv; i++) {
+      same_ray(&bat[i], &one[i], doneb[i], done1[i]);
+      assert_true(doneb[i] || bat[i].k == bat[i].kend); /* left the cell or terminated */
+    }
+    ran++;
   }
+  assert_true(ran >= 1 && ran == supported_kernels());
   free(bat);
   free(ptr);
   free(doneb);

@@ -1,298 +1,15 @@
-/* The sampling kernel: trilinear interpolation inside a stored cell, the
- * transfer-function lookup, optional headlight Blinn-Phong shading on the
- * central-difference gradient, and front-to-back emission-absorption
- * compositing with early ray termination. The baselines sample through
- * rf__sample_cell, the ray-front a cell's whole batch through
- * rf__sample_rays (the same operations, lane by lane); the reference caster
- * shares rf__shade_composite and RF__GATHER, so the images agree to the bit. */
-#include "engine.h"
-
-static inline void tf_eval(const rf__ctx *x, float val, float out[4]) {
-  float s = (val - x->tf_lo) * x->tf_inv;
-  if (!(s > 0.0f)) s = 0.0f; /* also maps NaN to 0 */
-  if (s > 1.0f) s = 1.0f;
-  float xf = s * (float)(RF_TF_TABLE - 1);
-  int i = (int)xf;
-  if (i > RF_TF_TABLE - 2) i = RF_TF_TABLE - 2;
-  float fr = xf - (float)i;
-  const float *a = x->tf_tab + 4 * i, *b = a + 4;
-  for (int c = 0; c < 4; c++) out[c] = a[c] + fr * (b[c] - a[c]);
-}
-
-/* b^e: an integral exponent in [0, 64] by repeated squaring (a fixed
- * sequence of float products, much cheaper than powf), else powf. */
-static inline float pow_shine(float b, float e) {
-  int n = (int)e;
-  if ((float)n != e || n < 0 || n > 64) return powf(b, e);
-  float r = 1.0f, p = b;
-  for (; n; n >>= 1) {
-    if (n & 1) r *= p;
-    p *= p;
-  }
-  return r;
-}
-
-static void shade(const rf__ctx *x, const rf__ray *r, const float *gx, const float *gy,
-                  const float *gz, const float f[3], float col[4]) {
-  float n[3] = {rf__trilerp(gx, f), rf__trilerp(gy, f), rf__trilerp(gz, f)};
-  float n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
-  if (!(n2 > 1e-12f)) return; /* flat: leave the colour unshaded */
-  float inv = 1.0f / sqrtf(n2);
-  /* Headlight: light and half vector both point back along the ray. */
-  float ndl = -(n[0] * (float)r->d[0] + n[1] * (float)r->d[1] + n[2] * (float)r->d[2]) * inv;
-  if (ndl < 0) ndl = -ndl;
-  float spec = pow_shine(ndl, x->light_shine) * x->light_ks;
-  float k = x->light_ka + x->light_kd * ndl;
-  for (int c = 0; c < 3; c++) {
-    float v = col[c] * k + spec;
-    col[c] = v > 1.0f ? 1.0f : v;
-  }
-}
-
-static inline int composite(const rf__ctx *x, const rf__ray *r, float val, const float *gx,
-                            const float *gy, const float *gz, const float f[3], float rgba[4],
-                            float thr) {
-  float col[4];
-  tf_eval(x, val, col);
-  if (col[3] <= 0.0f) return 0; /* adds exactly nothing */
-  if (gx) shade(x, r, gx, gy, gz, f, col);
-  float w = (1.0f - rgba[3]) * col[3];
-  rgba[0] += w * col[0];
-  rgba[1] += w * col[1];
-  rgba[2] += w * col[2];
-  rgba[3] += w;
-  return rgba[3] >= thr;
-}
-
-int rf__shade_composite(const rf__ctx *x, const rf__ray *r, float val, const float *gx,
-                        const float *gy, const float *gz, const float f[3], float rgba[4]) {
-  return composite(x, r, val, gx, gy, gz, f, rgba, x->s->opacity_threshold);
-}
-
-/* The local corner index of fixed-point coordinate u in a cell whose first
- * stored voxel (ghosts included) is at biased index base; only rounding can
- * clamp, and the ghosts leave half a voxel of slack either side. */
-static inline int local_index(uint64_t u, int64_t base, int low, int lim) {
-  int64_t li = rf__fix_corner(u) - base;
-  return (int)(li < low ? low : li > lim ? lim : li);
-}
-
-static inline uint32_t sample_span(const rf__ctx *x, const float *cell, rf__ray *r, int *done,
-                                   const int shading) {
-  const int D = x->g.cell_dim, E = x->g.cell, G = x->g.ghost;
-  const ptrdiff_t DD = (ptrdiff_t)D * D;
-  int64_t base[3];
-  uint64_t u[3];
-  for (int a = 0; a < 3; a++) {
-    base[a] = (int64_t)r->c[a] * E - G + RF__FIX_BIAS;
-    u[a] = rf__fix_at(r, a, r->k);
-  }
-  const uint64_t du0 = (uint64_t)r->du[0], du1 = (uint64_t)r->du[1], du2 = (uint64_t)r->du[2];
-  const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
-              hz = (float)(0.5 * x->inv_sp[2]);
-  const int lim = D - 2 - (shading ? 1 : 0), low = shading ? 1 : 0;
-  const float thr = x->s->opacity_threshold;
-  /* The colour lives in locals, so stores to it cannot alias the cell. */
-  float rgba[4] = {r->rgba[0], r->rgba[1], r->rgba[2], r->rgba[3]};
-  const int32_t k0 = r->k, kend = r->kend;
-  int32_t k = k0;
-  *done = 0;
-  /* Voxel (i,j,k) relative to the sample's corner, at pointer p. */
-#define RF__CELL_AT(i, j, k) p[(i) + (ptrdiff_t)D * (j) + DD * (k)]
-  while (k < kend) {
-    float f[3] = {rf__fix_frac(u[0]), rf__fix_frac(u[1]), rf__fix_frac(u[2])};
-    const float *p = cell + local_index(u[0], base[0], low, lim) +
-                     (ptrdiff_t)D * local_index(u[1], base[1], low, lim) +
-                     DD * local_index(u[2], base[2], low, lim);
-    float v8[8], gx[8], gy[8], gz[8];
-    RF__GATHER(RF__CELL_AT, 0, 0, 0, v8, gx, gy, gz, shading, hx, hy, hz);
-    u[0] += du0;
-    u[1] += du1;
-    u[2] += du2;
-    k++;
-    if (composite(x, r, rf__trilerp(v8, f), shading ? gx : NULL, gy, gz, f, rgba, thr)) {
-      *done = 1;
-      break;
-    }
-  }
-#undef RF__CELL_AT
-  for (int c = 0; c < 4; c++) r->rgba[c] = rgba[c];
-  r->k = k;
-  return (uint32_t)(k - k0);
-}
-
-/* ---- lanes: RF__LANES rays of one cell in lockstep ----
- * The same per-sample operations as sample_span, lane by lane, so every ray
- * gets the same bits as from the one-ray kernel; interleaving independent
- * rays only hides latency. Compositing is branch-free: a zero-opacity sample
- * adds (1 - a) * 0 * colour = +0 to every channel, which changes nothing
- * (colours are finite and the accumulated colour is never -0). */
-static inline uint32_t lanes_span(const rf__ctx *x, const float *cell, rf__ray *const *r,
-                                  int *done, const int shading) {
-  enum { L = RF__LANES };
-  const int D = x->g.cell_dim, E = x->g.cell, G = x->g.ghost;
-  const ptrdiff_t DD = (ptrdiff_t)D * D;
-  const int lim = D - 2 - (shading ? 1 : 0), low = shading ? 1 : 0;
-  const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
-              hz = (float)(0.5 * x->inv_sp[2]);
-  const float thr = x->s->opacity_threshold;
-  int64_t base[3];
-  uint64_t u[3][L], du[3][L];
-  float rgba[L][4];
-  int32_t m = INT32_MAX;
-  for (int a = 0; a < 3; a++) base[a] = (int64_t)r[0]->c[a] * E - G + RF__FIX_BIAS;
-  for (int l = 0; l < L; l++) {
-    for (int a = 0; a < 3; a++) {
-      u[a][l] = rf__fix_at(r[l], a, r[l]->k);
-      du[a][l] = (uint64_t)r[l]->du[a];
-    }
-    for (int c = 0; c < 4; c++) rgba[l][c] = r[l]->rgba[c];
-    if (r[l]->kend - r[l]->k < m) m = r[l]->kend - r[l]->k;
-  }
-  int32_t n = 0;
-  int term = 0;
-#define RF__CELL_AT(i, j, k) p[(i) + (ptrdiff_t)D * (j) + DD * (k)]
-  while (n < m && !term) {
-    float val[L], f[L][3], col[L][4];
-    float gx[L][8], gy[L][8], gz[L][8];
-    for (int l = 0; l < L; l++) {
-      float v8[8];
-      const float *p = cell + local_index(u[0][l], base[0], low, lim) +
-                       (ptrdiff_t)D * local_index(u[1][l], base[1], low, lim) +
-                       DD * local_index(u[2][l], base[2], low, lim);
-      for (int a = 0; a < 3; a++) {
-        f[l][a] = rf__fix_frac(u[a][l]);
-        u[a][l] += du[a][l];
-      }
-      RF__GATHER(RF__CELL_AT, 0, 0, 0, v8, gx[l], gy[l], gz[l], shading, hx, hy, hz);
-      val[l] = rf__trilerp(v8, f[l]);
-    }
-    for (int l = 0; l < L; l++) tf_eval(x, val[l], col[l]);
-    if (shading)
-      for (int l = 0; l < L; l++)
-        if (col[l][3] > 0.0f) shade(x, r[l], gx[l], gy[l], gz[l], f[l], col[l]);
-    for (int l = 0; l < L; l++) {
-      float w = (1.0f - rgba[l][3]) * col[l][3];
-      rgba[l][0] += w * col[l][0];
-      rgba[l][1] += w * col[l][1];
-      rgba[l][2] += w * col[l][2];
-      rgba[l][3] += w;
-      term |= rgba[l][3] >= thr;
-    }
-    n++;
-  }
-#undef RF__CELL_AT
-  for (int l = 0; l < L; l++) {
-    for (int c = 0; c < 4; c++) r[l]->rgba[c] = rgba[l][c];
-    r[l]->k += n;
-    done[l] = rgba[l][3] >= thr;
-  }
-  return (uint32_t)(n * L);
-}
-
-#if defined(__GNUC__) && RF__LANES == 4
-/* The unshaded lanes in GCC/Clang vector types: lane l of every vector is
- * ray l. Vector float operations round lane by lane exactly as the scalar
- * ones (no contraction), so the bits are those of lanes_span; transfer
- * function and compositing then run per lane on (r, g, b, a) vectors. */
-typedef float v4f __attribute__((vector_size(16)));
-typedef int32_t v4i __attribute__((vector_size(16)));
-
-static inline v4f v4_lerp(v4f a, v4f b, v4f t) { return a + t * (b - a); }
-/* m ? a : b for a lane mask m (all ones or zero), bitwise. */
-static inline v4f v4_sel(v4i m, v4f a, v4f b) { return (v4f)(((v4i)a & m) | ((v4i)b & ~m)); }
-static inline v4i v4i_sel(v4i m, v4i a, v4i b) { return (a & m) | (b & ~m); }
-
-static uint32_t lanes_flat(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
-  enum { L = 4 };
-  const int D = x->g.cell_dim, E = x->g.cell, G = x->g.ghost;
-  const ptrdiff_t DD = (ptrdiff_t)D * D;
-  const ptrdiff_t off[8] = {0, 1, D, D + 1, DD, DD + 1, DD + D, DD + D + 1};
-  const int lim = D - 2;
-  const float thr = x->s->opacity_threshold;
-  const v4f lo = {x->tf_lo, x->tf_lo, x->tf_lo, x->tf_lo};
-  const v4f inv = {x->tf_inv, x->tf_inv, x->tf_inv, x->tf_inv};
-  const v4f zero = {0, 0, 0, 0}, one = {1, 1, 1, 1};
-  const float top = (float)(RF_TF_TABLE - 1);
-  const v4f vtop = {top, top, top, top};
-  const v4i imax = {RF_TF_TABLE - 2, RF_TF_TABLE - 2, RF_TF_TABLE - 2, RF_TF_TABLE - 2};
-  const float *tab = x->tf_tab;
-  int64_t base[3];
-  uint64_t u[3][L], du[3][L];
-  v4f rgba[L];
-  int32_t m = INT32_MAX;
-  for (int a = 0; a < 3; a++) base[a] = (int64_t)r[0]->c[a] * E - G + RF__FIX_BIAS;
-  for (int l = 0; l < L; l++) {
-    for (int a = 0; a < 3; a++) {
-      u[a][l] = rf__fix_at(r[l], a, r[l]->k);
-      du[a][l] = (uint64_t)r[l]->du[a];
-    }
-    memcpy(&rgba[l], r[l]->rgba, sizeof rgba[l]);
-    if (r[l]->kend - r[l]->k < m) m = r[l]->kend - r[l]->k;
-  }
-  int32_t n = 0;
-  int term = 0;
-  while (n < m && !term) {
-    const float *p[L];
-    v4f f[3], v[8];
-    for (int l = 0; l < L; l++)
-      p[l] = cell + local_index(u[0][l], base[0], 0, lim) +
-             (ptrdiff_t)D * local_index(u[1][l], base[1], 0, lim) +
-             DD * local_index(u[2][l], base[2], 0, lim);
-    for (int a = 0; a < 3; a++) {
-      f[a] = (v4f){rf__fix_frac(u[a][0]), rf__fix_frac(u[a][1]), rf__fix_frac(u[a][2]),
-                   rf__fix_frac(u[a][3])};
-      for (int l = 0; l < L; l++) u[a][l] += du[a][l];
-    }
-    for (int c = 0; c < 8; c++) v[c] = (v4f){p[0][off[c]], p[1][off[c]], p[2][off[c]], p[3][off[c]]};
-    /* rf__trilerp, lane-wise */
-    v4f x00 = v4_lerp(v[0], v[1], f[0]), x10 = v4_lerp(v[2], v[3], f[0]);
-    v4f x01 = v4_lerp(v[4], v[5], f[0]), x11 = v4_lerp(v[6], v[7], f[0]);
-    v4f y0 = v4_lerp(x00, x10, f[1]), y1 = v4_lerp(x01, x11, f[1]);
-    v4f val = v4_lerp(y0, y1, f[2]);
-    /* tf_eval, lane-wise */
-    v4f sv = (val - lo) * inv;
-    sv = v4_sel(sv > zero, sv, zero); /* also maps NaN to 0 */
-    sv = v4_sel(sv > one, one, sv);
-    v4f xf = sv * vtop;
-    v4i iv = __builtin_convertvector(xf, v4i);
-    iv = v4i_sel(iv > imax, imax, iv);
-    v4f fr = xf - __builtin_convertvector(iv, v4f);
-    for (int l = 0; l < L; l++) {
-      const float *ta = tab + 4 * iv[l];
-      v4f a, b;
-      memcpy(&a, ta, sizeof a);
-      memcpy(&b, ta + 4, sizeof b);
-      v4f frl = {fr[l], fr[l], fr[l], fr[l]};
-      v4f col = a + frl * (b - a);
-      float w = (1.0f - rgba[l][3]) * col[3];
-      col[3] = 1.0f; /* so the alpha lane adds w itself */
-      v4f wv = {w, w, w, w};
-      rgba[l] += wv * col;
-      term |= rgba[l][3] >= thr;
-    }
-    n++;
-  }
-  for (int l = 0; l < L; l++) {
-    memcpy(r[l]->rgba, &rgba[l], sizeof rgba[l]);
-    r[l]->k += n;
-    done[l] = rgba[l][3] >= thr;
-  }
-  return (uint32_t)(n * L);
-}
-#define RF__LANES_FLAT(x, cell, r, done) lanes_flat(x, cell, r, done)
-#else
-#define RF__LANES_FLAT(x, cell, r, done) lanes_span(x, cell, r, done, 0)
-#endif
-
-#if defined(__SSE2__) && defined(__GNUC__) && RF__LANES == 4
-#include <emmintrin.h>
-/* ---- the batch kernel: a cell's rays through four SSE2 lanes ----
- * Structure of arrays: register lane l is one ray throughout, with the
- * one-ray kernel's operations in its order, so the same bits. What makes it
- * fast:
+/* The four-lane batch kernel of x86, as one body that sse2.c compiles for
+ * the baseline (SSE2) and avx2.c for AVX2. The includer defines
+ * RF__LANES_TARGET, a function attribute naming the instruction set (or
+ * nothing), and gets lanes_sample_rays, an rf__sample_rays_fn.
+ *
+ * Four SSE2 lanes, structure of arrays: register lane l is one ray
+ * throughout, with the one-ray kernel's operations in its order, so the
+ * same bits under either encoding (the AVX2 build uses the VEX three-operand
+ * forms of the same instructions; no FMA, so no rounding changes). What
+ * makes it fast:
  *  - a lane that leaves the cell or terminates takes the batch's next ray,
- *    so the lanes stay full for the whole cell (rays_sse2);
+ *    so the lanes stay full for the whole cell (lanes_rays);
  *  - positions are kept relative to the cell's first stored voxel, so the
  *    high word of the fixed-point value is the local corner index; a span's
  *    first and last samples are checked against the cell once (the position
@@ -306,20 +23,32 @@ static uint32_t lanes_flat(const rf__ctx *x, const float *cell, rf__ray *const *
  *    work), then the compositing chain;
  *  - shading from the cell's gradient field, computed once per batch.
  * A ray whose span would need a clamp is sampled by rf__sample_cell. */
-static inline __m128 pair2(const float *a, const float *b) {
+#ifndef RAYFRONT_KERNEL_X86_LANES_H
+#define RAYFRONT_KERNEL_X86_LANES_H
+
+#include <emmintrin.h>
+
+#include "kernel/common.h"
+
+#ifndef RF__LANES_TARGET
+#error "define RF__LANES_TARGET before including kernel/x86_lanes.h"
+#endif
+#define RF__LANES_FN static RF__LANES_TARGET
+
+RF__LANES_FN inline __m128 pair2(const float *a, const float *b) {
   __m128 v = _mm_castsi128_ps(_mm_loadl_epi64((const __m128i *)(const void *)a));
   return _mm_loadh_pi(v, (const __m64 *)(const void *)b);
 }
-static inline __m128 even4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0)); }
-static inline __m128 odd4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1)); }
-static inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
+RF__LANES_FN inline __m128 even4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0)); }
+RF__LANES_FN inline __m128 odd4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1)); }
+RF__LANES_FN inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
   return _mm_add_ps(a, _mm_mul_ps(t, _mm_sub_ps(b, a)));
 }
 
 /* A span of last + 1 samples from local fixed-point coordinate u, stepping
  * du, keeps its corner in [low, lim] (as unsigned values: a negative one
  * wraps to huge). */
-static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
+RF__LANES_FN inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
   const uint64_t top = (uint64_t)(lim - low + 1) << RF__FIX_BITS;
   u -= (uint64_t)low << RF__FIX_BITS;
   return u < top && u + (uint64_t)last * du < top;
@@ -329,7 +58,7 @@ static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, in
  * 1 .. D-2, where a shaded sample's corners can be), as RF__GATHER computes
  * it per corner: the same subtraction and product, so the same bits. g holds
  * 3 D^3 floats (x, y, z planes). */
-static void grad_field(const rf__ctx *x, const float *cell, float *g, const int lo[3],
+RF__LANES_FN void grad_field(const rf__ctx *x, const float *cell, float *g, const int lo[3],
                        const int hi[3]) {
   const int D = x->g.cell_dim;
   const ptrdiff_t DD = (ptrdiff_t)D * D, V = DD * D;
@@ -381,7 +110,7 @@ typedef struct batch {
 
 /* Put the next ray of the batch that the fast lanes can take into lane l;
  * a ray whose span would need a clamp is sampled alone right away. */
-static void lane_fill(batch *b, lane_state *ls, int l) {
+RF__LANES_FN void lane_fill(batch *b, lane_state *ls, int l) {
   while (b->next < b->n) {
     int64_t i = b->next++;
     rf__ray *r = b->rays[i];
@@ -423,7 +152,7 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
  * terminates; returns the iterations taken, sets *term_mask to the lanes
  * that reached the threshold and *taken to the lane-samples. Idle lanes
  * compute on a valid corner and are ignored. shade: with shading. */
-static inline __attribute__((always_inline)) int32_t
+RF__LANES_FN inline __attribute__((always_inline)) int32_t
 lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int shade) {
   enum { L = 4, CH = 16 };
   const rf__ctx *x = b->x;
@@ -615,34 +344,18 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   return n;
 }
 
-static int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
+RF__LANES_FN int32_t lanes_run(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
   return lanes_run_t(b, ls, term_mask, taken, 0);
 }
-static int32_t lanes_run_shade(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
+RF__LANES_FN int32_t lanes_run_shade(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken) {
   return lanes_run_t(b, ls, term_mask, taken, 1);
 }
-#if defined(__x86_64__) && defined(__GNUC__)
-/* The same code compiled for AVX2 (VEX three-operand encoding, no FMA: the
- * arithmetic and so the bits are the same), chosen at run time. */
-__attribute__((target("avx2"))) static int32_t lanes_run_avx2(const batch *b, lane_state *ls,
-                                                              int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 0);
-}
-__attribute__((target("avx2"))) static int32_t lanes_run_shade_avx2(const batch *b, lane_state *ls,
-                                                                    int *term_mask, uint64_t *taken) {
-  return lanes_run_t(b, ls, term_mask, taken, 1);
-}
-#define RF__HAVE_AVX2_LANES 1
-#else
-#define lanes_run_avx2 lanes_run
-#define lanes_run_shade_avx2 lanes_run_shade
-#endif
 
 /* Every ray of the batch through the fast lanes: a lane that leaves the
  * cell or terminates hands its ray back and takes the next one, so the
  * lanes stay full for the whole cell. */
-static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                          int *done, const int shade) {
+RF__LANES_FN uint64_t lanes_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
+                                 int64_t n, int *done, const int shade) {
   enum { L = 4 };
   batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, shade, x->g.cell_dim - 2 - shade, 0, NULL};
   for (int a = 0; a < 3; a++)
@@ -668,12 +381,7 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
     grad_field(x, cell, x->grad, lo, hi);
     b.grad = x->grad;
   }
-  int avx2 = 0;
-#ifdef RF__HAVE_AVX2_LANES
-  avx2 = __builtin_cpu_supports("avx2");
-#endif
-  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) =
-      shade ? (avx2 ? lanes_run_shade_avx2 : lanes_run_shade) : avx2 ? lanes_run_avx2 : lanes_run;
+  int32_t (*run)(const batch *, lane_state *, int *, uint64_t *) = shade ? lanes_run_shade : lanes_run;
   lane_state ls;
   ls.active = 0;
   for (int l = 0; l < L; l++) lane_fill(&b, &ls, l);
@@ -697,64 +405,26 @@ static uint64_t rays_sse2(const rf__ctx *x, const float *cell, rf__ray *const *r
   }
   return b.samples;
 }
-#define RF__RAYS_FLAT(x, cell, rays, n, done) rays_sse2(x, cell, rays, n, done, 0)
+
 /* Shaded lanes need the gradient buffer and an integral shininess (powf
  * has no lane-wise twin with the same bits), and a cell with some work: the
  * gradient field of the batch's box costs about what a hundred scalar shaded
  * samples do (measured break-even; the threshold is D^3 / 64). */
-static int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
+RF__LANES_FN int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
   int e = (int)x->light_shine;
   if (!x->grad || (float)e != x->light_shine || e < 0 || e > 64) return 0;
   uint64_t work = 0;
   for (int64_t i = 0; i < n; i++) work += (uint64_t)(rays[i]->kend - rays[i]->k);
   return work >= x->g.cell_values / 64;
 }
-#define RF__RAYS_SHADED(x, cell, rays, n, done) \
-  (shade_fast(x, rays, n) ? rays_sse2(x, cell, rays, n, done, 1) : rays_lanes(x, cell, rays, n, done))
+
+/* rf__sample_rays: unshaded through the lanes; shaded through them when
+ * shade_fast says so, else through the portable kernel. */
+RF__LANES_FN uint64_t lanes_sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
+                                        int64_t n, int *done) {
+  if (!x->s->shading) return lanes_rays(x, cell, rays, n, done, 0);
+  if (shade_fast(x, rays, n)) return lanes_rays(x, cell, rays, n, done, 1);
+  return rf__rays_lanes(x, cell, rays, n, done);
+}
+
 #endif
-
-uint32_t rf__sample_lanes(const rf__ctx *x, const float *cell, rf__ray *const *r, int *done) {
-  return x->s->shading ? lanes_span(x, cell, r, done, 1) : RF__LANES_FLAT(x, cell, r, done);
-}
-
-/* Four rays at a time in lockstep for as long as the shortest lasts, a lane
- * refilled from the batch when it leaves the cell; the rest one by one. */
-static uint64_t rays_lanes(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                           int *done) {
-  rf__ray *lane[RF__LANES];
-  int64_t li[RF__LANES], next = 0;
-  int nl = 0, d[RF__LANES];
-  uint64_t s = 0;
-  for (;;) {
-    for (; nl < RF__LANES && next < n; nl++, next++) {
-      li[nl] = next;
-      lane[nl] = rays[next];
-    }
-    if (nl < RF__LANES) break;
-    s += rf__sample_lanes(x, cell, lane, d);
-    for (int l = RF__LANES - 1; l >= 0; l--) {
-      if (!d[l] && lane[l]->k < lane[l]->kend) continue;
-      done[li[l]] = d[l];
-      nl--;
-      li[l] = li[nl];
-      lane[l] = lane[nl];
-    }
-  }
-  for (int l = 0; l < nl; l++) s += rf__sample_cell(x, cell, lane[l], &done[li[l]]);
-  return s;
-}
-
-uint64_t rf__sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
-                         int *done) {
-  if (n <= 0) return 0;
-#ifdef RF__RAYS_FLAT
-  if (!x->s->shading) return RF__RAYS_FLAT(x, cell, rays, n, done);
-  return RF__RAYS_SHADED(x, cell, rays, n, done);
-#endif
-  return rays_lanes(x, cell, rays, n, done);
-}
-
-/* Two copies of the loop, so the unshaded one carries no gradient code. */
-uint32_t rf__sample_cell(const rf__ctx *x, const float *cell, rf__ray *r, int *done) {
-  return x->s->shading ? sample_span(x, cell, r, done, 1) : sample_span(x, cell, r, done, 0);
-}
