@@ -6,7 +6,7 @@
  * the baselines use it), shaded or not, through zero-opacity stretches,
  * early termination, and NaN / infinite voxels. The fixed-point sample
  * position stepped sample by sample is the one computed afresh for every
- * k. */
+ * k. And RF_KERNEL picks the variant, falling back visibly. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -264,6 +264,86 @@ static void test_fixed_point_exact(void **state) {
   kfix_close(&k);
 }
 
+/* The table: the portable variant first, runnable anywhere; names unique;
+ * on x86 with GCC/Clang the SSE2 and AVX2 builds are in it. */
+static void test_kernel_table(void **state) {
+  (void)state;
+  int n = rf__kernel_count();
+  assert_true(n >= 1);
+  assert_string_equal(rf__kernel_at(0)->name, "scalar");
+  assert_true(rf__kernel_at(0)->supported());
+  assert_null(rf__kernel_at(-1));
+  assert_null(rf__kernel_at(n));
+  for (int i = 0; i < n; i++)
+    for (int j = i + 1; j < n; j++)
+      assert_true(strcmp(rf__kernel_at(i)->name, rf__kernel_at(j)->name) != 0);
+#if defined(__GNUC__) && defined(__x86_64__)
+  int ok = 0;
+  assert_string_equal(rf__kernel_pick("sse2", &ok)->name, "sse2");
+  assert_int_equal(ok, 1);
+  assert_string_equal(rf__kernel_at(n - 1)->name, "avx2");
+  assert_int_equal(rf__kernel_at(n - 1)->supported(), __builtin_cpu_supports("avx2") != 0);
+#endif
+}
+
+/* RF_KERNEL: auto (unset, empty) is the last supported variant; a variant's
+ * name forces it; an unknown name or one the CPU cannot run falls back to
+ * auto and says so; rf__ctx_init takes its choice. */
+static void test_kernel_select(void **state) {
+  (void)state;
+  const char *env = getenv("RF_KERNEL");
+  char *saved = env ? strdup(env) : NULL;
+  int ok = -1, n = rf__kernel_count();
+  const rf__kernel *best = rf__kernel_pick(NULL, &ok);
+  assert_int_equal(ok, 1);
+  assert_true(best->supported());
+  int bi = -1;
+  for (int i = 0; i < n; i++)
+    if (rf__kernel_at(i) == best) bi = i;
+  assert_true(bi >= 0);
+  for (int i = bi + 1; i < n; i++) assert_false(rf__kernel_at(i)->supported());
+  ok = -1;
+  assert_ptr_equal(rf__kernel_pick("auto", &ok), best);
+  assert_int_equal(ok, 1);
+  ok = -1;
+  assert_ptr_equal(rf__kernel_pick("", &ok), best);
+  assert_int_equal(ok, 1);
+  for (int i = 0; i < n; i++) {
+    const rf__kernel *v = rf__kernel_at(i);
+    ok = -1;
+    assert_ptr_equal(rf__kernel_pick(v->name, &ok), v->supported() ? v : best);
+    assert_int_equal(ok, v->supported());
+  }
+  const char *bad[] = {"bogus", "avx512", "SSE2", "scalar "};
+  for (int i = 0; i < 4; i++) {
+    ok = -1;
+    assert_ptr_equal(rf__kernel_pick(bad[i], &ok), best);
+    assert_int_equal(ok, 0);
+  }
+  assert_ptr_equal(rf__kernel_pick("bogus", NULL), best);
+  kfix k;
+  kfix_open(&k, RF_DTYPE_UINT8, 8, 0, 0.99f, 0);
+  assert_int_equal(setenv("RF_KERNEL", "scalar", 1), 0);
+  ok = -1;
+  assert_ptr_equal(rf__kernel_select(&ok), rf__kernel_at(0));
+  assert_int_equal(ok, 1);
+  assert_int_equal(rf__ctx_init(&k.x, &k.s), RF_OK);
+  assert_ptr_equal(k.x.kern, rf__kernel_at(0));
+  assert_int_equal(setenv("RF_KERNEL", "nonsense", 1), 0);
+  ok = -1;
+  assert_ptr_equal(rf__kernel_select(&ok), best);
+  assert_int_equal(ok, 0);
+  assert_int_equal(unsetenv("RF_KERNEL"), 0);
+  ok = -1;
+  assert_ptr_equal(rf__kernel_select(&ok), best);
+  assert_int_equal(ok, 1);
+  assert_int_equal(rf__ctx_init(&k.x, &k.s), RF_OK);
+  assert_ptr_equal(k.x.kern, best);
+  kfix_close(&k);
+  if (saved) assert_int_equal(setenv("RF_KERNEL", saved, 1), 0);
+  free(saved);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_lanes_unshaded),
@@ -271,6 +351,8 @@ int main(void) {
       cmocka_unit_test(test_lanes_nan_inf),
       cmocka_unit_test(test_lanes_big_cell),
       cmocka_unit_test(test_fixed_point_exact),
+      cmocka_unit_test(test_kernel_table),
+      cmocka_unit_test(test_kernel_select),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
