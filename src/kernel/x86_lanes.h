@@ -1,7 +1,10 @@
 /* The four-lane batch kernel of x86, as one body that sse2.c compiles for
  * the baseline (SSE2) and avx2.c for AVX2. The includer defines
  * RF__LANES_TARGET, a function attribute naming the instruction set (or
- * nothing), and gets lanes_sample_rays, an rf__sample_rays_fn.
+ * nothing), and gets lanes_sample_rays, an rf__sample_rays_fn. Only the
+ * lane loop (lanes_run and its helpers, where the time goes) takes the
+ * attribute; the per-batch and per-ray work around it stays baseline code
+ * (compiled for AVX2 as well it measured no faster).
  *
  * Four SSE2 lanes, structure of arrays: register lane l is one ray
  * throughout, with the one-ray kernel's operations in its order, so the
@@ -33,6 +36,7 @@
 #ifndef RF__LANES_TARGET
 #error "define RF__LANES_TARGET before including kernel/x86_lanes.h"
 #endif
+/* the lane loop's functions */
 #define RF__LANES_FN static RF__LANES_TARGET
 
 RF__LANES_FN inline __m128 pair2(const float *a, const float *b) {
@@ -48,7 +52,7 @@ RF__LANES_FN inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
 /* A span of last + 1 samples from local fixed-point coordinate u, stepping
  * du, keeps its corner in [low, lim] (as unsigned values: a negative one
  * wraps to huge). */
-RF__LANES_FN inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
+static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, int lim) {
   const uint64_t top = (uint64_t)(lim - low + 1) << RF__FIX_BITS;
   u -= (uint64_t)low << RF__FIX_BITS;
   return u < top && u + (uint64_t)last * du < top;
@@ -58,7 +62,7 @@ RF__LANES_FN inline int span_inside(uint64_t u, uint64_t du, int32_t last, int l
  * 1 .. D-2, where a shaded sample's corners can be), as RF__GATHER computes
  * it per corner: the same subtraction and product, so the same bits. g holds
  * 3 D^3 floats (x, y, z planes). */
-RF__LANES_FN void grad_field(const rf__ctx *x, const float *cell, float *g, const int lo[3],
+static void grad_field(const rf__ctx *x, const float *cell, float *g, const int lo[3],
                        const int hi[3]) {
   const int D = x->g.cell_dim;
   const ptrdiff_t DD = (ptrdiff_t)D * D, V = DD * D;
@@ -110,7 +114,7 @@ typedef struct batch {
 
 /* Put the next ray of the batch that the fast lanes can take into lane l;
  * a ray whose span would need a clamp is sampled alone right away. */
-RF__LANES_FN void lane_fill(batch *b, lane_state *ls, int l) {
+static void lane_fill(batch *b, lane_state *ls, int l) {
   while (b->next < b->n) {
     int64_t i = b->next++;
     rf__ray *r = b->rays[i];
@@ -354,8 +358,8 @@ RF__LANES_FN int32_t lanes_run_shade(const batch *b, lane_state *ls, int *term_m
 /* Every ray of the batch through the fast lanes: a lane that leaves the
  * cell or terminates hands its ray back and takes the next one, so the
  * lanes stay full for the whole cell. */
-RF__LANES_FN uint64_t lanes_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
-                                 int64_t n, int *done, const int shade) {
+static uint64_t lanes_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays, int64_t n,
+                           int *done, const int shade) {
   enum { L = 4 };
   batch b = {x, cell, rays, n, 0, done, {0, 0, 0}, shade, x->g.cell_dim - 2 - shade, 0, NULL};
   for (int a = 0; a < 3; a++)
@@ -410,7 +414,7 @@ RF__LANES_FN uint64_t lanes_rays(const rf__ctx *x, const float *cell, rf__ray *c
  * has no lane-wise twin with the same bits), and a cell with some work: the
  * gradient field of the batch's box costs about what a hundred scalar shaded
  * samples do (measured break-even; the threshold is D^3 / 64). */
-RF__LANES_FN int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
+static int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
   int e = (int)x->light_shine;
   if (!x->grad || (float)e != x->light_shine || e < 0 || e > 64) return 0;
   uint64_t work = 0;
@@ -420,8 +424,8 @@ RF__LANES_FN int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
 
 /* rf__sample_rays: unshaded through the lanes; shaded through them when
  * shade_fast says so, else through the portable kernel. */
-RF__LANES_FN uint64_t lanes_sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
-                                        int64_t n, int *done) {
+static uint64_t lanes_sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
+                                  int64_t n, int *done) {
   if (!x->s->shading) return lanes_rays(x, cell, rays, n, done, 0);
   if (shade_fast(x, rays, n)) return lanes_rays(x, cell, rays, n, done, 1);
   return rf__rays_lanes(x, cell, rays, n, done);
