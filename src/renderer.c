@@ -1,6 +1,7 @@
 /* The lasting renderer (rayfront/renderer.h): a registry entry's source
- * opened once, one provider per worker on it, and renders through
- * rf_render_threads. A mutex serialises renders; the cancel flag is an int
+ * opened once, one provider per worker on it, a cell cache per worker that
+ * keeps the ray-front's cells between renders, and renders through
+ * rf_render_threads_cached. A mutex serialises renders; the cancel flag is an int
  * that the engine reads between cells and rays. */
 #include <pthread.h>
 #include <stdlib.h>
@@ -13,6 +14,7 @@ struct rf_renderer {
   rf_source src;
   int src_open;
   rf_provider **provs;
+  rf_cell_cache **caches; /* per worker: cells kept between renders */
   rf_worker_stats *stats;
   int workers;
   uint64_t seed;
@@ -34,6 +36,8 @@ void rf_renderer_close(rf_renderer **rp) {
   if (!rp || !*rp) return;
   rf_renderer *r = *rp;
   for (int w = 0; r->provs && w < r->workers; w++) rf_provider_close(&r->provs[w]);
+  for (int w = 0; r->caches && w < r->workers; w++) rf_cell_cache_close(&r->caches[w]);
+  free(r->caches);
   if (r->src_open) r->e->source_close(&r->src); /* after the providers: they borrow it */
   free(r->provs);
   free(r->stats);
@@ -80,8 +84,11 @@ rf_status rf_renderer_open(rf_renderer **out, const rf_renderer_settings *s, cha
   if (st == RF_OK) {
     r->provs = calloc((size_t)r->workers, sizeof *r->provs);
     r->stats = calloc((size_t)r->workers, sizeof *r->stats);
-    if (!r->provs || !r->stats) st = rf__errf(eb, el, RF_ENOMEM, "out of memory");
+    r->caches = calloc((size_t)r->workers, sizeof *r->caches);
+    if (!r->provs || !r->stats || !r->caches) st = rf__errf(eb, el, RF_ENOMEM, "out of memory");
   }
+  for (int w = 0; st == RF_OK && w < r->workers; w++)
+    if (rf_cell_cache_open(&r->caches[w]) != RF_OK) st = rf__errf(eb, el, RF_ENOMEM, "out of memory");
   for (int w = 0; st == RF_OK && w < r->workers; w++) {
     st = rf_provider_open(&r->provs[w], e->methods, r->src.configs[w]);
     if (st != RF_OK) rf__errf(eb, el, st, "%s provider %d: %s", e->name, w, rf_strerror(st));
@@ -139,10 +146,16 @@ rf_status rf_renderer_render(rf_renderer *r, const rf_render_settings *s, rf_ima
     __atomic_store_n(&r->cancel, 0, __ATOMIC_RELAXED);
     t.cancel = &r->cancel;
   }
-  st = rf_render_threads(&t, r->provs, img, r->stats);
+  st = rf_render_threads_cached(&t, r->provs, r->caches, img, r->stats);
   if (per_worker) memcpy(per_worker, r->stats, (size_t)r->workers * sizeof *r->stats);
   if (st == RF_EABORT) rf__errf(eb, el, st, "render cancelled");
   else if (st != RF_OK) failure_line(r, st, eb, el);
   pthread_mutex_unlock(&r->lock);
   return st;
+}
+
+int64_t rf_renderer_cells_held(const rf_renderer *r) {
+  int64_t n = 0;
+  for (int w = 0; r && w < r->workers; w++) n += rf_cell_cache_cells(r->caches[w]);
+  return n;
 }

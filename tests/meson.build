@@ -11,6 +11,7 @@ test_defs = []
 test_defs += [
   ['engine', ['unit'], files('test_engine.c')],
   ['renderer', ['unit'], files('test_renderer.c')],
+  ['coherence', ['image'], files('test_coherence.c'), 300],
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
   ['faces', ['image'], files('test_faces.c'), 300],

@@ -1,5 +1,7 @@
 /* A renderer that lasts: the volume opened through a back-end once, its
- * providers kept open, and any number of renders on them. Tools, the viewer
+ * providers kept open, the ray-front's cells kept between renders (up to
+ * each render's cache_cells per worker, rf_cell_cache), and any number of
+ * renders on them. Tools, the viewer
  * and bindings render through it, so what is opened once (a store's index,
  * a volume cut into cells) is not opened again per frame.
  *
@@ -65,6 +67,8 @@ RF_API rf_status rf_renderer_render(rf_renderer *r, const rf_render_settings *s,
 /* Stop the render in progress, if any (it returns RF_EABORT). The next
  * render starts afresh. Any thread. */
 RF_API void rf_renderer_cancel(rf_renderer *r);
+/* Cells the workers hold between renders, summed over workers. */
+RF_API int64_t rf_renderer_cells_held(const rf_renderer *r);
 
 #ifdef __cplusplus
 }
