@@ -114,3 +114,7 @@ rf_status rf_provider_control(rf_provider *p, int op, void *arg) {
   if (!RF__HAS_V2(p, control)) return RF_ENOTSUP;
   return p->m->control(p->state, op, arg);
 }
+
+rf_status rf__prov_restart(rf_provider *p) {
+  return RF__HAS_V2(p, restart) ? p->m->restart(p->state) : RF_OK;
+}

@@ -15,5 +15,7 @@ rf_status rf__prov_wait(rf_provider *p, int *slots, int max, int *n);
 void rf__prov_release(rf_provider *p, int slot);
 rf_status rf__prov_finish(rf_provider *p);
 rf_status rf__prov_counters(rf_provider *p, rf_provider_counters *out);
+/* Ready for another render (version 2, optional: RF_OK without it). */
+rf_status rf__prov_restart(rf_provider *p);
 
 #endif

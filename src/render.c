@@ -212,9 +212,6 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
       rf_image_frames(img) != s->frames)
     return RF_EINVAL;
   double t0 = rf__now();
-  rf_provider_counters pc0;
-  st = rf__prov_counters(prov, &pc0);
-  if (st != RF_OK) return st;
   memset(&w, 0, sizeof w);
   w.prov = prov;
   w.worker = worker;
@@ -238,12 +235,12 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
   if (st == RF_OK) st = rf__prov_finish(prov);
   rf_provider_counters pc;
   if (st == RF_OK) st = rf__prov_counters(prov, &pc);
-  if (st == RF_OK) { /* this render's share of counters a provider keeps for its life */
-    stats->decompressions = pc.decompressions - pc0.decompressions;
-    stats->bytes_read = pc.bytes_read - pc0.bytes_read;
-    stats->read_calls = pc.read_calls - pc0.read_calls;
-    stats->messages = pc.messages - pc0.messages;
-    stats->bytes_sent = pc.bytes_sent - pc0.bytes_sent;
+  if (st == RF_OK) {
+    stats->decompressions = pc.decompressions;
+    stats->bytes_read = pc.bytes_read;
+    stats->read_calls = pc.read_calls;
+    stats->messages = pc.messages;
+    stats->bytes_sent = pc.bytes_sent;
     stats->peak_cache_bytes = w.peak_slots * w.x.g.cell_values * sizeof(float) + pc.extra_bytes;
   }
   stats->stall_s = w.stall_s;

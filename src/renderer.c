@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "rf_internal.h"
+#include "provider_calls.h"
 
 struct rf_renderer {
   const rf_provider_entry *e;
@@ -18,6 +18,7 @@ struct rf_renderer {
   rf_worker_stats *stats;
   int workers;
   uint64_t seed;
+  int rendered;           /* a render ran: restart the providers before the next */
   volatile int cancel;
   pthread_mutex_t lock;
 };
@@ -146,7 +147,10 @@ rf_status rf_renderer_render(rf_renderer *r, const rf_render_settings *s, rf_ima
     __atomic_store_n(&r->cancel, 0, __ATOMIC_RELAXED);
     t.cancel = &r->cancel;
   }
-  st = rf_render_threads_cached(&t, r->provs, r->caches, img, r->stats);
+  for (int w = 0; r->rendered && st == RF_OK && w < r->workers; w++)
+    st = rf__prov_restart(r->provs[w]); /* each render's counters are its own */
+  if (st == RF_OK) st = rf_render_threads_cached(&t, r->provs, r->caches, img, r->stats);
+  r->rendered = 1;
   if (per_worker) memcpy(per_worker, r->stats, (size_t)r->workers * sizeof *r->stats);
   if (st == RF_EABORT) rf__errf(eb, el, st, "render cancelled");
   else if (st != RF_OK) failure_line(r, st, eb, el);

@@ -348,6 +348,17 @@ static rf_status disk_control(void *state, int op, void *arg) {
   }
 }
 
+/* Another render on the instance: its counters and figures start at zero. */
+static rf_status disk_restart(void *state) {
+  disk_state *s = state;
+  pthread_mutex_lock(&s->lock);
+  memset(&s->ctr, 0, sizeof s->ctr);
+  s->st.peak_slots = s->st.peak_decoding = 0;
+  s->st.io_s = s->st.decode_s = 0;
+  pthread_mutex_unlock(&s->lock);
+  return RF_OK;
+}
+
 static rf_status disk_cell_type(void *state, rf_dtype *out) {
   *out = rf__store_dtype(((disk_state *)state)->store);
   return RF_OK;
@@ -371,5 +382,6 @@ const rf_provider_methods rf_disk_methods = {
     .counters = disk_counters,
     .last_error = disk_last_error,
     .control = disk_control,
+    .restart = disk_restart,
     .cell_type = disk_cell_type,
 };
