@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <sys/stat.h>
 
 #include "rayfront/rayfront.h"
 
@@ -68,6 +69,18 @@ void rf__atomic_abort(const char *tmp, FILE *f);
 typedef rf_status (*rf__put_fn)(FILE *f, void *ctx, char *errbuf, size_t errlen);
 rf_status rf__write_atomic(const char *path, rf__put_fn put, void *ctx, char *errbuf,
                            size_t errlen);
+
+/* What a file that is not a regular file is, for "PATH: not a regular file
+ * (a FIFO)". Inputs are opened with O_NONBLOCK and checked with fstat before
+ * anything is read, so a FIFO or a device never blocks a reader. */
+static inline const char *rf__file_kind(mode_t mode) {
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISCHR(mode)) return "a character device";
+  if (S_ISBLK(mode)) return "a block device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "a special file";
+}
 
 /* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
 static inline int rf__mul_size(size_t a, size_t b, size_t *out) {

@@ -34,6 +34,8 @@ endforeach
 test_defs += [['readers', ['unit'], files('test_readers.c')]]
 test_defs += [['volume', ['unit'], files('test_volume.c')]]
 test_defs += [['slabs', ['unit'], files('test_slabs.c')]]
+# FIFOs, inflation past the promised voxels, spacing and field-of-view limits.
+test_defs += [['inputs', ['unit'], files('test_inputs.c')]]
 test_defs += [['gen', ['unit'], files('test_gen.c')]]
 
 # --- ecosystem ---

@@ -7,9 +7,11 @@
  */
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "readers/readers.h"
 #include "rf_internal.h"
@@ -29,17 +31,32 @@ static const rf__reader *const readers[] = {
 rf_status rf__open_regular(const char *path, const char *what, FILE **f, char *errbuf,
                            size_t errlen) {
   struct stat st;
-  *f = fopen(path, "rb");
-  if (!*f) {
+  /* O_NONBLOCK: opening a FIFO must not wait for a writer; the type is
+   * checked before any read, and cleared again for the regular file. */
+  int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC), fl;
+  *f = NULL;
+  if (fd < 0) {
     int e = errno;
     if (e == ENOENT || e == ENOTDIR)
       return rf__errf(errbuf, errlen, RF_ENOENT, "%s: no such file", what);
     return rf__errf(errbuf, errlen, RF_EIO, "%s: cannot open: %s", what, strerror(e));
   }
-  if (fstat(fileno(*f), &st) != 0 || !S_ISREG(st.st_mode)) {
-    fclose(*f);
-    *f = NULL;
-    return rf__errf(errbuf, errlen, RF_EIO, "%s: not a regular file", what);
+  if (fstat(fd, &st) != 0) {
+    int e = errno;
+    close(fd);
+    return rf__errf(errbuf, errlen, RF_EIO, "%s: cannot stat: %s", what, strerror(e));
+  }
+  if (!S_ISREG(st.st_mode)) {
+    close(fd);
+    return rf__errf(errbuf, errlen, RF_EIO, "%s: not a regular file (%s)", what,
+                    rf__file_kind(st.st_mode));
+  }
+  if ((fl = fcntl(fd, F_GETFL)) < 0 || fcntl(fd, F_SETFL, fl & ~O_NONBLOCK) < 0 ||
+      !(*f = fdopen(fd, "rb"))) {
+    int e = errno;
+    close(fd);
+    return rf__errf(errbuf, errlen, e == ENOMEM ? RF_ENOMEM : RF_EIO, "%s: cannot open: %s",
+                    what, strerror(e));
   }
   return RF_OK;
 }

@@ -43,7 +43,9 @@ void rf_store_open_settings_default(rf_store_open_settings *s) { memset(s, 0, si
 
 static rf_status open_file(rf_store *d, err_ctx *e) {
   struct stat st;
-  d->fd = d->io.open(d->path, O_RDONLY | O_CLOEXEC, 0);
+  /* O_NONBLOCK: a FIFO must not block the open; it is refused below. The
+   * flag means nothing to the regular file's preads. */
+  d->fd = d->io.open(d->path, O_RDONLY | O_NONBLOCK | O_CLOEXEC, 0);
   if (d->fd < 0) {
     rf_status s = errno == ENOENT ? RF_ENOENT : RF_EIO;
     return rf__errf(e->buf, e->len, s, "%s: cannot open: %s", d->path, strerror(errno));
@@ -51,7 +53,8 @@ static rf_status open_file(rf_store *d, err_ctx *e) {
   if (d->io.fstat(d->fd, &st) != 0)
     return rf__errf(e->buf, e->len, RF_EIO, "%s: cannot stat: %s", d->path, strerror(errno));
   if (!S_ISREG(st.st_mode))
-    return rf__errf(e->buf, e->len, RF_EFORMAT, "%s: not a regular file", d->path);
+    return rf__errf(e->buf, e->len, RF_EFORMAT, "%s: not a regular file (%s)", d->path,
+                    rf__file_kind(st.st_mode));
   d->file_size = (uint64_t)st.st_size;
   if (d->file_size == 0)
     return rf__errf(e->buf, e->len, RF_ETRUNC, "%s: empty file, not a brick store", d->path);

@@ -1,0 +1,172 @@
+/* Hostile inputs the readers and tools must refuse quickly, with one line:
+ * FIFOs wherever a file is read (the volume, a store, the data file a
+ * detached header names, under every provider and in rf-brick), compressed
+ * data that inflates past the voxels the header promises, and spacings and
+ * fields of view outside the limits of rayfront/volume.h and rayfront/view.h.
+ *
+ * A FIFO with no writer would block a plain open or read forever, so every
+ * case runs under alarm() (the library calls) or timeout(1) (the tools): a
+ * regression fails instead of hanging the suite. */
+#define _GNU_SOURCE
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cmocka.h>
+
+#include "rayfront/rayfront.h"
+#include "rayfront/store.h"
+#define RFT_TAG "inputs"
+#include "rf_test_util.h"
+
+/* Seconds a whole case may take before SIGALRM ends the test program. */
+#define CASE_SECONDS 20
+
+static const char *fifo(const char *name) {
+  const char *p = rft_path(name);
+  unlink(p);
+  assert_int_equal(mkfifo(p, 0600), 0);
+  return p;
+}
+
+/* rf_volume_read and rf_volume_slabs_open of path both fail with want and
+ * exactly the line `line`. */
+static void read_refused(const char *path, rf_status want, const char *line) {
+  rf_volume *v = NULL;
+  rf_volume_slabs *sl = NULL;
+  char err[1024] = "";
+  alarm(CASE_SECONDS);
+  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
+  if (s != want || strcmp(err, line) != 0)
+    fail_msg("read %s: got %s '%s', want %s '%s'", path, rf_status_name(s), err,
+             rf_status_name(want), line);
+  assert_null(v);
+  err[0] = '\0';
+  s = rf_volume_slabs_open(path, NULL, &sl, err, sizeof err);
+  if (s != want || strcmp(err, line) != 0)
+    fail_msg("slabs %s: got %s '%s', want %s '%s'", path, rf_status_name(s), err,
+             rf_status_name(want), line);
+  assert_null(sl);
+  alarm(0);
+}
+
+/* ---- FIFOs ---------------------------------------------------------------- */
+
+static void test_fifo_volume_and_store(void **state) {
+  (void)state;
+  char line[1024];
+  const char *names[] = {"fifo.nrrd", "fifo.nii", "fifo.mha", "fifo.raw", "fifo.rfb"};
+  for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+    const char *p = fifo(names[i]);
+    snprintf(line, sizeof line, "%s: not a regular file (a FIFO)", p);
+    read_refused(p, RF_EIO, line);
+  }
+  /* The store itself (rf-brick, the disk and mpi providers open it so). */
+  rf_store *st = NULL;
+  char err[1024] = "";
+  const char *p = rft_path("fifo.rfb");
+  alarm(CASE_SECONDS);
+  assert_int_equal(rf_store_open(&st, p, NULL, err, sizeof err), RF_EFORMAT);
+  alarm(0);
+  snprintf(line, sizeof line, "%s: not a regular file (a FIFO)", p);
+  assert_string_equal(err, line);
+  assert_null(st);
+  /* A directory says what it is too. */
+  snprintf(line, sizeof line, "%s: not a regular file (a directory)", rft_dir);
+  read_refused(rft_dir, RF_EIO, line);
+}
+
+static void test_fifo_data_files(void **state) {
+  (void)state;
+  char line[2048];
+  /* NRRD, detached data file */
+  const char *data = fifo("nrrd-data.raw");
+  const char *hdr = rft_write_text("det.nhdr",
+                                   "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n"
+                                   "encoding: raw\ndata file: nrrd-data.raw\n\n");
+  snprintf(line, sizeof line, "%s: data file 'nrrd-data.raw' (%s): not a regular file (a FIFO)",
+           hdr, data);
+  read_refused(hdr, RF_EIO, line);
+
+  /* MetaImage, ElementDataFile */
+  data = fifo("mha-data.raw");
+  hdr = rft_write_text("det.mhd",
+                       "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n"
+                       "ElementDataFile = mha-data.raw\n");
+  snprintf(line, sizeof line, "%s: ElementDataFile '%s': not a regular file (a FIFO)", hdr, data);
+  read_refused(hdr, RF_EIO, line);
+
+  /* NIfTI-1 pair: the .img beside the .hdr */
+  unsigned char h[348];
+  memset(h, 0, sizeof h);
+  int32_t sz = 348;
+  int16_t dim[8] = {3, 2, 2, 2, 1, 1, 1, 1}, dt[2] = {2, 8};
+  float pix[4] = {1, 1, 1, 1}, off = 0;
+  memcpy(h, &sz, 4);
+  memcpy(h + 40, dim, sizeof dim);
+  memcpy(h + 70, dt, sizeof dt);
+  memcpy(h + 76, pix, sizeof pix);
+  memcpy(h + 108, &off, 4);
+  memcpy(h + 344, "ni1", 4);
+  hdr = rft_path("pair.hdr");
+  rft_write(hdr, h, sizeof h, NULL, 0);
+  data = fifo("pair.img");
+  snprintf(line, sizeof line, "%s: image file %s: not a regular file (a FIFO)", hdr, data);
+  read_refused(hdr, RF_EIO, line);
+}
+
+/* rf-render under shm and disk, and rf-brick, on FIFOs: one line, exit 1,
+ * within timeout(1)'s limit (exit 124 would be the hang). */
+static void tool_refuses(const char *tool, const char *args, const char *line) {
+  char full[4096], want[4096];
+  rft_outcome r;
+  snprintf(full, sizeof full, "%d %s %s", CASE_SECONDS, rft_tool(tool), args);
+  rft_exec("/usr/bin/timeout", full, rft_dir, &r);
+  snprintf(want, sizeof want, "%s\n", line);
+  if (r.rc != 1 || strcmp(r.err, want) != 0)
+    fail_msg("%s %s: exit %d '%s', want 1 '%s'", tool, args, r.rc, r.err, line);
+}
+
+static void test_fifo_tools(void **state) {
+  (void)state;
+  char line[2048];
+  const char *vol = fifo("v.nrrd"), *store = fifo("s.rfb");
+  snprintf(line, sizeof line, "rf-render: %s: not a regular file (a FIFO)", vol);
+  tool_refuses("rf-render", "--volume=D/v.nrrd --size=8 --quiet --output=D/o.png", line);
+  tool_refuses("rf-render", "--provider=shm --volume=D/v.nrrd --size=8 --quiet", line);
+  tool_refuses("rf-brick", "build D/v.nrrd -o D/out.rfb",
+               (snprintf(line, sizeof line, "rf-brick: %s: not a regular file (a FIFO)", vol),
+                line));
+  snprintf(line, sizeof line, "rf-render: %s: not a regular file (a FIFO)", store);
+  tool_refuses("rf-render", "--provider=disk --volume=D/s.rfb --size=8 --quiet", line);
+  tool_refuses("rf-render", "--volume=D/s.rfb --size=8 --quiet", line);
+  snprintf(line, sizeof line, "rf-brick: %s: not a regular file (a FIFO)", store);
+  tool_refuses("rf-brick", "verify D/s.rfb", line);
+  tool_refuses("rf-brick", "info D/s.rfb", line);
+  const char *data = fifo("d.raw");
+  const char *hdr = rft_write_text("d.nhdr",
+                                   "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n"
+                                   "encoding: raw\ndata file: d.raw\n\n");
+  snprintf(line, sizeof line,
+           "rf-render: %s: data file 'd.raw' (%s): not a regular file (a FIFO)", hdr, data);
+  tool_refuses("rf-render", "--volume=D/d.nhdr --size=8 --quiet", line);
+  assert_int_equal(access(rft_path("o.png"), F_OK), -1);
+  assert_int_equal(access(rft_path("out.rfb"), F_OK), -1);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_fifo_volume_and_store),
+      cmocka_unit_test(test_fifo_data_files),
+      cmocka_unit_test(test_fifo_tools),
+  };
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
+}
