@@ -30,6 +30,12 @@
 /* Seconds a whole case may take before SIGALRM ends the test program. */
 #define CASE_SECONDS 20
 
+static double now_s(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
 static const char *fifo(const char *name) {
   const char *p = rft_path(name);
   unlink(p);
@@ -162,11 +168,146 @@ static void test_fifo_tools(void **state) {
   assert_int_equal(access(rft_path("out.rfb"), F_OK), -1);
 }
 
+/* ---- compressed data past the promised bytes ------------------------------ */
+
+/* head (nh bytes) then a gzip (wrap 16) or zlib (wrap 0) stream of pre
+ * (np bytes) followed by zeros zeros, compressed on the fly: 64 MiB of
+ * zeros take about 64 KiB on disk. */
+static void deflate_out(z_stream *zs, FILE *f, const void *in, size_t n, int flush) {
+  unsigned char out[1 << 16];
+  zs->next_in = (unsigned char *)in, zs->avail_in = (uInt)n;
+  int r;
+  do {
+    zs->next_out = out, zs->avail_out = sizeof out;
+    r = deflate(zs, flush);
+    assert_true(r == Z_OK || r == Z_STREAM_END || r == Z_BUF_ERROR);
+    size_t have = sizeof out - zs->avail_out;
+    if (have) assert_int_equal(fwrite(out, 1, have, f), have);
+  } while (zs->avail_in > 0 || (flush == Z_FINISH && r != Z_STREAM_END));
+}
+
+static void write_compressed(const char *path, const void *head, size_t nh, int wrap,
+                             const void *pre, size_t np, size_t zeros) {
+  static unsigned char in[1 << 20];
+  z_stream zs;
+  FILE *f = fopen(path, "wb");
+  assert_non_null(f);
+  if (nh) assert_int_equal(fwrite(head, 1, nh, f), nh);
+  memset(&zs, 0, sizeof zs);
+  assert_int_equal(deflateInit2(&zs, 1, Z_DEFLATED, 15 + wrap, 8, Z_DEFAULT_STRATEGY), Z_OK);
+  deflate_out(&zs, f, pre, np, Z_NO_FLUSH);
+  for (size_t left = zeros, k; left > 0; left -= k) {
+    k = left < sizeof in ? left : sizeof in;
+    deflate_out(&zs, f, in, k, Z_NO_FLUSH);
+  }
+  deflate_out(&zs, f, NULL, 0, Z_FINISH);
+  deflateEnd(&zs);
+  assert_int_equal(fclose(f), 0);
+}
+
+/* Read path whole and plane by plane: both fail with want and line, fast. */
+static void bomb_refused(const char *path, rf_status want, const char *line) {
+  rf_volume *v = NULL;
+  rf_volume_slabs *sl = NULL;
+  unsigned char planes[4096];
+  char err[1024] = "";
+  double t0 = now_s();
+  rf_status s = rf_volume_read(path, NULL, &v, err, sizeof err);
+  if (s != want || strcmp(err, line) != 0)
+    fail_msg("read %s: got %s '%s', want %s '%s'", path, rf_status_name(s), err,
+             rf_status_name(want), line);
+  assert_null(v);
+  assert_int_equal(rf_volume_slabs_open(path, NULL, &sl, err, sizeof err), RF_OK);
+  const rf_volume_info *in = rf_volume_slabs_info(sl);
+  assert_true(in->dims[0] * in->dims[1] * in->dims[2] * (int64_t)rf_dtype_size(in->dtype) <=
+              (int64_t)sizeof planes);
+  s = rf_volume_slabs_read(sl, in->dims[2], planes, err, sizeof err);
+  rf_volume_slabs_close(&sl);
+  if (s != want || strcmp(err, line) != 0)
+    fail_msg("slabs %s: got %s '%s', want %s '%s'", path, rf_status_name(s), err,
+             rf_status_name(want), line);
+  double dt = now_s() - t0;
+  if (dt > 2.0) fail_msg("%s: %.2f s to refuse (the hidden data was inflated)", path, dt);
+}
+
+#define HIDDEN (64u << 20) /* 64 MiB of zeros behind an 8-byte volume */
+
+static void test_gzip_past_the_voxels(void **state) {
+  (void)state;
+  static const char nrrd[] = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n"
+                             "encoding: gzip\n\n";
+  static const char skip[] = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n"
+                             "encoding: gzip\nbyte skip: 4\n\n";
+  static const unsigned char vox[12] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};
+  char line[1024];
+  const char *p = rft_path("bomb.nrrd");
+  write_compressed(p, nrrd, sizeof nrrd - 1, 16, vox, 8, HIDDEN);
+  snprintf(line, sizeof line, "%s: gzip data holds more than the 8 bytes the header promises", p);
+  bomb_refused(p, RF_EFORMAT, line);
+
+  /* One byte too many is refused just the same; exactly the bytes is a volume. */
+  write_compressed(p, nrrd, sizeof nrrd - 1, 16, vox, 9, 0);
+  bomb_refused(p, RF_EFORMAT, line);
+  write_compressed(p, nrrd, sizeof nrrd - 1, 16, vox, 8, 0);
+  rf_volume *v = NULL;
+  char err[512];
+  assert_int_equal(rf_volume_read(p, NULL, &v, err, sizeof err), RF_OK);
+  assert_memory_equal(rf_volume_cdata(v), vox, 8);
+  rf_volume_close(&v);
+  /* The byte skip counts among the promised bytes. */
+  write_compressed(p, skip, sizeof skip - 1, 16, vox, 12, 0);
+  assert_int_equal(rf_volume_read(p, NULL, &v, err, sizeof err), RF_OK);
+  assert_memory_equal(rf_volume_cdata(v), vox + 4, 8);
+  rf_volume_close(&v);
+  write_compressed(p, skip, sizeof skip - 1, 16, vox, 12, HIDDEN);
+  snprintf(line, sizeof line, "%s: gzip data holds more than the 12 bytes the header promises",
+           p);
+  bomb_refused(p, RF_EFORMAT, line);
+
+  /* MetaImage, zlib data inside the header file */
+  static const char mha[] = "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\n"
+                            "ElementType = MET_UCHAR\nCompressedData = True\n"
+                            "ElementDataFile = LOCAL\n";
+  p = rft_path("bomb.mha");
+  write_compressed(p, mha, sizeof mha - 1, 0, vox, 8, HIDDEN);
+  snprintf(line, sizeof line, "%s: zlib data holds more than the 8 bytes the header promises", p);
+  bomb_refused(p, RF_EFORMAT, line);
+
+  /* NIfTI-1 .nii.gz: the whole file is one member; 352 bytes of header and
+   * extension flag, then the voxels. */
+  unsigned char nii[352 + 8];
+  memset(nii, 0, sizeof nii);
+  int32_t sz = 348;
+  int16_t dim[8] = {3, 2, 2, 2, 1, 1, 1, 1}, dt[2] = {2, 8};
+  float pix[4] = {1, 1, 1, 1}, off = 352;
+  memcpy(nii, &sz, 4);
+  memcpy(nii + 40, dim, sizeof dim);
+  memcpy(nii + 70, dt, sizeof dt);
+  memcpy(nii + 76, pix, sizeof pix);
+  memcpy(nii + 108, &off, 4);
+  memcpy(nii + 344, "n+1", 4);
+  memcpy(nii + 352, vox, 8);
+  p = rft_path("bomb.nii.gz");
+  write_compressed(p, NULL, 0, 16, nii, sizeof nii, HIDDEN);
+  snprintf(line, sizeof line, "%s: gzip data holds more than the 360 bytes the header promises",
+           p);
+  bomb_refused(p, RF_EFORMAT, line);
+
+  /* rf-render says it in one line, exit 1, no image. */
+  p = rft_path("bomb.nrrd");
+  write_compressed(p, nrrd, sizeof nrrd - 1, 16, vox, 8, HIDDEN);
+  snprintf(line, sizeof line,
+           "rf-render: %s: gzip data holds more than the 8 bytes the header promises", p);
+  tool_refuses("rf-render", "--volume=D/bomb.nrrd --size=8 --quiet --output=D/o.png", line);
+  assert_int_equal(access(rft_path("o.png"), F_OK), -1);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_fifo_volume_and_store),
       cmocka_unit_test(test_fifo_data_files),
       cmocka_unit_test(test_fifo_tools),
+      cmocka_unit_test(test_gzip_past_the_voxels),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

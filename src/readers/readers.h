@@ -92,6 +92,7 @@ typedef struct rf__stream {
   FILE *f;
   const char *codec; /* "gzip", "zlib" (names in messages), NULL: plain */
   int gz, zinit, eof, ended;
+  unsigned long long produced; /* bytes inflated so far (skips included) */
   z_stream zs;
   unsigned char *in;
   const char *path;
@@ -108,7 +109,9 @@ rf_status rf__stream_read(rf__stream *s, void *buf, size_t n, size_t *got);
 /* Skip up to n bytes; *skipped < n only at the end of the data. */
 rf_status rf__stream_skip(rf__stream *s, unsigned long long n, unsigned long long *skipped);
 /* Compressed streams: read to the end of the current member, so its CRC is
- * checked (RF_ECORRUPT, or RF_ETRUNC if the stream stops first). */
+ * checked (RF_ECORRUPT, or RF_ETRUNC if the stream stops first). The member
+ * must end there: a member holding more than the bytes read so far (what the
+ * header promised) is RF_EFORMAT, found after inflating one byte more. */
 rf_status rf__stream_end(rf__stream *s);
 void rf__stream_close(rf__stream *s);
 

@@ -1,7 +1,9 @@
 /* Byte streams the readers pull voxel data from: a plain file, or a gzip or
  * zlib stream inflated on the fly (gzip members may follow one another; each
  * member's CRC is checked when the reader ends the stream). Exact reads and
- * skips, one 64 KiB input buffer whatever the volume size.
+ * skips, one 64 KiB input buffer whatever the volume size. Ending a stream
+ * requires the member to end where the header's bytes do: data that would
+ * inflate further is refused after one byte, never inflated to its end.
  *
  * A stream never reports a short read as an error: it returns what it got,
  * and the reader, which knows how much it wanted, words the message.
@@ -71,6 +73,7 @@ static rf_status gz_read(rf__stream *s, unsigned char *dst, size_t n, size_t *go
     s->zs.avail_out = (uInt)room;
     int ret = inflate(&s->zs, Z_NO_FLUSH);
     *got += room - s->zs.avail_out;
+    s->produced += room - s->zs.avail_out;
     if (ret == Z_STREAM_END) s->ended = 1;
     else if (ret == Z_BUF_ERROR && !more) break; /* input gone mid-member */
     else if (ret != Z_OK) return gz_error(s, ret); /* incl. no progress with input left */
@@ -110,13 +113,20 @@ rf_status rf__stream_skip(rf__stream *s, unsigned long long n, unsigned long lon
 }
 
 rf_status rf__stream_end(rf__stream *s) {
-  unsigned char junk[4096];
+  unsigned char extra;
   if (!s->gz) return RF_OK;
+  /* Room for one byte only: the member must end exactly where the header's
+   * bytes do. A byte more is refused at once, so a small file hiding a
+   * gigabyte of zeros costs one inflate call, not the gigabyte. */
   while (!s->ended) {
     int more = refill(s);
-    s->zs.next_out = junk;
-    s->zs.avail_out = sizeof junk;
+    s->zs.next_out = &extra;
+    s->zs.avail_out = 1;
     int ret = inflate(&s->zs, Z_NO_FLUSH);
+    if (s->zs.avail_out == 0)
+      return rf__errf(s->errbuf, s->errlen, RF_EFORMAT,
+                      "%s: %s data holds more than the %llu bytes the header promises",
+                      s->path, s->codec, s->produced);
     if (ret == Z_STREAM_END) break;
     if (ret == Z_BUF_ERROR && !more)
       return rf__errf(s->errbuf, s->errlen, RF_ETRUNC,
