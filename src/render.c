@@ -53,7 +53,9 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
   if (s->frames < 1 || s->frames > 1000000)
     return rf__errf(eb, el, RF_ERANGE, "frames %d outside 1..1000000", s->frames);
   if (rf_camera_check(&s->camera) != RF_OK)
-    return rf__errf(eb, el, RF_ERANGE, "camera out of range (zoom > 0, |elevation| < 90, fov in (0,180))");
+    return rf__errf(eb, el, RF_ERANGE,
+                    "camera out of range (zoom > 0, |elevation| < 90, fov in [%.15g, %.15g))",
+                    RF_FOV_MIN, RF_FOV_MAX);
   if (!isfinite(s->rotate)) return rf__errf(eb, el, RF_ERANGE, "rotate is not finite");
   if (!(s->step > 0) || !isfinite(s->step))
     return rf__errf(eb, el, RF_ERANGE, "step must be a positive number");
@@ -121,8 +123,13 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
     x->box[a] = (double)x->g.dims[a] * x->g.spacing[a];
     diag2 += x->box[a] * x->box[a];
   }
+  /* Sample indices count steps from a ray's origin: for a perspective view
+   * the eye, 0.5 * diag / sin(fov / 2) from the centre. */
+  double reach = s->camera.projection == RF_PROJECTION_PERSPECTIVE
+                     ? 0.5 * sqrt(diag2) / sin(0.5 * s->camera.fov * (3.14159265358979323846 / 180.0)) + sqrt(diag2)
+                     : 0.0;
   if (2.5 * sqrt(diag2) * (double)s->camera.zoom / s->step > 2.0e9 ||
-      5.0 * sqrt(diag2) / s->step > 2.0e9)
+      5.0 * sqrt(diag2) / s->step > 2.0e9 || reach / s->step > 2.0e9)
     return RF_ERANGE; /* sample indices would overflow */
   x->tf_tab = rf_tf_table(s->tf);
   rf_tf_scale(s->tf, &x->tf_lo, &x->tf_inv);

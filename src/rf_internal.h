@@ -82,6 +82,17 @@ static inline const char *rf__file_kind(mode_t mode) {
   return "a special file";
 }
 
+/* A spacing the readers accept (rayfront/volume.h), and the one message for
+ * one they refuse: "PATH: spacing V (FIELD) is not a number in [MIN, MAX]",
+ * the same words as rf-render's --spacing; field may be NULL. */
+static inline int rf__spacing_ok(double v) { return v >= RF_SPACING_MIN && v <= RF_SPACING_MAX; }
+static inline rf_status rf__spacing_error(char *errbuf, size_t errlen, const char *path,
+                                          const char *field, double v) {
+  return rf__errf(errbuf, errlen, RF_ERANGE, "%s: spacing %.15g%s%s%s is not a number in [%.15g, %.15g]",
+                  path, v, field ? " (" : "", field ? field : "", field ? ")" : "", RF_SPACING_MIN,
+                  RF_SPACING_MAX);
+}
+
 /* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */
 static inline int rf__mul_size(size_t a, size_t b, size_t *out) {
   if (a != 0 && b > SIZE_MAX / a) return -1;

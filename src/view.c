@@ -24,7 +24,7 @@ rf_status rf_camera_check(const rf_camera *c) {
   if (!isfinite(c->azimuth) || !isfinite(c->elevation) || !isfinite(c->zoom) ||
       !isfinite(c->fov))
     return RF_ERANGE;
-  if (c->zoom <= 0 || fabs(c->elevation) >= 90.0 || c->fov <= 0 || c->fov >= 180.0)
+  if (c->zoom <= 0 || fabs(c->elevation) >= 90.0 || c->fov < RF_FOV_MIN || c->fov >= RF_FOV_MAX)
     return RF_ERANGE;
   return RF_OK;
 }

@@ -84,7 +84,8 @@ rf_status rf_volume_info_check(const rf_volume_info *info) {
     if (info->dims[a] < 1) return RF_ERANGE;
   if (info_bytes(info, &bytes) != RF_OK) return RF_EOVERFLOW;
   for (int a = 0; a < 3; a++)
-    if (!isfinite(info->spacing[a]) || !(info->spacing[a] > 0)) return RF_ERANGE;
+    if (!(info->spacing[a] >= RF_SPACING_MIN && info->spacing[a] <= RF_SPACING_MAX))
+      return RF_ERANGE; /* NaN fails too */
   return RF_OK;
 }
 

@@ -302,12 +302,98 @@ static void test_gzip_past_the_voxels(void **state) {
   assert_int_equal(access(rft_path("o.png"), F_OK), -1);
 }
 
+/* ---- spacing and field-of-view limits ------------------------------------ */
+
+static void test_spacing_and_fov_limits(void **state) {
+  (void)state;
+  /* The volume API, the raw hints and rf-render's option agree on the range. */
+  rf_volume_info in = {{4, 4, 4}, {1, 1, 1}, RF_DTYPE_UINT8};
+  rf_volume *v = NULL;
+  const double bad[] = {0, -1, 1e-300, 9.9e-7, 1.0000001e6, 1e300};
+  for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+    in.spacing[1] = bad[i];
+    assert_int_equal(rf_volume_info_check(&in), RF_ERANGE);
+    assert_int_equal(rf_volume_create(&v, &in), RF_ERANGE);
+  }
+  in.spacing[0] = RF_SPACING_MIN, in.spacing[1] = RF_SPACING_MAX;
+  assert_int_equal(rf_volume_info_check(&in), RF_OK);
+
+  unsigned char raw[64] = {0};
+  const char *p = rft_path("v.raw");
+  rft_write(p, raw, sizeof raw, NULL, 0);
+  rf_read_hints h;
+  rf_read_hints_default(&h);
+  h.have_dims = h.have_dtype = h.have_spacing = 1;
+  h.dims[0] = h.dims[1] = h.dims[2] = 4;
+  h.dtype = RF_DTYPE_UINT8;
+  h.spacing[0] = 1, h.spacing[1] = 1e-300, h.spacing[2] = 1;
+  char err[512], line[1024];
+  assert_int_equal(rf_volume_read(p, &h, &v, err, sizeof err), RF_ERANGE);
+  snprintf(line, sizeof line, "%s: spacing 1e-300 is not a number in [1e-06, 1000000]", p);
+  assert_string_equal(err, line);
+
+  /* The camera: [RF_FOV_MIN, RF_FOV_MAX), the same words in the settings check. */
+  rf_camera cam;
+  rf_camera_default(&cam);
+  cam.projection = RF_PROJECTION_PERSPECTIVE;
+  const double fovs[] = {0, 1e-300, 1e-6, 9.99e-4, 180};
+  for (size_t i = 0; i < sizeof fovs / sizeof fovs[0]; i++) {
+    cam.fov = fovs[i];
+    assert_int_equal(rf_camera_check(&cam), RF_ERANGE);
+  }
+  cam.fov = RF_FOV_MIN;
+  assert_int_equal(rf_camera_check(&cam), RF_OK);
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.camera = cam;
+  s.camera.fov = 1e-6;
+  assert_int_equal(rf_render_settings_check(&s, err, sizeof err), RF_ERANGE);
+  assert_string_equal(err,
+                      "camera out of range (zoom > 0, |elevation| < 90, fov in [0.001, 180))");
+
+  /* The narrowest fov allowed still renders the volume (not black). */
+  rf_volume *vol = rft_volume(24, 20, 16, RF_DTYPE_UINT8, 1.0);
+  assert_non_null(vol);
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.1,0.9,1", &tf, NULL, 0), RF_OK);
+  assert_int_equal(rf_tf_prepare(tf, s.step), RF_OK);
+  s.tf = tf, s.width = s.height = 16, s.workers = 1, s.camera.fov = RF_FOV_MIN;
+  s.camera.zoom = 1;
+  rf_image *img = NULL;
+  rf_worker_stats tot;
+  assert_int_equal(rft_render_shm(vol, &s, 8, &img, NULL, &tot), RF_OK);
+  assert_true(tot.samples > 0);
+  assert_true(rft_coverage(img) > 1.0);
+  rf_image_close(&img);
+  /* A step so fine that the sample indices from the distant eye would
+   * overflow is refused, not rendered black. */
+  s.step = 1e-4;
+  assert_int_equal(rf_tf_prepare(tf, s.step), RF_OK);
+  assert_int_equal(rft_render_shm(vol, &s, 8, &img, NULL, &tot), RF_ERANGE);
+  rf_image_close(&img);
+  rf_tf_close(&tf);
+  rf_volume_close(&vol);
+
+  /* rf-render: exit 2, one line naming the option. */
+  rft_outcome r;
+  rft_exec(rft_tool("rf-render"), "--volume=D/v.raw --projection=perspective --fov=1e-6", rft_dir,
+           &r);
+  assert_int_equal(r.rc, 2);
+  assert_string_equal(r.err, "rf-render: --fov: '1e-6' is not a number in [0.001, 180)\n");
+  rft_exec(rft_tool("rf-render"), "--volume=D/v.raw --dims=4,4,4 --dtype=uint8 --spacing=1e-300,1,1",
+           rft_dir, &r);
+  assert_int_equal(r.rc, 2);
+  assert_string_equal(r.err,
+                      "rf-render: --spacing: '1e-300,1,1' is not a number in [1e-06, 1000000]\n");
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_fifo_volume_and_store),
       cmocka_unit_test(test_fifo_data_files),
       cmocka_unit_test(test_fifo_tools),
       cmocka_unit_test(test_gzip_past_the_voxels),
+      cmocka_unit_test(test_spacing_and_fov_limits),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -24,17 +24,23 @@ typedef enum rf_projection {
   RF_PROJECTION_PERSPECTIVE = 1
 } rf_projection;
 
+/* The perspective field of view, degrees: [RF_FOV_MIN, RF_FOV_MAX). Below a
+ * thousandth of a degree the eye sits over 50000 box diagonals away and the
+ * rays' sample indices and the eye's cell no longer fit their integers. */
+#define RF_FOV_MIN 1e-3
+#define RF_FOV_MAX 180.0
+
 typedef struct rf_camera {
   rf_projection projection;
   double azimuth;    /* degrees */
   double elevation;  /* degrees, in (-90, 90) */
   double zoom;       /* > 0 */
-  double fov;        /* degrees, perspective only, in (0, 180) */
+  double fov;        /* degrees, in [RF_FOV_MIN, RF_FOV_MAX) (used by perspective) */
 } rf_camera;
 
 RF_API void rf_camera_default(rf_camera *c);
 /* RF_ERANGE for non-finite values, zoom <= 0, |elevation| >= 90 or a fov
- * outside (0, 180). */
+ * outside [RF_FOV_MIN, RF_FOV_MAX). */
 RF_API rf_status rf_camera_check(const rf_camera *c);
 
 #ifdef __cplusplus

@@ -38,15 +38,23 @@ RF_API const char *rf_dtype_name(rf_dtype t);
  * "float"). Returns RF_EDTYPE for anything else. */
 RF_API rf_status rf_dtype_parse(const char *name, rf_dtype *out);
 
+/* The voxel spacings RayFront accepts, in world units (the units of the
+ * sample step), on every path: the readers, stores, rf_volume_create and the
+ * tools' options. Outside it a spacing is a unit mistake or a broken header,
+ * and the view's arithmetic (squared extents, eye distances) would lose the
+ * volume: 1e-300 collapses the view to a point. */
+#define RF_SPACING_MIN 1e-6
+#define RF_SPACING_MAX 1e6
+
 typedef struct rf_volume_info {
   int64_t dims[3];     /* voxels per axis, each >= 1 */
-  double spacing[3];   /* world units per voxel, each finite and > 0 */
+  double spacing[3];   /* world units per voxel, each in [RF_SPACING_MIN, RF_SPACING_MAX] */
   rf_dtype dtype;
 } rf_volume_info;
 
 /* Check an info: dims >= 1 whose product times the voxel size fits in
- * size_t and in 2^62 (RF_EOVERFLOW), finite positive spacing (RF_ERANGE),
- * known dtype (RF_EDTYPE). */
+ * size_t and in 2^62 (RF_EOVERFLOW), spacing in [RF_SPACING_MIN,
+ * RF_SPACING_MAX] (RF_ERANGE), known dtype (RF_EDTYPE). */
 RF_API rf_status rf_volume_info_check(const rf_volume_info *info);
 
 typedef struct rf_volume rf_volume;

@@ -108,8 +108,8 @@ static rf_status f_dimsize(mha_ctx *c, const char *key, const char *v) {
 static rf_status f_spacing(mha_ctx *c, const char *key, const char *v) {
   rf_status s = parse_numbers(c, key, v, c->spacing, 3, &c->nspacing);
   for (int i = 0; s == RF_OK && i < c->nspacing; i++)
-    if (!isfinite(c->spacing[i]) || !(c->spacing[i] > 0))
-      return ERR(c, RF_ERANGE, "%s: %s value %g must be finite and > 0", c->path, key, c->spacing[i]);
+    if (!rf__spacing_ok(c->spacing[i]))
+      return rf__spacing_error(c->errbuf, c->errlen, c->path, key, c->spacing[i]);
   return s;
 }
 

@@ -153,8 +153,11 @@ static rf_status header_info(nifti_ctx *c, rf_volume_info *info) {
     return s;
   for (int a = 0; a < 3; a++) {
     double p = get_f32(c, 76 + 4 * (size_t)(a + 1));
-    if (a < c->dim[0] && (!isfinite(p) || !(p > 0)))
-      return ERR(c, RF_ERANGE, "%s: pixdim[%d] is %g, want finite and > 0", c->path, a + 1, p);
+    if (a < c->dim[0] && !rf__spacing_ok(p)) {
+      char field[16];
+      snprintf(field, sizeof field, "pixdim[%d]", a + 1);
+      return rf__spacing_error(c->errbuf, c->errlen, c->path, field, p);
+    }
     info->dims[a] = c->dim[a + 1];
     info->spacing[a] = a < c->dim[0] ? p : 1.0;
   }

@@ -160,8 +160,7 @@ static rf_status f_spacings(nrrd_ctx *c, const char *val) {
     if (c->h.nspacings == MAX_AXES)
       return ERR(c, RF_EFORMAT, "%s: spacings field has too many values", c->path);
     if ((s = parse_double(c, "spacing", tok, &v)) != RF_OK) return s;
-    if (!isfinite(v) || !(v > 0))
-      return ERR(c, RF_ERANGE, "%s: spacing '%.40s' must be finite and > 0", c->path, tok);
+    if (!rf__spacing_ok(v)) return rf__spacing_error(c->errbuf, c->errlen, c->path, "spacings", v);
     c->h.spacings[c->h.nspacings++] = v;
   }
   return RF_OK;
@@ -191,9 +190,12 @@ static rf_status parse_direction(nrrd_ctx *c, const char *tok, double *len, int 
   }
   if (n != 3)
     return ERR(c, RF_EFORMAT, "%s: space direction '%.40s' is not a 3-vector", c->path, tok);
-  *len = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
   *axis = -1;
   for (int i = 0; i < 3; i++) big = fabs(v[i]) > big ? fabs(v[i]) : big;
+  /* Scaled by the largest component, so no square under- or overflows. */
+  *len = big > 0 ? big * sqrt((v[0] / big) * (v[0] / big) + (v[1] / big) * (v[1] / big) +
+                              (v[2] / big) * (v[2] / big))
+                 : 0.0;
   for (int i = 0; i < 3; i++)
     if (fabs(v[i]) > 1e-6 * big) *axis = i, nbig++;
   if (nbig != 1) *axis = -1;
@@ -235,6 +237,8 @@ static rf_status f_directions(nrrd_ctx *c, const char *val) {
                  "%s: space directions are not axis-aligned (oblique volumes are not supported)",
                  c->path);
     used |= 1u << axis;
+    if (!rf__spacing_ok(len))
+      return rf__spacing_error(c->errbuf, c->errlen, c->path, "space directions", len);
     c->h.dirlen[c->h.ndirs++] = len;
   }
   return RF_OK;
@@ -463,7 +467,9 @@ static rf_status header_info(nrrd_ctx *c, rf_volume_info *info) {
   if ((s = rf_volume_info_check(info)) == RF_EOVERFLOW)
     return ERR(c, s, "%s: sizes %lld %lld %lld overflow", c->path, (long long)h->sizes[0],
                (long long)h->sizes[1], (long long)h->sizes[2]);
-  if (s != RF_OK) return ERR(c, s, "%s: spacing must be finite and > 0", c->path);
+  if (s != RF_OK)
+    return ERR(c, s, "%s: spacing is not a number in [%.15g, %.15g]", c->path, RF_SPACING_MIN,
+               RF_SPACING_MAX);
   return RF_OK;
 }
 

@@ -21,13 +21,17 @@ static rf_status raw_info(const char *path, const rf_read_hints *h, rf_volume_in
                     "%s: not a recognised format; reading it as raw needs dims and dtype", path);
   memcpy(info->dims, h->dims, sizeof info->dims);
   info->dtype = h->dtype;
-  for (int a = 0; a < 3; a++) info->spacing[a] = h->have_spacing ? h->spacing[a] : 1.0;
+  for (int a = 0; a < 3; a++) {
+    info->spacing[a] = h->have_spacing ? h->spacing[a] : 1.0;
+    if (!rf__spacing_ok(info->spacing[a]))
+      return rf__spacing_error(errbuf, errlen, path, NULL, info->spacing[a]);
+  }
   s = rf_volume_info_check(info);
   if (s == RF_EDTYPE)
     return rf__errf(errbuf, errlen, s, "%s: unknown dtype %d", path, (int)h->dtype);
   if (s == RF_EOVERFLOW) return rf__errf(errbuf, errlen, s, "%s: dims overflow", path);
   if (s != RF_OK)
-    return rf__errf(errbuf, errlen, s, "%s: dims must be >= 1 and spacing finite and > 0", path);
+    return rf__errf(errbuf, errlen, s, "%s: dims must be >= 1", path);
   return RF_OK;
 }
 
