@@ -11,6 +11,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <cmocka.h>
+#include <zstd.h>
 
 #include "store/store_internal.h"
 #include "disk/rf_disk.h"
@@ -269,6 +270,90 @@ static void io_faults_surface(void **state) {
   free(cell);
 }
 
+/* A store whose frames are all sound but one cell's ghost voxel disagrees
+ * with the neighbour that owns the voxel: the frame is re-encoded with valid
+ * checksums (frame, index, header) and the frames after it moved, so only
+ * the ghost check can find it. rf-brick verify names the cell. */
+static void ghosts_that_disagree_fail_verify(void **state) {
+  (void)state;
+  char err[512], want[1024];
+  rf_store *d = NULL;
+  int64_t nbad = -1;
+  assert_int_equal(rf_store_open(&d, good, NULL, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_OK);
+  assert_int_equal(nbad, 0);
+  const rf_grid *g = rf_store_grid(d);
+  const size_t D = (size_t)g->cell_dim, cv = g->cell_values;
+  const int64_t k = 4; /* cell (1, 1, 0); its x-ghosts at box x = 0, 1 lie in cell 3 */
+  float *cell = malloc(cv * sizeof(float));
+  assert_int_equal(rf_store_read_cell(d, k, cell, err, sizeof err), RF_OK);
+  size_t at = 1 + D * (3 + D * 4); /* box (1, 3, 4): volume voxel (3, 5, 2) */
+  float was = cell[at];
+  cell[at] = was + 1.0f;
+  float lo, hi;
+  rf_values_minmax(cell, cv, &lo, &hi);
+
+  /* Re-encode cell k's frame and rebuild the file around it. */
+  size_t raw_n = cv * 2, cap = ZSTD_compressBound(raw_n);
+  uint8_t *raw = malloc(raw_n), *frame = malloc(cap);
+  rf__store_to_native(RF_DTYPE_UINT16, cell, cv, raw);
+  size_t fn = ZSTD_compress(frame, cap, raw, raw_n, 3);
+  assert_false(ZSTD_isError(fn));
+  const size_t ix0 = RF__STORE_HEADER_SIZE, ixn = (size_t)rf__store_index_bytes(12);
+  const rf__store_entry *old = rf__store_entry_at(d, k);
+  size_t out_n = orig_n - (size_t)old->csize + fn;
+  uint8_t *out = malloc(out_n), *p = out + ix0 + ixn;
+  memcpy(out, orig, ix0 + ixn);
+  for (int64_t c = 0; c < 12; c++) {
+    rf__store_entry e = *rf__store_entry_at(d, c);
+    const uint8_t *src = orig + e.offset;
+    size_t n = (size_t)e.csize;
+    if (c == k) {
+      src = frame, n = fn;
+      e.csize = fn, e.crc = rf__store_crc(frame, fn), e.lo = lo, e.hi = hi;
+    }
+    e.offset = (uint64_t)(p - out);
+    memcpy(p, src, n);
+    p += n;
+    rf__store_entry_encode(&e, out + ix0 + (size_t)c * RF__STORE_ENTRY_SIZE);
+  }
+  assert_int_equal((size_t)(p - out), out_n);
+  uint32_t crc = rf__store_crc(out + ix0, ixn - 4);
+  for (int i = 0; i < 4; i++) out[ix0 + ixn - 4 + (size_t)i] = (uint8_t)(crc >> (8 * i));
+  rf__store_header h;
+  rf__store_header_decode(out, &h);
+  h.file_size = out_n;
+  rf__store_header_encode(&h, out);
+  crc = rf__store_crc(out, RF__STORE_HEADER_CRC_AT);
+  for (int i = 0; i < 4; i++) out[RF__STORE_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
+  assert_int_equal(rft_write_file(bad, out, out_n), 0);
+  rf_store_close(&d);
+
+  /* Every frame reads; only verify sees the disagreement. */
+  assert_int_equal(rf_store_open(&d, bad, NULL, err, sizeof err), RF_OK);
+  for (int64_t c = 0; c < 12; c++)
+    assert_int_equal(rf_store_read_cell(d, c, cell, err, sizeof err), RF_OK);
+  assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_ECORRUPT);
+  assert_int_equal(nbad, 1);
+  snprintf(want, sizeof want, "%s: cell 4: ghost voxel (3, 5, 2) is %.9g, but cell 3 holds %.9g there",
+           bad, was + 1.0f, was);
+  assert_string_equal(err, want);
+  rf_store_close(&d);
+
+  rft_outcome r;
+  char args[1024], line[2048];
+  snprintf(args, sizeof args, "verify %s", bad);
+  rft_exec(rft_tool("rf-brick"), args, rft_dir, &r);
+  assert_int_equal(r.rc, 1);
+  snprintf(line, sizeof line, "rf-brick: %s [RF_ECORRUPT]\nrf-brick: %s: 1 of 12 cells are bad\n",
+           want, bad);
+  assert_string_equal(r.err, line);
+  free(out);
+  free(raw);
+  free(frame);
+  free(cell);
+}
+
 static int setup(void **state) {
   (void)state;
   if (rft_scratch_open("corrupt") != 0) return -1;
@@ -296,6 +381,7 @@ int main(void) {
       cmocka_unit_test(index_range_is_checked_against_data),
       cmocka_unit_test(consistent_nonsense_headers),
       cmocka_unit_test(io_faults_surface),
+      cmocka_unit_test(ghosts_that_disagree_fail_verify),
   };
   return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -204,7 +204,8 @@ static int cmd_verify(int argc, char **argv) {
   rf_status st = rf_store_verify(d, report_bad, NULL, &bad, NULL, 0);
   int64_t total = rf_store_grid(d)->cells_total;
   if (st == RF_OK)
-    printf("%s: header, index and %lld cells: all checksums hold\n", argv[2], (long long)total);
+    printf("%s: header, index and %lld cells: all checksums hold, all ghosts match\n", argv[2],
+           (long long)total);
   else if (bad == 0)
     fprintf(stderr, "rf-brick: %s: verify failed: %s\n", argv[2], rf_strerror(st));
   else

@@ -164,7 +164,11 @@ RF_API void rf_store_cell_range(const rf_store *d, int64_t cell, float *lo, floa
 RF_API rf_status rf_store_read_cell(rf_store *d, int64_t cell, float *dst, char *errbuf,
                                    size_t errlen);
 
-/* Check every frame (checksum, decompression, size, value range). hook (may
+/* Check every frame (checksum, decompression, size, value range), then
+ * every ghost voxel against the cell that owns that voxel (bit for bit:
+ * otherwise a render from the store differs from one from the volume); a
+ * cell whose ghost differs is bad ("cell 7: ghost voxel (x, y, z) is A, but
+ * cell 8 holds B there"). Memory: about one layer of decoded cells. hook (may
  * be NULL) is called for each bad cell with its status and one line; the
  * first bad cell's line also goes to errbuf. *bad (may be NULL) receives the
  * number of bad cells. Returns RF_OK only if every cell is sound. */

@@ -112,32 +112,131 @@ rf_status rf_store_read_cell(rf_store *d, int64_t cell, float *dst, char *errbuf
   return st;
 }
 
+/* ---- verify: every frame, then every ghost against its owner ------------- */
+
+/* A stored voxel of a cell box is a ghost copy of the volume voxel it lies
+ * over (clamped into the volume), and that voxel is interior to exactly one
+ * cell, its owner. The copies must be bit-identical, or the disk and mpi
+ * providers, which read cells from the store, would render differently from
+ * shm, which cuts them from the volume. */
+typedef struct verify_ctx {
+  rf_store *d;
+  const rf_grid *g;
+  rf_store_verify_hook hook;
+  void *user;
+  uint8_t *bad;          /* per cell: already reported */
+  int64_t nbad;
+  rf_status first;
+  char *errbuf;
+  size_t errlen;
+} verify_ctx;
+
+static void verify_report(verify_ctx *v, int64_t cell, rf_status st, const char *line) {
+  if (v->first == RF_OK) {
+    v->first = st;
+    rf__errf(v->errbuf, v->errlen, st, "%s", line);
+  }
+  if (!v->bad[cell]) v->nbad++;
+  v->bad[cell] = 1;
+  if (v->hook) v->hook(v->user, cell, st, line);
+}
+
+/* The voxels of box x (cell coordinates xc) that owner cell yc holds in its
+ * interior, on one axis: x's box index, y's box index and the volume index,
+ * n of them. */
+static int owned_run(const rf_grid *g, int axis, int xc, int yc, int *xi, int *yi, int64_t *vi) {
+  const int E = g->cell, G = g->ghost, D = E + 2 * G;
+  int n = 0;
+  for (int i = 0; i < D; i++) {
+    int64_t p = (int64_t)xc * E - G + i;
+    int64_t v = p < 0 ? 0 : p >= g->dims[axis] ? g->dims[axis] - 1 : p;
+    if (v / E != yc) continue;
+    xi[n] = i, yi[n] = (int)(v - (int64_t)yc * E + G), vi[n] = v;
+    n++;
+  }
+  return n;
+}
+
+/* Box x's copies of the voxels owned by cell y against y's own; a mismatch
+ * reports x (the one whose ghost is wrong), once. */
+static void ghosts_against(verify_ctx *v, int64_t x, const float *xd, int64_t y, const float *yd) {
+  const rf_grid *g = v->g;
+  const size_t D = (size_t)(g->cell + 2 * g->ghost);
+  int xc[3], yc[3], xi[3][1024 + 8], yi[3][1024 + 8], n[3];
+  int64_t vi[3][1024 + 8];
+  if (v->bad[x]) return;
+  rf_grid_cell_coords(g, x, xc);
+  rf_grid_cell_coords(g, y, yc);
+  for (int a = 0; a < 3; a++)
+    if ((n[a] = owned_run(g, a, xc[a], yc[a], xi[a], yi[a], vi[a])) == 0) return;
+  for (int k = 0; k < n[2]; k++)
+    for (int j = 0; j < n[1]; j++)
+      for (int i = 0; i < n[0]; i++) {
+        float a = xd[(size_t)xi[0][i] + D * ((size_t)xi[1][j] + D * (size_t)xi[2][k])];
+        float b = yd[(size_t)yi[0][i] + D * ((size_t)yi[1][j] + D * (size_t)yi[2][k])];
+        if (rf__store_same_float(a, b)) continue;
+        char line[512], who[64];
+        if (x == y) snprintf(who, sizeof who, "the cell itself");
+        else snprintf(who, sizeof who, "cell %lld", (long long)y);
+        snprintf(line, sizeof line,
+                 "%s: cell %lld: ghost voxel (%lld, %lld, %lld) is %.9g, but %s holds %.9g "
+                 "there", rf_store_path(v->d), (long long)x, (long long)vi[0][i],
+                 (long long)vi[1][j], (long long)vi[2][k], a, who, b);
+        verify_report(v, x, RF_ECORRUPT, line);
+        return;
+      }
+}
+
 rf_status rf_store_verify(rf_store *d, rf_store_verify_hook hook, void *user, int64_t *bad,
                          char *errbuf, size_t errlen) {
   rf__store_scratch s;
-  float *cellbuf = NULL;
-  int64_t nbad = 0;
-  rf_status first = RF_OK, st;
+  verify_ctx v = {d, NULL, hook, user, NULL, 0, RF_OK, errbuf, errlen};
+  float *win = NULL;
+  uint8_t *ok = NULL;
+  rf_status st;
   char line[512];
   if (bad) *bad = 0;
   if (!d) return rf__errf(errbuf, errlen, RF_EINVAL, "no store");
-  cellbuf = rf__malloc(rf_store_grid(d)->cell_values * sizeof(float));
-  if (!cellbuf || rf__store_scratch_init(d, &s) != RF_OK) {
-    free(cellbuf);
+  const rf_grid *g = v.g = rf_store_grid(d);
+  const int64_t nx = g->ncells[0], ny = g->ncells[1], total = g->cells_total;
+  /* Cells are checked in id order against their already-decoded lower
+   * neighbours (the 13 of 26 with smaller ids), both ways, so a window of
+   * the last nx*ny + nx + 2 decoded cells is enough: one layer of cells. */
+  int64_t w = nx * ny + nx + 2 < total ? nx * ny + nx + 2 : total;
+  size_t bytes;
+  if (rf__mul_size((size_t)w, g->cell_values * sizeof(float), &bytes) ||
+      !(win = rf__malloc(bytes)) || !(ok = rf__calloc((size_t)w, 1)) ||
+      !(v.bad = rf__calloc((size_t)total, 1)) || rf__store_scratch_init(d, &s) != RF_OK) {
+    free(win), free(ok), free(v.bad);
     return rf__errf(errbuf, errlen, RF_ENOMEM, "out of memory");
   }
-  for (int64_t c = 0; c < rf_store_grid(d)->cells_total; c++) {
-    st = rf__store_load_cell(d, &s, c, cellbuf, NULL, NULL, NULL, NULL, line, sizeof line);
-    if (st == RF_OK) continue;
-    if (first == RF_OK) {
-      first = st;
-      rf__errf(errbuf, errlen, st, "%s", line);
+  for (int64_t c = 0; c < total; c++) {
+    float *cur = win + (size_t)(c % w) * g->cell_values;
+    st = rf__store_load_cell(d, &s, c, cur, NULL, NULL, NULL, NULL, line, sizeof line);
+    ok[c % w] = st == RF_OK;
+    if (st != RF_OK) {
+      verify_report(&v, c, st, line);
+      continue;
     }
-    nbad++;
-    if (hook) hook(user, c, st, line);
+    int cc[3];
+    rf_grid_cell_coords(g, c, cc);
+    for (int dz = -1; dz <= 0; dz++)
+      for (int dy = -1; dy <= 1; dy++)
+        for (int dx = -1; dx <= 1; dx++) {
+          if (dz == 0 && (dy > 0 || (dy == 0 && dx > 0))) continue; /* not lower */
+          int o[3] = {cc[0] + dx, cc[1] + dy, cc[2] + dz};
+          if (o[0] < 0 || o[1] < 0 || o[2] < 0 || o[0] >= nx || o[1] >= ny) continue;
+          int64_t oid = rf_grid_cell_id(g, o[0], o[1], o[2]);
+          if (!ok[oid % w]) continue; /* its frame is bad: reported already */
+          const float *od = win + (size_t)(oid % w) * g->cell_values;
+          ghosts_against(&v, c, cur, oid, od);
+          if (oid != c) ghosts_against(&v, oid, od, c, cur);
+        }
   }
   rf__store_scratch_free(&s);
-  free(cellbuf);
-  if (bad) *bad = nbad;
-  return first;
+  free(win);
+  free(ok);
+  free(v.bad);
+  if (bad) *bad = v.nbad;
+  return v.first;
 }
