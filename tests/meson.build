@@ -174,6 +174,9 @@ if mpi_dep.found()
       test('mpi_cli_tiny_cache', python3, args: [mpi_cli[0], 'tiny-cache'] + cli,
         depends: [rf_render, rf_gen], env: mpi_env, suite: 'mpi', timeout: 300,
         is_parallel: false)
+      test('mpi_cli_disagree', python3, args: [mpi_cli[0], 'disagree'] + cli,
+        depends: [rf_render, rf_gen], env: mpi_env, suite: 'mpi', timeout: 300,
+        is_parallel: false)
       test('mpi_cli_bad_input', python3,
         args: [mpi_cli[0], 'bad-input'] + cli + [rf_brick.full_path()],
         depends: [rf_render, rf_gen, rf_brick], env: mpi_env, suite: 'mpi', timeout: 300,

@@ -12,9 +12,15 @@
       C = 1 with 4 ranks (more ranks than cores) completes, parallel and
       perspective, several frames per phase.
   mpi_cli.py bad-input MPIRUN RF_RENDER RF_GEN [RF_BRICK]
-      a missing file, a truncated or corrupt input, an unwritable output:
+      a missing file, a truncated or corrupt input, a FIFO, an unwritable output:
       every rank ends, exit status non-zero, exactly one 'rf-render:' line,
       no output file left behind; never a hang (each run has a timeout).
+  mpi_cli.py disagree MPIRUN RF_RENDER RF_GEN
+      ranks that differ (another file of the same size under the same
+      name, the same for a store, --seed, --size, --tf, --frames, one rank
+      on --provider=shm) are refused at start-up with one line naming the
+      first rank that differs from rank 0, every rank exits non-zero, nothing
+      is written, nothing hangs; ranks that agree still render.
 """
 import json
 import os
@@ -154,6 +160,13 @@ def bad_input(mpirun, rf_render, rf_gen, rf_brick=None):
         with open(vol, "rb") as f, open(trunc, "wb") as g:
             g.write(f.read()[: os.path.getsize(vol) // 2])
         expect_failure(mpi(mpirun, 4, *(base + ["--volume=" + trunc])), "trunc.nrrd", [out])
+        # A FIFO (a volume or a store) is refused at once on every rank, not waited on.
+        for name in ("fifo.nrrd", "fifo.rfb"):
+            fifo = os.path.join(tmp, name)
+            os.mkfifo(fifo)
+            expect_failure(mpi(mpirun, 2, *(base + ["--volume=" + fifo])),
+                           "rf-render: %s: not a regular file (a FIFO)" % fifo, [out],
+                           "rf-render: %s: not a regular file (a FIFO)" % fifo)
         bad_out = os.path.join(tmp, "no-such-dir", "x.png")
         expect_failure(mpi(mpirun, 2, rf_render, "--provider=mpi", "--quiet",
                            "--volume=" + vol, "--output=" + bad_out), "no-such-dir", [bad_out])
@@ -174,6 +187,54 @@ def bad_input(mpirun, rf_render, rf_gen, rf_brick=None):
                            "the store's cells are 8 voxels, not 16", [out])
 
 
+def disagree(mpirun, rf_render, rf_gen):
+    agree_tail = ": every rank must run the same rf-render command"
+    with tempfile.TemporaryDirectory() as tmp:
+        a, b = os.path.join(tmp, "a"), os.path.join(tmp, "b")
+        os.mkdir(a), os.mkdir(b)
+        # Two different volumes of the same size under the same relative name.
+        run([rf_gen, "head", "--size=24", "-o", os.path.join(a, "v.nrrd")])
+        run([rf_gen, "spheres", "--size=24", "-o", os.path.join(b, "v.nrrd")])
+        assert os.path.getsize(os.path.join(a, "v.nrrd")) == os.path.getsize(os.path.join(b, "v.nrrd"))
+        run([rf_gen, "head", "--size=24", "--cell=8", "-o", os.path.join(a, "s.rfb")])
+        run([rf_gen, "spheres", "--size=24", "--cell=8", "-o", os.path.join(b, "s.rfb")])
+        out = os.path.join(tmp, "o.png")
+        base = [rf_render, "--quiet", "--size=16", "--output=" + out]
+        mpi_args = base + ["--provider=mpi"]
+
+        def two(first, second, np1=1, np2=1, wdir1=a, wdir2=a):
+            return [mpirun, "--oversubscribe", "-np", str(np1), "--wdir", wdir1] + first + \
+                [":", "-np", str(np2), "--wdir", wdir2] + second
+
+        for name in ("v.nrrd", "s.rfb"):
+            args = mpi_args + ["--volume=" + name]
+            expect_failure(two(args, args, 2, 1, a, b),
+                           "rf-render: rank 2: %s is not the same volume as on rank 0 (identity " % name,
+                           [out], "rf-render: rank 2: %s is not the same volume" % name)
+        vol = mpi_args + ["--volume=v.nrrd"]
+        for extra, line in [
+                (["--seed=5"], "rank 1: --seed is 5 here but 1 on rank 0"),
+                (["--size=20"], "rank 1: --size is 20x20 here but 16x16 on rank 0"),
+                (["--tf=head"], "rank 1: --tf is head here but ramp:0.1,0.9,1 on rank 0"),
+                (["--frames=3", "--output=" + os.path.join(tmp, "f%d.png")],
+                 "rank 1: --frames is 3 here but 1 on rank 0")]:
+            expect_failure(two(vol, vol + extra), "rf-render: " + line + agree_tail, [out],
+                           "rf-render: " + line + agree_tail)
+        # --frames on the last of three ranks only: a hang before.
+        expect_failure(two(vol, vol + ["--frames=2", "--output=" + os.path.join(tmp, "g%d.png")], 2, 1),
+                       "rf-render: rank 2: --frames is 2 here but 1 on rank 0" + agree_tail, [out])
+        shm = base + ["--provider=shm", "--volume=v.nrrd"]
+        expect_failure(two(vol, shm), "rf-render: rank 1: --provider is shm here but mpi on rank 0" +
+                       agree_tail, [out])
+        expect_failure(two(shm, vol), "rf-render: rank 1: --provider is mpi here but shm on rank 0" +
+                       agree_tail, [out])
+        # Ranks that agree render; the same name on each, one file.
+        run(two(vol, vol, 1, 1, a, a))
+        assert os.path.exists(out)
+        print("ok: agreeing ranks render")
+
+
 if __name__ == "__main__":
     mode, args = sys.argv[1], sys.argv[2:]
-    {"images": images, "tiny-cache": tiny_cache, "bad-input": bad_input}[mode](*args)
+    {"images": images, "tiny-cache": tiny_cache, "bad-input": bad_input,
+     "disagree": disagree}[mode](*args)

@@ -24,6 +24,7 @@
 
 #include "rayfront/rayfront.h"
 #include "rayfront/store.h"
+#include "disk/rf_disk.h"
 #define RFT_TAG "inputs"
 #include "rf_test_util.h"
 
@@ -387,6 +388,61 @@ static void test_spacing_and_fov_limits(void **state) {
                       "rf-render: --spacing: '1e-300,1,1' is not a number in [1e-06, 1000000]\n");
 }
 
+/* ---- volume identities ----------------------------------------------------- */
+
+static void test_identities(void **state) {
+  (void)state;
+  uint8_t a[32], b[32], c[32];
+  char err[512];
+  /* A file: a copy has its identity, a change of one sampled byte does not. */
+  rf_volume *vol = rft_volume(40, 36, 30, RF_DTYPE_UINT16, 1.0);
+  assert_non_null(vol);
+  char e2[512];
+  assert_int_equal(rf_volume_write_nrrd(vol, rft_path("i1.nrrd"), e2, sizeof e2), RF_OK);
+  size_t n;
+  uint8_t *bytes = rft_read_file(rft_path("i1.nrrd"), &n);
+  assert_non_null(bytes);
+  assert_int_equal(rft_write_file(rft_path("i2.nrrd"), bytes, n), 0);
+  bytes[n - 1] ^= 1; /* the last bytes are sampled */
+  assert_int_equal(rft_write_file(rft_path("i3.nrrd"), bytes, n), 0);
+  free(bytes);
+  assert_int_equal(rf_volume_identity(rft_path("i1.nrrd"), a, err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_identity(rft_path("i2.nrrd"), b, err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_identity(rft_path("i3.nrrd"), c, err, sizeof err), RF_OK);
+  assert_memory_equal(a, b, 32);
+  assert_memory_not_equal(a, c, 32);
+  assert_int_equal(rf_volume_identity(rft_path("absent.nrrd"), a, err, sizeof err), RF_ENOENT);
+  alarm(CASE_SECONDS);
+  assert_int_equal(rf_volume_identity(fifo("id.nrrd"), a, err, sizeof err), RF_EIO);
+  alarm(0);
+  assert_non_null(strstr(err, "not a regular file (a FIFO)"));
+
+  /* A store: the disk provider's identity method is the store's identity;
+   * another store of the same shape differs. */
+  assert_int_equal(rft_store(rft_path("i1.rfb"), vol, 8, 1), RF_OK);
+  ((uint16_t *)rf_volume_data(vol))[77] ^= 1;
+  assert_int_equal(rft_store(rft_path("i2.rfb"), vol, 8, 1), RF_OK);
+  rf_store *st = NULL;
+  assert_int_equal(rf_store_open(&st, rft_path("i1.rfb"), NULL, err, sizeof err), RF_OK);
+  rf_disk_config cfg;
+  rf_disk_config_default(&cfg);
+  cfg.store = st;
+  rf_provider *p = NULL;
+  assert_int_equal(rf_provider_open(&p, &rf_disk_methods, &cfg), RF_OK);
+  const rf_provider_methods *m = rf_provider_get_methods(p);
+  assert_true(m->version >= 2 && m->identity);
+  assert_int_equal(m->identity(rf_provider_state(p), a), RF_OK);
+  rf_store_identity(st, b);
+  assert_memory_equal(a, b, 32);
+  assert_int_equal(rf_volume_identity(rft_path("i1.rfb"), c, err, sizeof err), RF_OK);
+  assert_memory_equal(a, c, 32);
+  assert_int_equal(rf_volume_identity(rft_path("i2.rfb"), c, err, sizeof err), RF_OK);
+  assert_memory_not_equal(a, c, 32);
+  rf_provider_close(&p);
+  rf_store_close(&st);
+  rf_volume_close(&vol);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_fifo_volume_and_store),
@@ -394,6 +450,7 @@ int main(void) {
       cmocka_unit_test(test_fifo_tools),
       cmocka_unit_test(test_gzip_past_the_voxels),
       cmocka_unit_test(test_spacing_and_fov_limits),
+      cmocka_unit_test(test_identities),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

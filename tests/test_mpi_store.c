@@ -3,7 +3,9 @@
  * the value range are bit-identical to rf_cell_extract on the volume the
  * store was written from, and a render equals shm's with P workers. A
  * corrupt cell fails every rank with its home rank's message; a missing
- * store fails every rank. */
+ * store fails every rank. Every rank's provider has the store's identity;
+ * ranks given different stores under one name are refused, naming the
+ * first that differs from rank 0. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -104,6 +106,25 @@ static void check_render(rf_mpi *m, const rf_volume *vol) {
   free(rw);
 }
 
+/* The provider's identity method gives the store's identity, the same on
+ * every rank. */
+static void check_identity(rf_mpi *m, const char *path) {
+  rf_mpi_config cfg = {m};
+  rf_provider *p = NULL;
+  uint8_t mine[32], want[32], first[32];
+  char err[256];
+  CHECK(rf_provider_open(&p, &rf_mpi_methods, &cfg) == RF_OK);
+  const rf_provider_methods *pm = rf_provider_get_methods(p);
+  CHECK(pm->version >= 2 && pm->identity != NULL);
+  CHECK(pm->identity(rf_provider_state(p), mine) == RF_OK);
+  CHECK(rf_volume_identity(path, want, err, sizeof err) == RF_OK);
+  CHECK(memcmp(mine, want, 32) == 0);
+  memcpy(first, mine, 32);
+  MPI_Bcast(first, 32, MPI_BYTE, 0, MPI_COMM_WORLD);
+  CHECK(memcmp(first, mine, 32) == 0);
+  rf_provider_close(&p);
+}
+
 /* The same status and message on every rank. */
 static void check_agreed(rf_status st, const char *err, const char *want) {
   char first[256];
@@ -133,7 +154,7 @@ static void corrupt_copy(const char *from, const char *to) {
 
 int main(int argc, char **argv) {
   rft_mpi_init(&argc, &argv);
-  char path[256] = "", bad[256] = "", err[256];
+  char path[256] = "", bad[256] = "", other[256] = "", err[256];
   rf_volume *vol = rft_volume(36, 34, 29, RF_DTYPE_INT16, 1.0);
   rf_status st;
   CHECK(vol != NULL);
@@ -145,9 +166,17 @@ int main(int argc, char **argv) {
     snprintf(bad, sizeof bad, "/tmp/rf-mpi-store-%d-bad.rfb", (int)getpid());
     CHECK(rf_store_write_volume(path, vol, &ws, err, sizeof err) == RF_OK);
     corrupt_copy(path, bad);
+    /* Another volume of the same shape: a stale copy on another node. */
+    rf_volume *v2 = rft_volume(36, 34, 29, RF_DTYPE_INT16, 1.0);
+    CHECK(v2 != NULL);
+    if (v2) ((int16_t *)rf_volume_data(v2))[1000] ^= 1;
+    snprintf(other, sizeof other, "/tmp/rf-mpi-store-%d-other.rfb", (int)getpid());
+    CHECK(v2 && rf_store_write_volume(other, v2, &ws, err, sizeof err) == RF_OK);
+    rf_volume_close(&v2);
   }
   MPI_Bcast(path, sizeof path, MPI_CHAR, 0, MPI_COMM_WORLD);
   MPI_Bcast(bad, sizeof bad, MPI_CHAR, 0, MPI_COMM_WORLD);
+  MPI_Bcast(other, sizeof other, MPI_CHAR, 0, MPI_COMM_WORLD);
   rf_mpi *m = open_store(path, CELL, &st, err, sizeof err);
   CHECK(st == RF_OK && m != NULL);
   rf_mpi_close(&m);
@@ -158,8 +187,18 @@ int main(int argc, char **argv) {
   CHECK(st == RF_OK && m != NULL);
   if (m) {
     check_cells(m, vol);
+    check_identity(m, path);
     check_render(m, vol);
     rf_mpi_close(&m);
+  }
+  if (g_size > 1) { /* rank 0 on one store, the others on another */
+    m = open_store(g_rank == 0 ? path : other, 0, &st, err, sizeof err);
+    CHECK(m == NULL && st == RF_EFORMAT);
+    char want[512];
+    snprintf(want, sizeof want, "rank 1: %s is not the same volume as on rank 0 (identity ",
+             other);
+    check_agreed(st, err, want);
+    CHECK(strncmp(err, want, strlen(want)) == 0);
   }
   m = open_store(bad, 0, &st, err, sizeof err);
   CHECK(m == NULL && st == RF_ECORRUPT);
@@ -168,6 +207,6 @@ int main(int argc, char **argv) {
   CHECK(m == NULL);
   check_agreed(st, err, "/nonexistent/rayfront.rfb");
   rf_volume_close(&vol);
-  const char *files[] = {path, bad};
-  return rft_mpi_end(files, 2);
+  const char *files[] = {path, bad, other};
+  return rft_mpi_end(files, 3);
 }

@@ -41,5 +41,11 @@ int rf_tool_run_threads(const rf_render_opts *o, const rf_provider_entry *e);
 /* Workers as processes, one per rank under mpirun (run_mpi.c; run_nompi.c in
  * a build without librayfront-mpi). */
 int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e);
+/* Under a launcher with several ranks but a provider of threads (shm, disk):
+ * join the ranks' start-up agreement on the settings (MPI_Init, compare,
+ * MPI_Finalize), so that ranks that run --provider=mpi are refused instead
+ * of waiting for this one forever. 0: every rank agrees, go on; 1: refused
+ * (rank 0 printed the line). A build without MPI returns 0. */
+int rf_tool_ranks_check(const rf_render_opts *o);
 
 #endif

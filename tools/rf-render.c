@@ -11,10 +11,23 @@
 #include "args.h"
 #include "output.h"
 
+/* Ranks the launcher started this process among (1 without one). */
+static int launched_ranks(void) {
+  static const char *const vars[] = {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE"};
+  for (size_t i = 0; i < sizeof vars / sizeof vars[0]; i++) {
+    const char *v = getenv(vars[i]);
+    if (v && *v) return atoi(v);
+  }
+  return 1;
+}
+
 static int run(const rf_render_opts *o) {
   const rf_provider_entry *e = rf_provider_find(o->provider);
   if (!e) return rf_out_fail("--provider=%s: unknown provider", o->provider);
   if (e->one_worker_per_process) return rf_tool_run_ranks(o, e);
+  /* A threads provider under mpirun beside ranks on --provider=mpi: take
+   * part in their start-up check, so that all stop instead of hanging. */
+  if (launched_ranks() > 1 && rf_tool_ranks_check(o) != 0) return 1;
   return rf_tool_run_threads(o, e);
 }
 

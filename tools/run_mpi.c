@@ -8,8 +8,10 @@
  * hang. MPI_Abort is the last resort, for a failure MPI itself reports.
  */
 #include <fcntl.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <unistd.h>
 
 #include "mpi/rf_mpi.h"
@@ -117,6 +119,110 @@ static void wave_init(wave_hook *h, mpi_run *r, const rf_render_opts *o,
   s->user = h;
 }
 
+/* ---- the settings every rank must share ---------------------------------- */
+
+/* One setting as text: what is compared between ranks, and what the line
+ * shows when they differ. */
+typedef struct setting {
+  char name[24];
+  char value[232];
+} setting;
+
+enum { N_SETTINGS = 32 };
+
+static void put(setting *s, int *n, const char *name, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static void put(setting *s, int *n, const char *name, const char *fmt, ...) {
+  va_list ap;
+  setting *t = &s[(*n)++];
+  memset(t, 0, sizeof *t);
+  snprintf(t->name, sizeof t->name, "%s", name);
+  va_start(ap, fmt);
+  vsnprintf(t->value, sizeof t->value, fmt, ap);
+  va_end(ap);
+}
+
+/* Everything that decides the image, the phases or the collectives: a rank
+ * that differs would render a different image into the gather or wait in a
+ * collective its peers never enter. */
+static int collect_settings(const rf_render_opts *o, setting *s) {
+  const rf_render_settings *e = &o->settings;
+  int n = 0;
+  put(s, &n, "--provider", "%s", o->provider);
+  put(s, &n, "--size", "%dx%d", e->width, e->height);
+  put(s, &n, "--frames", "%d", e->frames);
+  put(s, &n, "--rotate", "%.17g", e->rotate);
+  put(s, &n, "--projection", "%s", e->camera.projection == RF_PROJECTION_PERSPECTIVE
+                                       ? "perspective" : "parallel");
+  put(s, &n, "--azimuth", "%.17g", e->camera.azimuth);
+  put(s, &n, "--elevation", "%.17g", e->camera.elevation);
+  put(s, &n, "--zoom", "%.17g", e->camera.zoom);
+  put(s, &n, "--fov", "%.17g", e->camera.fov);
+  put(s, &n, "--step", "%.17g", e->step);
+  put(s, &n, "--tf", "%s", o->tf_spec ? o->tf_spec : "");
+  if (o->have_range) put(s, &n, "--range", "%.17g,%.17g", o->range[0], o->range[1]);
+  else put(s, &n, "--range", "(the data's)");
+  put(s, &n, "--shading", "%s", e->shading ? "on" : "off");
+  put(s, &n, "--no-skip", "%s", e->skip_empty ? "off" : "on");
+  put(s, &n, "--opacity-threshold", "%.9g", (double)e->opacity_threshold);
+  put(s, &n, "--traversal", "%s", rf_traversal_name(e->traversal));
+  put(s, &n, "--cache", "%d", e->cache_cells);
+  put(s, &n, "--cell", "%d%s", o->cell, o->cell_given ? "" : " (default)");
+  put(s, &n, "--stripe", "%d", e->stripe);
+  put(s, &n, "--seed", "%llu", (unsigned long long)e->seed);
+  if (o->frames_per_phase_auto) put(s, &n, "--frames-per-phase", "auto");
+  else put(s, &n, "--frames-per-phase", "%d", e->frames_per_phase);
+  put(s, &n, "--wave", "%s", o->wave ? "on" : "off");
+  put(s, &n, "raw input (--dims, --dtype, --spacing)", "%s%lld,%lld,%lld %s%d %s%.17g,%.17g,%.17g",
+      o->hints.have_dims ? "" : "no dims ", (long long)o->hints.dims[0],
+      (long long)o->hints.dims[1], (long long)o->hints.dims[2],
+      o->hints.have_dtype ? "" : "no dtype ", (int)o->hints.dtype,
+      o->hints.have_spacing ? "" : "no spacing ", o->hints.spacing[0], o->hints.spacing[1],
+      o->hints.spacing[2]);
+  /* Not the --volume path: copies may sit at different paths; the contents
+   * are compared by rf_mpi_create (rf_volume_identity). */
+  return n;
+}
+
+int rf_tool_ranks_agree(const rf_render_opts *o, int rank, int size) {
+  setting mine[N_SETTINGS + 2], ref[N_SETTINGS + 2];
+  char e[1024] = "";
+  memset(mine, 0, sizeof mine);
+  int n = collect_settings(o, mine);
+  memcpy(ref, mine, sizeof ref);
+  if (MPI_Bcast(ref, (int)sizeof ref, MPI_BYTE, 0, MPI_COMM_WORLD) != MPI_SUCCESS) {
+    fprintf(stderr, "rf-render: rank %d: MPI failed; aborting\n", rank);
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+  rf_status st = RF_OK;
+  for (int i = 0; i < n && st == RF_OK; i++)
+    if (strcmp(mine[i].name, ref[i].name) != 0 || strcmp(mine[i].value, ref[i].value) != 0) {
+      snprintf(e, sizeof e,
+               "rank %d: %.40s is %.240s here but %.240s on rank 0: every rank must run the "
+               "same rf-render command", rank, mine[i].name, mine[i].value, ref[i].value);
+      st = RF_EINVAL;
+    }
+  st = rf_mpi_agree(MPI_COMM_WORLD, st, e, sizeof e);
+  if (st == RF_EPEER) {
+    fprintf(stderr, "rf-render: rank %d: MPI failed; aborting\n", rank);
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+  if (st != RF_OK && rank == 0) rf_out_fail("%s", e);
+  (void)size;
+  return st == RF_OK ? 0 : 1;
+}
+
+int rf_tool_ranks_check(const rf_render_opts *o) {
+  int inited = 0, rank = 0, size = 1;
+  MPI_Initialized(&inited);
+  if (!inited && MPI_Init(NULL, NULL) != MPI_SUCCESS) return rf_out_fail("MPI_Init failed");
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  int rc = size > 1 ? rf_tool_ranks_agree(o, rank, size) : 0;
+  MPI_Finalize();
+  return rc;
+}
+
 static int load(mpi_run *r, const rf_render_opts *o) {
   char e[1024];
   rf_mpi_settings ms;
@@ -184,7 +290,8 @@ int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e) {
   MPI_Comm_rank(MPI_COMM_WORLD, &r.rank);
   MPI_Comm_size(MPI_COMM_WORLD, &r.size);
   rf_render_settings s = o->settings;
-  int rc = load(&r, o);
+  int rc = r.size > 1 ? rf_tool_ranks_agree(o, r.rank, r.size) : 0;
+  if (rc == 0) rc = load(&r, o);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) rc = results(&r, o, t0);
   rf_mpi_close(&r.m);

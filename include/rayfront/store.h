@@ -154,6 +154,10 @@ RF_API void rf_store_get_info(const rf_store *d, rf_store_info *out);
 /* The grid the store's cells are cut on (valid until close). */
 RF_API const rf_grid *rf_store_grid(const rf_store *d);
 RF_API const char *rf_store_path(const rf_store *d);
+/* 32 bytes that name the store's contents: its format version, header and
+ * index CRC-32s, file size and cell count (no I/O). Equal on every host
+ * that has a copy of the same store; a stale or different copy differs. */
+RF_API void rf_store_identity(const rf_store *d, uint8_t digest[32]);
 /* A cell's value range, ghosts included, from the index (no I/O). */
 RF_API void rf_store_cell_range(const rf_store *d, int64_t cell, float *lo, float *hi);
 

@@ -101,6 +101,15 @@ RF_API void rf_read_hints_default(rf_read_hints *h);
 RF_API rf_status rf_volume_read(const char *path, const rf_read_hints *hints,
                                 rf_volume **out, char *errbuf, size_t errlen);
 
+/* 32 bytes naming the file at path without reading it whole, for hosts
+ * (MPI ranks) to check that they see the same volume: a brick store's
+ * rf_store_identity (by the .rfb name), else a hash of the file's size, its
+ * first 64 KiB, 16 evenly spaced 4 KiB blocks and its last 4 KiB (no
+ * modification time). Fails as rf_volume_read does on a missing or
+ * non-regular file (one line in errbuf). */
+RF_API rf_status rf_volume_identity(const char *path, uint8_t digest[32], char *errbuf,
+                                    size_t errlen);
+
 /* Slab reading: a file's voxels plane by plane (z in order), so a caller can
  * process a volume larger than memory. Any file rf_volume_read accepts can be
  * opened, and the values are exactly those rf_volume_read gives. Raw, binary

@@ -27,6 +27,7 @@ struct rf_store {
   rf_grid grid;
   rf__store_entry *index;
   uint64_t data_offset, file_size, max_frame;
+  uint32_t header_crc, index_crc; /* as stored (and checked) */
   size_t rsize;
   rf_store_info summary;
   pthread_mutex_t lock;
@@ -96,6 +97,7 @@ static rf_status read_header(rf_store *d, err_ctx *e) {
   uint32_t stored = (uint32_t)b[124] | (uint32_t)b[125] << 8 | (uint32_t)b[126] << 16 |
                     (uint32_t)b[127] << 24;
   uint32_t got = rf__store_crc(b, RF__STORE_HEADER_CRC_AT);
+  d->header_crc = stored;
   if (stored != got)
     return rf__errf(e->buf, e->len, RF_ECORRUPT,
                     "%s: header (offset 0, %d bytes): checksum mismatch (stored %08x, computed "
@@ -201,6 +203,7 @@ static rf_status read_index(rf_store *d, err_ctx *e) {
   const uint8_t *t = b + bytes - 4;
   uint32_t stored = (uint32_t)t[0] | (uint32_t)t[1] << 8 | (uint32_t)t[2] << 16 |
                     (uint32_t)t[3] << 24, got = rf__store_crc(b, (size_t)bytes - 4);
+  d->index_crc = stored;
   if (stored != got) {
     s = rf__errf(e->buf, e->len, RF_ECORRUPT,
                  "%s: index (offset %d, %llu bytes): checksum mismatch (stored %08x, computed "
@@ -282,6 +285,19 @@ size_t rf__store_raw_bytes(const rf_store *d) { return d->rsize; }
 
 const rf__store_entry *rf__store_entry_at(const rf_store *d, int64_t cell) {
   return &d->index[cell];
+}
+
+void rf_store_identity(const rf_store *d, uint8_t digest[32]) {
+  /* "RFB" and the format version, the header's and the index's CRC-32, the
+   * file size and the cell count. The header CRC covers the shape, type,
+   * spacing and cell edge; the index CRC covers every frame's CRC-32, size
+   * and value range, so two stores with equal identities hold the same
+   * cells unless a frame collides with its own CRC. */
+  uint64_t w[4] = {(uint64_t)0x524642u << 32 | (uint64_t)d->h.version,
+                   (uint64_t)d->header_crc << 32 | d->index_crc, d->file_size,
+                   d->h.cells_total};
+  for (int i = 0; i < 4; i++)
+    for (int b = 0; b < 8; b++) digest[8 * i + b] = (uint8_t)(w[i] >> (8 * b));
 }
 
 void rf_store_cell_range(const rf_store *d, int64_t cell, float *lo, float *hi) {

@@ -353,6 +353,12 @@ static rf_status disk_cell_type(void *state, rf_dtype *out) {
   return RF_OK;
 }
 
+/* The store's identity (rf_store_identity: header and index CRC-32s). */
+static rf_status disk_identity(void *state, uint8_t digest[32]) {
+  rf_store_identity(((disk_state *)state)->store, digest);
+  return RF_OK;
+}
+
 const rf_provider_methods rf_disk_methods = {
     .version = 2,
     .name = "disk",
@@ -371,5 +377,6 @@ const rf_provider_methods rf_disk_methods = {
     .counters = disk_counters,
     .last_error = disk_last_error,
     .control = disk_control,
+    .identity = disk_identity,
     .cell_type = disk_cell_type,
 };

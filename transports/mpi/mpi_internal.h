@@ -46,6 +46,7 @@ struct rf_mpi {
   int64_t nhome;
   float *lo, *hi;      /* every cell's value range, ghosts included */
   double vlo, vhi;     /* the volume's value range */
+  uint8_t identity[32];/* rf_volume_identity of the volume, equal on every rank */
 
   double latency_s;    /* added per fetch */
   double byte_s;       /* seconds per byte, 0 = unlimited */

@@ -267,6 +267,25 @@ static void free_state(rf_mpi *m) {
   free(m);
 }
 
+/* Every rank must see the same volume file (a hostfile run may find a stale
+ * or different copy under one path): its rf_volume_identity, which reads a
+ * fixed sample of it, against rank 0's, before anyone streams the planes. */
+static rf_status same_identity(rf_mpi *m, const char *path, char *errbuf, size_t errlen) {
+  uint8_t ref[32];
+  memcpy(ref, m->identity, sizeof ref);
+  if (MPI_Bcast(ref, 32, MPI_BYTE, 0, m->comm) != MPI_SUCCESS) return RF_EPEER;
+  if (memcmp(ref, m->identity, sizeof ref) == 0) return RF_OK;
+  char here[17], there[17]; /* the 32 bytes folded to 8, for the line */
+  for (int i = 0; i < 8; i++) {
+    snprintf(here + 2 * i, 3, "%02x", m->identity[i] ^ m->identity[i + 8] ^
+                                          m->identity[i + 16] ^ m->identity[i + 24]);
+    snprintf(there + 2 * i, 3, "%02x", ref[i] ^ ref[i + 8] ^ ref[i + 16] ^ ref[i + 24]);
+  }
+  return rf__errf(errbuf, errlen, RF_EFORMAT,
+                  "%s is not the same volume as on rank 0 (identity %s here, %s there)", path,
+                  here, there);
+}
+
 rf_status rf_mpi_create(rf_mpi **out, const rf_mpi_settings *s, char *errbuf, size_t errlen) {
   uint64_t dims[3] = {0, 0, 0};
   if (!out || !s) return RF_EINVAL;
@@ -277,6 +296,9 @@ rf_status rf_mpi_create(rf_mpi **out, const rf_mpi_settings *s, char *errbuf, si
   rf_status st = open_comm(m, s->comm);
   if (st == RF_EPEER) goto fail;
   if (st == RF_OK) st = check_settings(s, errbuf, errlen);
+  if (st == RF_OK) st = rf_volume_identity(s->volume, m->identity, errbuf, errlen);
+  if (st != RF_EPEER) st = rf__mpi_agreed(m, st, errbuf, errlen);
+  if (st == RF_OK) st = rf__mpi_agreed(m, same_identity(m, s->volume, errbuf, errlen), errbuf, errlen);
   if (st == RF_OK)
     st = rf__mpi_is_store(s->volume) ? rf__mpi_load_store(m, s, dims, errbuf, errlen)
                                      : load_local(m, s, dims, errbuf, errlen);

@@ -3,6 +3,8 @@
  * protocol lives in mpi_fetch.c. The provider holds no cell memory beyond the
  * engine's slots: replies land straight in them and are served straight from
  * the resident home cells. */
+#include <string.h>
+
 #include "mpi/mpi_internal.h"
 
 typedef struct mpi_state {
@@ -89,6 +91,12 @@ static rf_status mpi_restart(void *state) {
   return s;
 }
 
+/* The volume's rf_volume_identity, checked equal on every rank at create. */
+static rf_status mpi_identity(void *state, uint8_t digest[32]) {
+  memcpy(digest, ((mpi_state *)state)->m->identity, 32);
+  return RF_OK;
+}
+
 const rf_provider_methods rf_mpi_methods = {
     .version = 2,
     .name = "mpi",
@@ -107,4 +115,5 @@ const rf_provider_methods rf_mpi_methods = {
     .counters = mpi_counters,
     .control = mpi_control,
     .restart = mpi_restart,
+    .identity = mpi_identity,
 };
