@@ -136,3 +136,81 @@ R "output is a directory" good.nrrd --output=adir
 R "stats into a missing directory" good.nrrd --stats=no/such/s.json
 row "store into a missing directory" "$brick" build good.nrrd -o no/such/x.rfb
 row "rf-gen into a missing directory" "$gen" head --size=8 -o no/such/x.nrrd
+# --- FIFOs: refused at once, never waited on ---
+mkfifo fifo.nrrd fifo.rfb fdata.raw mdata.raw pair.img
+R "volume is a FIFO" fifo.nrrd
+row "store is a FIFO (disk provider)" "$render" --provider=disk --volume=fifo.rfb --size=16 --quiet
+row "store is a FIFO (rf-brick verify)" "$brick" verify fifo.rfb
+row "input is a FIFO (rf-brick build)" "$brick" build fifo.nrrd -o x.rfb
+{ printf 'NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: fdata.raw\n\n'; } > fifo.nhdr && R "detached NRRD data file is a FIFO" fifo.nhdr
+printf 'NDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\nElementDataFile = mdata.raw\n' > fifo.mhd && R "MetaImage ElementDataFile is a FIFO" fifo.mhd
+python3 -c '
+import struct
+h = bytearray(348)
+struct.pack_into("<i", h, 0, 348)
+struct.pack_into("<8h", h, 40, 3, 2, 2, 2, 1, 1, 1, 1)
+struct.pack_into("<2h", h, 70, 2, 8)
+struct.pack_into("<4f", h, 76, 1, 1, 1, 1)
+h[344:348] = b"ni1\0"
+open("pair.hdr", "wb").write(bytes(h))' && R "NIfTI .img is a FIFO" pair.hdr
+# --- compressed data past the voxels: refused after one byte, not inflated ---
+python3 -c '
+import zlib
+z = zlib.compressobj(1, zlib.DEFLATED, 31)
+body = z.compress(bytes(range(1, 9)))
+for _ in range(64): body += z.compress(bytes(1 << 20))
+body += z.flush()
+open("bomb.nrrd", "wb").write(b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\n\n" + body)' &&
+  R "gzip NRRD: 8 voxel bytes, then 64 MiB of zeros in the member" bomb.nrrd
+# --- spacing and field-of-view limits ---
+R "fov below 0.001 degree" good.nrrd --projection=perspective --fov=1e-6
+R "fov 1e-300" good.nrrd --projection=perspective --fov=1e-300
+printf 'abcdefghijkl' > sp.raw && R "raw spacing 1e-300" sp.raw --dims=3,2,2 --dtype=uint8 --spacing=1e-300,1,1
+nrrd tiny.nrrd "type: uint8" "dimension: 3" "sizes: 3 2 2" "spacings: 1e-300 1 1" "encoding: raw" && R "NRRD, spacing 1e-300" tiny.nrrd
+nrrd tinydir.nrrd "type: uint8" "dimension: 3" "sizes: 3 2 2" "space: right-anterior-superior" "space directions: (1e-200,0,0) (0,1,0) (0,0,1)" "encoding: raw" && R "NRRD, space direction of length 1e-200" tinydir.nrrd
+# --- a store whose ghost voxel disagrees with its neighbour (valid checksums) ---
+python3 - <<'PY' && row "store, a ghost differs from the neighbour's voxel" "$brick" verify ghost.rfb
+import ctypes, struct, zlib
+zs = ctypes.CDLL("libzstd.so.1")
+zs.ZSTD_compressBound.restype = ctypes.c_size_t
+zs.ZSTD_compress.restype = ctypes.c_size_t
+zs.ZSTD_decompress.restype = ctypes.c_size_t
+zs.ZSTD_compress.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_char_p, ctypes.c_size_t, ctypes.c_int]
+zs.ZSTD_decompress.argtypes = [ctypes.c_char_p, ctypes.c_size_t, ctypes.c_char_p, ctypes.c_size_t]
+b = bytearray(open("good.rfb", "rb").read())
+n = struct.unpack_from("<Q", b, 96)[0]
+ix = 128
+ents = [list(struct.unpack_from("<QQQffII", b, ix + 40 * c)) for c in range(n)]
+k = 1  # cell 1: its x-ghost at box x = 1 repeats a voxel of cell 0
+off, cs, rs, lo, hi, crc, fl = ents[k]
+raw = ctypes.create_string_buffer(rs)
+zs.ZSTD_decompress(raw, rs, bytes(b[off:off + cs]), cs)
+cell = bytearray(raw.raw)
+D = 12
+at = 1 + D * (4 + D * 4)
+cell[at] = cell[at] ^ 1
+frame = ctypes.create_string_buffer(zs.ZSTD_compressBound(rs))
+fn = zs.ZSTD_compress(frame, len(frame), bytes(cell), rs, 3)
+vals = list(cell)
+ents[k][1], ents[k][3], ents[k][4], ents[k][5] = fn, float(min(vals)), float(max(vals)), zlib.crc32(frame.raw[:fn])
+data, pos = bytearray(), ix + 40 * n + 4
+for c in range(n):
+    src = frame.raw[:fn] if c == k else bytes(b[ents[c][0]:ents[c][0] + ents[c][1]])
+    ents[c][0] = pos + len(data)
+    data += src
+index = b"".join(struct.pack("<QQQffII", *e) for e in ents)
+index += struct.pack("<I", zlib.crc32(index))
+head = bytearray(b[:128])
+struct.pack_into("<Q", head, 112, 128 + len(index) + len(data))
+struct.pack_into("<I", head, 124, zlib.crc32(bytes(head[:124])))
+open("ghost.rfb", "wb").write(bytes(head) + index + bytes(data))
+PY
+# --- MPI ranks that disagree (when mpirun is there) ---
+if command -v mpirun >/dev/null; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+  mkdir -p ra rb && "$gen" head --size=16 -o ra/v.nrrd >/dev/null && "$gen" spheres --size=16 -o rb/v.nrrd >/dev/null
+  M=("$render" --provider=mpi --volume=v.nrrd --size=16 --quiet --output="$d/o.png")
+  row "MPI: another file of the same size on rank 1" mpirun --quiet --oversubscribe -np 1 --wdir "$d/ra" "${M[@]}" : -np 1 --wdir "$d/rb" "${M[@]}"
+  row "MPI: --frames differs on rank 1" mpirun --quiet --oversubscribe -np 1 --wdir "$d/ra" "${M[@]}" : -np 1 --wdir "$d/ra" "${M[@]}" --frames=3 --output="$d/f%d.png"
+  row "MPI: rank 1 on --provider=shm" mpirun --quiet --oversubscribe -np 1 --wdir "$d/ra" "${M[@]}" : -np 1 --wdir "$d/ra" "${M[@]}" --provider=shm
+fi
