@@ -35,6 +35,8 @@ endforeach
 test_defs += [['readers', ['unit'], files('test_readers.c')]]
 test_defs += [['volume', ['unit'], files('test_volume.c')]]
 test_defs += [['slabs', ['unit'], files('test_slabs.c')]]
+# FIFOs, inflation past the promised voxels, spacing and field-of-view limits.
+test_defs += [['inputs', ['unit'], files('test_inputs.c')]]
 test_defs += [['gen', ['unit'], files('test_gen.c')]]
 
 # --- ecosystem ---
@@ -171,6 +173,9 @@ if mpi_dep.found()
           is_parallel: false)
       endforeach
       test('mpi_cli_tiny_cache', python3, args: [mpi_cli[0], 'tiny-cache'] + cli,
+        depends: [rf_render, rf_gen], env: mpi_env, suite: 'mpi', timeout: 300,
+        is_parallel: false)
+      test('mpi_cli_disagree', python3, args: [mpi_cli[0], 'disagree'] + cli,
         depends: [rf_render, rf_gen], env: mpi_env, suite: 'mpi', timeout: 300,
         is_parallel: false)
       test('mpi_cli_bad_input', python3,

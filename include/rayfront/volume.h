@@ -38,15 +38,23 @@ RF_API const char *rf_dtype_name(rf_dtype t);
  * "float"). Returns RF_EDTYPE for anything else. */
 RF_API rf_status rf_dtype_parse(const char *name, rf_dtype *out);
 
+/* The voxel spacings RayFront accepts, in world units (the units of the
+ * sample step), on every path: the readers, stores, rf_volume_create and the
+ * tools' options. Outside it a spacing is a unit mistake or a broken header,
+ * and the view's arithmetic (squared extents, eye distances) would lose the
+ * volume: 1e-300 collapses the view to a point. */
+#define RF_SPACING_MIN 1e-6
+#define RF_SPACING_MAX 1e6
+
 typedef struct rf_volume_info {
   int64_t dims[3];     /* voxels per axis, each >= 1 */
-  double spacing[3];   /* world units per voxel, each finite and > 0 */
+  double spacing[3];   /* world units per voxel, each in [RF_SPACING_MIN, RF_SPACING_MAX] */
   rf_dtype dtype;
 } rf_volume_info;
 
 /* Check an info: dims >= 1 whose product times the voxel size fits in
- * size_t and in 2^62 (RF_EOVERFLOW), finite positive spacing (RF_ERANGE),
- * known dtype (RF_EDTYPE). */
+ * size_t and in 2^62 (RF_EOVERFLOW), spacing in [RF_SPACING_MIN,
+ * RF_SPACING_MAX] (RF_ERANGE), known dtype (RF_EDTYPE). */
 RF_API rf_status rf_volume_info_check(const rf_volume_info *info);
 
 typedef struct rf_volume rf_volume;
@@ -92,6 +100,15 @@ RF_API void rf_read_hints_default(rf_read_hints *h);
  * naming the problem, e.g. "head.nrrd: sizes field has 2 values, want 3". */
 RF_API rf_status rf_volume_read(const char *path, const rf_read_hints *hints,
                                 rf_volume **out, char *errbuf, size_t errlen);
+
+/* 32 bytes naming the file at path without reading it whole, for hosts
+ * (MPI ranks) to check that they see the same volume: a brick store's
+ * rf_store_identity (by the .rfb name), else a hash of the file's size, its
+ * first 64 KiB, 16 evenly spaced 4 KiB blocks and its last 4 KiB (no
+ * modification time). Fails as rf_volume_read does on a missing or
+ * non-regular file (one line in errbuf). */
+RF_API rf_status rf_volume_identity(const char *path, uint8_t digest[32], char *errbuf,
+                                    size_t errlen);
 
 /* Slab reading: a file's voxels plane by plane (z in order), so a caller can
  * process a volume larger than memory. Any file rf_volume_read accepts can be
