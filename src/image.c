@@ -128,3 +128,50 @@ rf_status rf_image_write_png(const rf_image *img, int frame, const char *path, c
   if (!px) return rf__errf(errbuf, errlen, RF_EINVAL, "PNG output: no frame %d", frame);
   return rf_rgba_write_png(px, img->width, img->height, path, errbuf, errlen);
 }
+
+rf_status rf_rgba_encode_png(const float *rgba, int width, int height, unsigned char **png,
+                             size_t *len, char *errbuf, size_t errlen) {
+  size_t n, cap;
+  png_byte *px = NULL;
+  unsigned char *buf = NULL;
+  rf_status st = RF_OK;
+  if (png) *png = NULL;
+  if (len) *len = 0;
+  if (!rgba || !png || !len || width < 1 || height < 1)
+    return rf__errf(errbuf, errlen, RF_EINVAL, "PNG encode: bad arguments");
+  if (width > INT32_MAX / 4 || rf__mul_size((size_t)width * 4, (size_t)height, &n))
+    return rf__errf(errbuf, errlen, RF_EOVERFLOW, "PNG encode: image %dx%d is too large",
+                    width, height);
+  png_image pi;
+  memset(&pi, 0, sizeof pi);
+  pi.version = PNG_IMAGE_VERSION;
+  pi.width = (png_uint_32)width;
+  pi.height = (png_uint_32)height;
+  pi.format = PNG_FORMAT_RGBA;
+  /* The worst case of the encoder: one pass, no second guess at the size. */
+  cap = PNG_IMAGE_PNG_SIZE_MAX(pi);
+  if (cap == 0 || cap < n)
+    return rf__errf(errbuf, errlen, RF_EOVERFLOW, "PNG encode: image %dx%d is too large",
+                    width, height);
+  px = rf__malloc(n);
+  buf = rf__malloc(cap);
+  if (!px || !buf) {
+    free(px);
+    free(buf);
+    return rf__errf(errbuf, errlen, RF_ENOMEM, "PNG encode: out of memory");
+  }
+  for (size_t i = 0; i < n; i++) px[i] = (i & 3) == 3 ? 255 : to_byte(rgba[i]);
+  png_alloc_size_t size = cap;
+  if (!png_image_write_to_memory(&pi, buf, &size, 0, px, (png_int_32)width * 4, NULL)) {
+    st = rf__errf(errbuf, errlen, RF_EWRITE, "PNG encode failed: %s", pi.message);
+    free(buf);
+    buf = NULL;
+  }
+  png_image_free(&pi);
+  free(px);
+  if (st == RF_OK) {
+    *png = buf;
+    *len = (size_t)size;
+  }
+  return st;
+}

@@ -65,6 +65,7 @@ test('packaging_subproject', packaging_sh, args: [src_root, build_root, 'subproj
 # --- tf, image, stats, rf-render CLI ---
 test_defs += [['tf', ['unit'], files('test_tf.c')]]
 test_defs += [['image', ['unit'], files('test_image.c')]]
+test_defs += [['png_memory', ['unit'], files('test_png_memory.c')]]
 test_defs += [['stats', ['unit'], files('test_stats.c')]]
 test_defs += [['args', ['unit'], files('test_args.c', '../tools/args.c')]]
 # End to end through the built rf-render (RF_TOOLS_DIR); needs the engine.

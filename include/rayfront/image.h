@@ -41,6 +41,13 @@ RF_API rf_status rf_image_write_png(const rf_image *img, int frame, const char *
 RF_API rf_status rf_rgba_write_png(const float *rgba, int width, int height,
                                    const char *path, char *errbuf, size_t errlen);
 
+/* The PNG of rf_rgba_write_png in memory: the same bytes as the file it
+ * writes for the same pixels. *png (free() it) and *len receive the encoded
+ * image; on failure *png is NULL and errbuf has one line. */
+RF_API rf_status rf_rgba_encode_png(const float *rgba, int width, int height,
+                                    unsigned char **png, size_t *len, char *errbuf,
+                                    size_t errlen);
+
 #ifdef __cplusplus
 }
 #endif
