@@ -588,3 +588,35 @@ void rf_args_usage(FILE *out) {
           "\nExit status: 0 done (also after --help, --version, --list-presets), 1 an error\n"
           "while running (one line on stderr, no partial output), 2 a bad command line.\n");
 }
+
+/* ---- one option at a time (rf-view) ---- */
+
+static const opt *settable(const char *name) {
+  const opt *op = find_opt(name, strlen(name));
+  static const char *const actions[] = {"help", "version", "list-presets"};
+  for (size_t i = 0; op && i < sizeof actions / sizeof actions[0]; i++)
+    if (strcmp(op->name, actions[i]) == 0) return NULL;
+  return op;
+}
+
+int rf_args_is_flag(const char *name) {
+  const opt *op = settable(name);
+  return op ? op->arg == NULL : -1;
+}
+
+int rf_args_set(rf_render_opts *o, const char *name, const char *val, char *err, size_t errlen) {
+  char e[ERRLEN] = "";
+  const opt *op = settable(name);
+  int r = -1;
+  if (!op) snprintf(e, sizeof e, "unknown option '--%s'", name);
+  else if (op->arg == NULL && val) bad(e, op, val, "given, but the option takes no value");
+  else if (op->arg != NULL && !val) snprintf(e, sizeof e, "--%s: missing value", op->name);
+  else r = apply(o, op, val ? val : "", e);
+  if (r == 0 && strcmp(op->name, "cell") == 0) o->cell_given = 1;
+  if (r != 0) {
+    for (char *p = e; *p; p++)
+      if (iscntrl((unsigned char)*p)) *p = '?';
+    snprintf(err, errlen, "%s", e);
+  }
+  return r;
+}

@@ -38,4 +38,15 @@ void rf_args_list_presets(FILE *out);
  * conversion appears. "%%" is a literal and does not count. */
 int rf_args_pattern_ints(const char *pattern);
 
+/* One option by its long name, as the command line gives it (another
+ * program's parser, such as rf-view's, drives the same table): val is the
+ * value, NULL for a flag. The action options (help, version, list-presets)
+ * count as unknown here. Returns 0, or -1 with one line in err ("--name: ..."
+ * or "unknown option '--name'"). Strings in o point into val. */
+int rf_args_set(rf_render_opts *o, const char *name, const char *val, char *err, size_t errlen);
+
+/* 1 if name is an option that takes no value, 0 if it takes one, -1 if there
+ * is no such option (or it is an action: help, version, list-presets). */
+int rf_args_is_flag(const char *name);
+
 #endif
