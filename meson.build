@@ -90,4 +90,5 @@ summary({
   'tests': get_option('tests') and cmocka_dep.found(),
   'slow tests': get_option('slow_tests'),
   'fuzz targets': get_option('fuzz'),
+  'rf-view (web viewer, libmicrohttpd)': microhttpd_dep.found(),
 }, section: 'RayFront')

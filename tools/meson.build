@@ -18,3 +18,17 @@ rf_gen = executable('rf-gen', 'rf-gen.c',
 # --- more tools ---
 rf_brick = executable('rf-brick', 'rf-brick.c',
   include_directories: inc, dependencies: [rayfront_dep], install: true)
+
+# --- rf-view: the web viewer (libmicrohttpd); the page embedded at build time ---
+microhttpd_dep = dependency('libmicrohttpd', required: get_option('viewer'))
+rf_view = disabler()
+if microhttpd_dep.found()
+  view_page = files('rf-view/index.html', 'rf-view/view.css', 'rf-view/view.js')
+  view_assets_c = custom_target('view_assets',
+    input: ['rf-view/embed.py'] + view_page,
+    output: 'view_assets.c',
+    command: [import('python').find_installation(), '@INPUT@', '@OUTPUT@'])
+  rf_view = executable('rf-view',
+    'rf-view.c', 'view_http.c', 'view_params.c', 'args.c', 'output.c', view_assets_c,
+    include_directories: inc, dependencies: [rayfront_dep, microhttpd_dep], install: true)
+endif
