@@ -110,6 +110,19 @@ endif
 # --- fuzz targets: their corpora as regression tests (tests/fuzz) ---
 subdir('fuzz')
 
+# --- rf-view: the HTTP API and the page in a browser (Debian's python3 for selenium) ---
+if is_variable('rf_view') and microhttpd_dep.found()
+  sys_python3 = find_program('/usr/bin/python3', 'python3', required: false)
+  if sys_python3.found()
+    foreach c : [['bytes', 120], ['errors', 120], ['cancel', 180], ['stress', 300]]
+      test('viewer_' + c[0], sys_python3,
+        args: [files('viewer_http.py'), c[0], rf_view.full_path(), rf_render.full_path(), rf_gen.full_path(),
+               meson.current_build_dir() / 'viewer-scratch'],
+        depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: c[1])
+    endforeach
+  endif
+endif
+
 # --- mpi tests (under mpirun) ---
 # Each MPI test runs under mpirun for every listed rank count, in the 'mpi'
 # suite, one at a time (is_parallel: false): they oversubscribe the cores.

@@ -383,14 +383,21 @@ static job *job_enter(view_server *sv, const char *client) {
   if (!j) return NULL;
   if (client) snprintf(j->client, sizeof j->client, "%s", client);
   pthread_mutex_lock(&sv->lock);
-  if (sv->stopping || sv->njobs >= sv->cfg.max_renders) {
+  /* A client's newer request replaces its older ones, so those do not count
+   * against the bound (cancelled, they end soon); all together are held to
+   * twice the bound. */
+  int live = 0;
+  for (job *q = sv->jobs; q; q = q->next) {
+    if (client && strcmp(q->client, client) == 0)
+      __atomic_store_n(&q->cancel, 1, __ATOMIC_RELAXED);
+    live += !__atomic_load_n(&q->cancel, __ATOMIC_RELAXED);
+  }
+  if (sv->stopping || live >= sv->cfg.max_renders || sv->njobs >= 2 * sv->cfg.max_renders) {
     sv->busy++;
     pthread_mutex_unlock(&sv->lock);
     free(j);
     return NULL;
   }
-  for (job *q = sv->jobs; client && q; q = q->next)
-    if (strcmp(q->client, client) == 0) __atomic_store_n(&q->cancel, 1, __ATOMIC_RELAXED);
   j->next = sv->jobs;
   sv->jobs = j;
   sv->njobs++;
@@ -523,6 +530,12 @@ static enum MHD_Result handler(void *cls, struct MHD_Connection *c, const char *
     return reply_text(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method %.32s: only GET is served",
                       method);
   if (refuse(sv, c, &from_query, &res)) return res;
+  const char *te = MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Transfer-Encoding");
+  const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Content-Length");
+  if (te || (cl && strcmp(cl, "0") != 0)) {
+    count(sv, &sv->bad_requests);
+    return reply_text(c, MHD_HTTP_BAD_REQUEST, "a GET request has no body");
+  }
   if (strcmp(url, "/render.png") == 0) return serve_render(sv, c);
   if (strcmp(url, "/info") == 0) return serve_info(sv, c);
   return serve_asset(sv, c, url, from_query);
