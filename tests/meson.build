@@ -120,6 +120,12 @@ if is_variable('rf_view') and microhttpd_dep.found()
                meson.current_build_dir() / 'viewer-scratch'],
         depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: c[1])
     endforeach
+    # Headless Chromium through Debian's chromedriver; skipped (77) without it.
+    test('viewer_browser', sys_python3,
+      args: [files('viewer_browser.py'), rf_view.full_path(), rf_render.full_path(),
+             rf_gen.full_path(), meson.current_build_dir() / 'viewer-scratch'],
+      depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: 240,
+      is_parallel: false)
   endif
 endif
 

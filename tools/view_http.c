@@ -289,6 +289,11 @@ static enum MHD_Result serve_info(view_server *sv, struct MHD_Connection *c) {
                 o->tf_spec, "shading", s->shading, "step", s->step, "opacity-threshold",
                 threshold, "no-skip", !s->skip_empty, "traversal",
                 rf_traversal_name(s->traversal), "stripe", s->stripe));
+  if (o->have_range) {
+    char range[64];
+    snprintf(range, sizeof range, "%.17g,%.17g", o->range[0], o->range[1]);
+    json_object_set_new(json_object_get(j, "defaults"), "range", json_string(range));
+  }
   json_t *params = json_array(), *fixed = json_array(), *presets = json_array();
   for (size_t i = 0; view_param_render_name(i); i++)
     json_array_append_new(params, json_string(view_param_render_name(i)));
@@ -538,6 +543,8 @@ static enum MHD_Result handler(void *cls, struct MHD_Connection *c, const char *
   }
   if (strcmp(url, "/render.png") == 0) return serve_render(sv, c);
   if (strcmp(url, "/info") == 0) return serve_info(sv, c);
+  if (strcmp(url, "/favicon.ico") == 0) /* none: say so without an error */
+    return reply(c, MHD_HTTP_NO_CONTENT, "text/plain", (void *)"", 0, 0, NULL, NULL);
   return serve_asset(sv, c, url, from_query);
 }
 

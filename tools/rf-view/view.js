@@ -18,6 +18,7 @@
   let pending = null;       // the kind to send when the frame in flight ends
   let restTimer = 0;
   let frames = 0;
+  let dragFrames = 0;       // reduced frames shown while moving
   let lastFull = null;      // {blob, command}
   let shownUrl = null;
 
@@ -90,6 +91,7 @@
     $('st-frames').textContent = String(frames);
     $('stats').dataset.frames = String(frames);
     $('stats').dataset.kind = kind;
+    if (kind === 'drag') $('stats').dataset.dragFrames = String(++dragFrames);
     if (kind === 'full') {
       lastFull = { blob: blob, command: commandFor(p) };
       $('command').textContent = lastFull.command;
@@ -229,9 +231,8 @@
     info = i;
     defaults = {};
     for (const name of i.params) {
-      let v = i.defaults[name];
-      if (typeof v === 'number') v = name === 'shading' || name === 'no-skip' ? String(v) : String(v);
-      defaults[name] = String(v);
+      const v = i.defaults[name];
+      if (v !== undefined && v !== null) defaults[name] = String(v);
     }
     view.azimuth = Number(defaults.azimuth);
     view.elevation = Number(defaults.elevation);
@@ -284,5 +285,10 @@
     .then((r) => (r.ok ? r.json() : r.text().then((t) => { throw new Error(t.trim()); })))
     .then(setup)
     .catch((e) => status(e.message));
-  window.rfView = { request: request, state: () => ({ view: view, width: width, height: height, frames: frames }) };
+  // For tests and the console: the state, and the last full frame's PNG.
+  window.rfView = {
+    request: request,
+    state: () => ({ view: view, width: width, height: height, frames: frames }),
+    lastFullPng: () => (lastFull ? lastFull.blob : null),
+  };
 })();
