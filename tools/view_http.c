@@ -49,6 +49,11 @@ struct view_server {
   char cookie_name[40];
   double diag;
   pthread_mutex_t lock;
+  /* Around each render: the provider's counters (decompressions, bytes and
+   * reads) count from when the renderer opened, so a frame's are the
+   * difference from the previous render's, taken in render order. */
+  pthread_mutex_t render_lock;
+  rf_worker_stats *last; /* per worker, the previous render's counters */
   job *jobs; /* in progress or waiting, under lock */
   int njobs;
   int stopping;
@@ -424,6 +429,25 @@ static void job_leave(view_server *sv, job *j, rf_status st) {
   free(j);
 }
 
+/* A counter that counts since the renderer opened: this render's share (one
+ * that went down was reset, and is this render's alone). */
+static uint64_t share(uint64_t now, uint64_t *last) {
+  uint64_t d = now >= *last ? now - *last : now;
+  *last = now;
+  return d;
+}
+
+static void since_last(view_server *sv, rf_worker_stats *pw, int workers) {
+  for (int w = 0; w < workers; w++) {
+    rf_worker_stats *l = &sv->last[w];
+    pw[w].decompressions = share(pw[w].decompressions, &l->decompressions);
+    pw[w].bytes_read = share(pw[w].bytes_read, &l->bytes_read);
+    pw[w].read_calls = share(pw[w].read_calls, &l->read_calls);
+    pw[w].messages = share(pw[w].messages, &l->messages);
+    pw[w].bytes_sent = share(pw[w].bytes_sent, &l->bytes_sent);
+  }
+}
+
 /* The frame's counters as the page shows them (one JSON line). */
 static char *stats_line(view_server *sv, const rf_render_opts *o, const rf_worker_stats *pw,
                         double wall_s) {
@@ -484,9 +508,12 @@ static enum MHD_Result serve_render(view_server *sv, struct MHD_Connection *c) {
   char err[ERRLEN] = "";
   if (j) {
     o.settings.cancel = &j->cancel;
+    pthread_mutex_lock(&sv->render_lock);
     st = __atomic_load_n(&j->cancel, __ATOMIC_RELAXED)
              ? RF_EABORT
              : rf_renderer_render(sv->cfg.renderer, &o.settings, img, pw, err, sizeof err);
+    if (st == RF_OK || st == RF_EABORT) since_last(sv, pw, o.workers);
+    pthread_mutex_unlock(&sv->render_lock);
     job_leave(sv, j, st);
   }
   rf_tf_close(&tf);
@@ -563,6 +590,18 @@ int view_server_start(view_server **out, const view_config *cfg, char *err, size
     snprintf(err, errlen, "out of memory");
     return -1;
   }
+  if (pthread_mutex_init(&sv->render_lock, NULL) != 0) {
+    pthread_mutex_destroy(&sv->lock);
+    free(sv);
+    snprintf(err, errlen, "out of memory");
+    return -1;
+  }
+  sv->last = calloc((size_t)cfg->base->workers, sizeof *sv->last);
+  if (!sv->last) {
+    snprintf(err, errlen, "out of memory");
+    view_server_stop(&sv);
+    return -1;
+  }
   sv->cfg = *cfg;
   unsigned char raw[TOKEN_BYTES];
   if (getrandom(raw, sizeof raw, 0) != (ssize_t)sizeof raw) {
@@ -612,6 +651,8 @@ void view_server_stop(view_server **sp) {
   pthread_mutex_unlock(&sv->lock);
   if (sv->d) MHD_stop_daemon(sv->d);
   pthread_mutex_destroy(&sv->lock);
+  pthread_mutex_destroy(&sv->render_lock);
+  free(sv->last);
   free(sv);
   *sp = NULL;
 }
