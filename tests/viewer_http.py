@@ -178,9 +178,13 @@ def case_bytes():
             for k in ('ms', 'fetches', 'decompressions', 'level', 'cells_held'):
                 check(k in stats, 'X-RF-Stats has %s' % k)
         # The same request twice: the same bytes (cells kept or not).
-        a = s.get('/render.png', SETTINGS[1])[1]
-        b = s.get('/render.png', SETTINGS[1])[1]
+        _, a, ha = s.get('/render.png', SETTINGS[1])
+        _, b, hb = s.get('/render.png', SETTINGS[1])
         check(a == b, 'repeat renders identical')
+        da = json.loads(ha['X-RF-Stats'])['decompressions']
+        db = json.loads(hb['X-RF-Stats'])['decompressions']
+        check(db <= da and (vol != rfb or da > 0),
+              'decompressions are per frame, not since start (%d then %d)' % (da, db))
         s.stop()
     print('bytes: %d settings x 2 providers compared' % len(SETTINGS))
 
