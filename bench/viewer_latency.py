@@ -73,10 +73,13 @@ def main():
         ms = [m for m, _ in rows[kind]]
         dec = [s.get('decompressions', 0) for _, s in rows[kind]]
         fet = [s.get('fetches', 0) for _, s in rows[kind]]
-        print('%s %d^2: median %.0f ms (min %.0f, max %.0f); per frame decompressions '
-              'median %d (max %d), fetches median %d' %
-              (kind, size, statistics.median(ms), min(ms), max(ms), statistics.median(dec),
-               max(dec), statistics.median(fet)))
+        eng = [s.get('render_ms', 0) for _, s in rows[kind]]
+        over = [m - s.get('render_ms', 0) for m, s in rows[kind]]
+        print('%s %d^2: median %.0f ms (min %.0f, max %.0f), engine sweep median %.0f ms, '
+              'the rest (tf, PNG, HTTP) median %.1f ms; per frame decompressions median %d '
+              '(max %d), fetches median %d' %
+              (kind, size, statistics.median(ms), min(ms), max(ms), statistics.median(eng),
+               statistics.median(over), statistics.median(dec), max(dec), statistics.median(fet)))
     with open('/proc/%d/status' % p.pid) as f:
         hwm = [l for l in f if l.startswith('VmHWM')][0].split()[1]
     print('rf-view peak RSS: %.0f MiB' % (int(hwm) / 1024))
