@@ -68,6 +68,7 @@ test('packaging_subproject', packaging_sh, args: [src_root, build_root, 'subproj
 # --- tf, image, stats, rf-render CLI ---
 test_defs += [['tf', ['unit'], files('test_tf.c')]]
 test_defs += [['image', ['unit'], files('test_image.c')]]
+test_defs += [['png_memory', ['unit'], files('test_png_memory.c')]]
 test_defs += [['stats', ['unit'], files('test_stats.c')]]
 test_defs += [['args', ['unit'], files('test_args.c', '../tools/args.c')]]
 # End to end through the built rf-render (RF_TOOLS_DIR); needs the engine.
@@ -111,6 +112,25 @@ endif
 
 # --- fuzz targets: their corpora as regression tests (tests/fuzz) ---
 subdir('fuzz')
+
+# --- rf-view: the HTTP API and the page in a browser (Debian's python3 for selenium) ---
+if is_variable('rf_view') and microhttpd_dep.found()
+  sys_python3 = find_program('/usr/bin/python3', 'python3', required: false)
+  if sys_python3.found()
+    foreach c : [['bytes', 120], ['errors', 120], ['cancel', 180], ['stress', 300]]
+      test('viewer_' + c[0], sys_python3,
+        args: [files('viewer_http.py'), c[0], rf_view.full_path(), rf_render.full_path(), rf_gen.full_path(),
+               meson.current_build_dir() / 'viewer-scratch'],
+        depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: c[1])
+    endforeach
+    # Headless Chromium through Debian's chromedriver; skipped (77) without it.
+    test('viewer_browser', sys_python3,
+      args: [files('viewer_browser.py'), rf_view.full_path(), rf_render.full_path(),
+             rf_gen.full_path(), meson.current_build_dir() / 'viewer-scratch'],
+      depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: 240,
+      is_parallel: false)
+  endif
+endif
 
 # --- mpi tests (under mpirun) ---
 # Each MPI test runs under mpirun for every listed rank count, in the 'mpi'
