@@ -49,11 +49,9 @@ struct view_server {
   char cookie_name[40];
   double diag;
   pthread_mutex_t lock;
-  /* Around each render: the provider's counters (decompressions, bytes and
-   * reads) count from when the renderer opened, so a frame's are the
-   * difference from the previous render's, taken in render order. */
+  /* One render at a time (the renderer serialises them too); each render's
+   * counters are its own (the renderer restarts its providers). */
   pthread_mutex_t render_lock;
-  rf_worker_stats *last; /* per worker, the previous render's counters */
   job *jobs; /* in progress or waiting, under lock */
   int njobs;
   int stopping;
@@ -286,14 +284,16 @@ static enum MHD_Result serve_info(view_server *sv, struct MHD_Connection *c) {
   double threshold = strtod(tbuf, NULL);
   const char *proj = s->camera.projection == RF_PROJECTION_PERSPECTIVE ? "perspective"
                                                                          : "parallel";
+  char stripe[16] = "auto"; /* 0: the engine chooses */
+  if (s->stripe > 0) snprintf(stripe, sizeof stripe, "%d", s->stripe);
   json_object_set_new(
       j, "defaults",
-      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:f, s:f, s:i, s:s, s:i}",
+      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:f, s:f, s:i, s:s, s:s}",
                 "azimuth", s->camera.azimuth, "elevation", s->camera.elevation, "zoom",
                 s->camera.zoom, "projection", proj, "fov", s->camera.fov, "size", size, "tf",
                 o->tf_spec, "shading", s->shading, "step", s->step, "opacity-threshold",
                 threshold, "no-skip", !s->skip_empty, "traversal",
-                rf_traversal_name(s->traversal), "stripe", s->stripe));
+                rf_traversal_name(s->traversal), "stripe", stripe));
   if (o->have_range) {
     char range[64];
     snprintf(range, sizeof range, "%.17g,%.17g", o->range[0], o->range[1]);
@@ -429,36 +429,14 @@ static void job_leave(view_server *sv, job *j, rf_status st) {
   free(j);
 }
 
-/* A counter that counts since the renderer opened: this render's share (one
- * that went down was reset, and is this render's alone). */
-static uint64_t share(uint64_t now, uint64_t *last) {
-  uint64_t d = now >= *last ? now - *last : now;
-  *last = now;
-  return d;
-}
-
-static void since_last(view_server *sv, rf_worker_stats *pw, int workers) {
-  for (int w = 0; w < workers; w++) {
-    rf_worker_stats *l = &sv->last[w];
-    pw[w].decompressions = share(pw[w].decompressions, &l->decompressions);
-    pw[w].bytes_read = share(pw[w].bytes_read, &l->bytes_read);
-    pw[w].read_calls = share(pw[w].read_calls, &l->read_calls);
-    pw[w].messages = share(pw[w].messages, &l->messages);
-    pw[w].bytes_sent = share(pw[w].bytes_sent, &l->bytes_sent);
-  }
-}
-
 /* The frame's counters as the page shows them (one JSON line). */
 static char *stats_line(view_server *sv, const rf_render_opts *o, const rf_worker_stats *pw,
                         double wall_s) {
   const rf_grid *g = rf_renderer_grid(sv->cfg.renderer);
   rf_worker_stats t;
   memset(&t, 0, sizeof t);
-  uint64_t held = 0, cell_bytes = (uint64_t)g->cell_values * sizeof(float);
-  for (int w = 0; w < o->workers; w++) {
-    rf_worker_stats_add(&t, &pw[w]);
-    held += cell_bytes ? pw[w].peak_cache_bytes / cell_bytes : 0;
-  }
+  int64_t held = rf_renderer_cells_held(sv->cfg.renderer);
+  for (int w = 0; w < o->workers; w++) rf_worker_stats_add(&t, &pw[w]);
   json_t *j = json_pack(
       "{s:f, s:f, s:i, s:i, s:i, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:s}", "ms",
       wall_s * 1e3, "render_ms", t.render_s * 1e3, "width", o->settings.width, "height",
@@ -512,7 +490,6 @@ static enum MHD_Result serve_render(view_server *sv, struct MHD_Connection *c) {
     st = __atomic_load_n(&j->cancel, __ATOMIC_RELAXED)
              ? RF_EABORT
              : rf_renderer_render(sv->cfg.renderer, &o.settings, img, pw, err, sizeof err);
-    if (st == RF_OK || st == RF_EABORT) since_last(sv, pw, o.workers);
     pthread_mutex_unlock(&sv->render_lock);
     job_leave(sv, j, st);
   }
@@ -596,12 +573,6 @@ int view_server_start(view_server **out, const view_config *cfg, char *err, size
     snprintf(err, errlen, "out of memory");
     return -1;
   }
-  sv->last = calloc((size_t)cfg->base->workers, sizeof *sv->last);
-  if (!sv->last) {
-    snprintf(err, errlen, "out of memory");
-    view_server_stop(&sv);
-    return -1;
-  }
   sv->cfg = *cfg;
   unsigned char raw[TOKEN_BYTES];
   if (getrandom(raw, sizeof raw, 0) != (ssize_t)sizeof raw) {
@@ -652,7 +623,6 @@ void view_server_stop(view_server **sp) {
   if (sv->d) MHD_stop_daemon(sv->d);
   pthread_mutex_destroy(&sv->lock);
   pthread_mutex_destroy(&sv->render_lock);
-  free(sv->last);
   free(sv);
   *sp = NULL;
 }
