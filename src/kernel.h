@@ -106,11 +106,65 @@ static inline float rf__trilerp(const float v[8], const float f[3]) {
   return y0 + f[2] * (y1 - y0);
 }
 
-/* Transfer function, shading and compositing of one sample. v8 are the
- * corner values, g8 the corner gradients (NULL without shading). Returns 1 if
- * the ray's opacity reached the threshold. */
-int rf__shade_composite(const rf__ctx *x, const rf__ray *r, float val, const float *g8x,
-                        const float *g8y, const float *g8z, const float f[3], float rgba[4]);
+/* Transfer function, shading and compositing of sample k of ray r. v8 are
+ * the corner values, g8 the corner gradients (NULL without shading).
+ * Returns 1 if the ray's opacity reached the threshold. */
+int rf__shade_composite(const rf__ctx *x, const rf__ray *r, int32_t k, float val,
+                        const float *g8x, const float *g8y, const float *g8z, const float f[3],
+                        float rgba[4]);
+
+/* The transfer function's opacity at val: the alpha that the kernel's
+ * table lookup gives, by the same operations. */
+static inline float rf__tf_alpha(const rf__ctx *x, float val) {
+  float s = (val - x->tf_lo) * x->tf_inv;
+  if (!(s > 0.0f)) s = 0.0f;
+  if (s > 1.0f) s = 1.0f;
+  float xf = s * (float)(RF_TF_TABLE - 1);
+  int i = (int)xf;
+  if (i > RF_TF_TABLE - 2) i = RF_TF_TABLE - 2;
+  float fr = xf - (float)i;
+  const float *a = x->tf_tab + 4 * i + 3, *b = a + 4;
+  return a[0] + fr * (b[0] - a[0]);
+}
+
+/* ---- the light grid (docs/design.md, "Light and shadows") ---- */
+/* A light ray stops once its transmittance would store as 0: it only
+ * falls, so the stored value is that of the whole product. */
+#define RF__LIGHT_ZERO (0.5f / 65535.0f)
+static inline uint16_t rf__light_quant(float T) { return (uint16_t)(T * 65535.0f + 0.5f); }
+
+/* The transmittance towards the light at sample k of ray r: the light grid
+ * interpolated trilinearly at the sample's fixed-point position (a pure
+ * function of the position, so of (ray, k)). Voxel coordinates below node 0
+ * or beyond the last node take the end node. */
+static inline float rf__light_at(const rf__ctx *x, const rf__ray *r, int32_t k) {
+  int64_t i0[3], i1[3];
+  float f[3], v[8];
+  for (int a = 0; a < 3; a++) {
+    uint64_t u = r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->du[a];
+    int64_t c = (int64_t)(u >> RF__FIX_BITS) - RF__FIX_BIAS;
+    float fr = (float)(int32_t)((uint32_t)u >> 8) * 0x1p-24f;
+    int64_t q = c < 0 ? 0 : c / x->lres;
+    if (c < 0 || q >= x->ln[a] - 1) {
+      i0[a] = i1[a] = c < 0 ? 0 : x->ln[a] - 1;
+      f[a] = 0.0f;
+    } else {
+      i0[a] = q;
+      i1[a] = q + 1;
+      f[a] = ((float)(c - q * x->lres) + fr) * x->lres_inv;
+    }
+  }
+  for (int c = 0; c < 8; c++) {
+    int64_t i = (c & 1) ? i1[0] : i0[0], j = (c & 2) ? i1[1] : i0[1], kk = (c & 4) ? i1[2] : i0[2];
+    v[c] = (float)x->lgrid[i + x->ln[0] * (j + x->ln[1] * kk)] * (1.0f / 65535.0f);
+  }
+  return rf__trilerp(v, f);
+}
+
+/* Light ray r through a stored cell: T *= 1 - alpha for samples k in
+ * [r->k, r->kend), in order, the transmittance kept in r->rgba[0]; stops
+ * at RF__LIGHT_ZERO (*done set). Returns the samples taken. (light.c) */
+uint32_t rf__light_span(const rf__ctx *x, const float *cell, rf__ray *r, int *done);
 
 /* Gather the 8 corner values at integer corner (I,J,K), and with shading the
  * central-difference gradient at each corner, through an accessor AT(i,j,k).
@@ -128,6 +182,14 @@ int rf__shade_composite(const rf__ctx *x, const rf__ray *r, float val, const flo
         (GZ)[rf__c] = (AT(rf__i, rf__j, rf__k + 1) - AT(rf__i, rf__j, rf__k - 1)) * (HZ); \
       }                                                                         \
     }                                                                           \
+  } while (0)
+
+/* RF__GATHER's corner values alone (no gradients). */
+#define RF__GATHER_VALUES(AT, I, J, K, V8)                                    \
+  do {                                                                        \
+    for (int rf__c = 0; rf__c < 8; rf__c++)                                   \
+      (V8)[rf__c] = AT((I) + (rf__c & 1), (J) + ((rf__c >> 1) & 1),           \
+                       (K) + ((rf__c >> 2) & 1));                             \
   } while (0)
 
 #endif

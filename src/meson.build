@@ -10,6 +10,7 @@ rf_src += files(
   'ftbl.c',
   'kernel/select.c', 'kernel/scalar.c', 'kernel/sse2.c', 'kernel/avx2.c',
   'rayfront.c',
+  'light.c',
   'traverse.c',
   'render.c',
   'renderer.c',

@@ -84,6 +84,18 @@ typedef struct rf__ctx {
   uint8_t *empty;      /* per cell: 1 if skipped (NULL: none) */
   float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
   float light_ka, light_kd, light_ks, light_shine;
+  /* The directional light (light.c; docs/design.md, "Light and shadows"):
+   * lit replaces the headlight by light_dir, the unit direction towards the
+   * light. With shadows, lgrid holds the transmittance towards the light at
+   * every node of the light grid (nodes lres voxels apart, ln per axis, x
+   * fastest), as 16-bit fractions of 65535; NULL without shadows. */
+  int lit;
+  double light_dir[3];
+  float light_f[3];
+  int lres;
+  float lres_inv;
+  int64_t ln[3];
+  const uint16_t *lgrid;
   const struct rf__kernel *kern; /* the batch kernel's variant (kernel.h) */
 } rf__ctx;
 
@@ -91,6 +103,11 @@ typedef struct rf__ctx {
  * sizes, the box, the prepared tf table, the lights. RF_ERANGE if sample
  * indices could overflow. Shared by the engine and the reference caster. */
 rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
+
+/* The light (light.c): lit, the direction, the light grid's spacing and
+ * size from the settings (x->g set first); the grid itself is the light
+ * sweep's (rf__light_run) or the reference's. */
+void rf__light_setup(rf__ctx *x, const rf_render_settings *s);
 
 static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(t / x->dt); }
 
@@ -108,6 +125,10 @@ typedef struct rf__raydir {
 } rf__raydir;
 void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
+/* Light ray of light-grid node node[3] (rd: the direction towards the
+ * light): started like any ray from the node, its first sample k >= 1, its
+ * transmittance 1 in rgba[0]. 0 if it takes no sample. (light.c) */
+int rf__light_start(const rf__ctx *x, const rf__raydir *rd, const int64_t node[3], rf__ray *r);
 /* Move to the next cell; 0 when the ray has left the volume. */
 int rf__ray_step(const rf__ctx *x, rf__ray *r);
 /* Move to the first cell at or after the current one that owns at least one

@@ -31,10 +31,45 @@ static void cast(const rf__ctx *x, const refvol *rv, rf__ray *r) {
     float f[3], v8[8], gx[8], gy[8], gz[8];
     rf__sample_coords(x, r, k, idx, f);
     RF__GATHER(RF__REF_AT, idx[0], idx[1], idx[2], v8, gx, gy, gz, shading, hx, hy, hz);
-    if (rf__shade_composite(x, r, rf__trilerp(v8, f), shading ? gx : NULL, gy, gz, f, r->rgba))
+    if (rf__shade_composite(x, r, k, rf__trilerp(v8, f), shading ? gx : NULL, gy, gz, f, r->rgba))
       break;
   }
 #undef RF__REF_AT
+}
+
+/* The light grid by plain marching: each node's light ray straight
+ * through the volume with clamped reads, the light sweep's operations in
+ * its order (rf__light_start, the corner gather, rf__tf_alpha, T *= 1 - a,
+ * the same stop). */
+static rf_status light_grid(const rf__ctx *x, const refvol *rv, uint16_t **out) {
+  const int64_t nn = x->ln[0] * x->ln[1] * x->ln[2];
+  uint16_t *grid = malloc((size_t)nn * sizeof *grid);
+  if (!grid) return RF_ENOMEM;
+  rf__raydir rd;
+  rf__ray_dir(x, x->light_dir, &rd);
+  int64_t id = 0, node[3];
+#define RF__REF_AT(i, j, k) ref_at(rv, (i), (j), (k))
+  for (node[2] = 0; node[2] < x->ln[2]; node[2]++)
+    for (node[1] = 0; node[1] < x->ln[1]; node[1]++)
+      for (node[0] = 0; node[0] < x->ln[0]; node[0]++, id++) {
+        rf__ray r;
+        float T = 1.0f;
+        if (rf__light_start(x, &rd, node, &r)) {
+          int32_t kend = rf__kb(x, r.texit);
+          for (int32_t k = r.k; k < kend; k++) {
+            int64_t idx[3];
+            float f[3], v8[8];
+            rf__sample_coords(x, &r, k, idx, f);
+            RF__GATHER_VALUES(RF__REF_AT, idx[0], idx[1], idx[2], v8);
+            T *= 1.0f - rf__tf_alpha(x, rf__trilerp(v8, f));
+            if (T < RF__LIGHT_ZERO) break;
+          }
+        }
+        grid[id] = rf__light_quant(T);
+      }
+#undef RF__REF_AT
+  *out = grid;
+  return RF_OK;
 }
 
 static rf_status to_floats(const rf_volume *vol, float **out) {
@@ -65,6 +100,9 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
   float *data = NULL;
   st = to_floats(vol, &data);
   rv.v = data;
+  uint16_t *lgrid = NULL;
+  if (st == RF_OK && s->shadows) st = light_grid(&x, &rv, &lgrid);
+  x.lgrid = lgrid;
   for (int f = 0; st == RF_OK && f < s->frames; f++) {
     rf_camera cam;
     rf__view v;
@@ -82,5 +120,6 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
       }
   }
   free(data);
+  free(lgrid);
   return st;
 }

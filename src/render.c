@@ -44,6 +44,8 @@ void rf_render_settings_default(rf_render_settings *s) {
   s->workers = 1;
   s->ray_budget_bytes = 512ull << 20;
   s->seed = 1;
+  s->light_azimuth = -60.0; /* up and to the left of the default camera */
+  s->light_elevation = 45.0;
 }
 
 rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t el) {
@@ -65,6 +67,10 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
   if (s->stripe < 0) return rf__errf(eb, el, RF_ERANGE, "stripe must be at least 1 row (0: auto)");
   if (s->workers < 1) return rf__errf(eb, el, RF_ERANGE, "workers must be at least 1");
   if (s->frames_per_phase < 0) return rf__errf(eb, el, RF_ERANGE, "frames per phase < 0");
+  if (!isfinite(s->light_azimuth) || !(fabs(s->light_elevation) <= 90.0))
+    return rf__errf(eb, el, RF_ERANGE, "light: azimuth finite, elevation in [-90, 90] degrees");
+  if (s->shadow_res < 0 || s->shadow_res > 1024)
+    return rf__errf(eb, el, RF_ERANGE, "shadow resolution must be 1..1024 voxels (0: default)");
   return RF_OK;
 }
 
@@ -142,6 +148,7 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->light_kd = 0.75f;
   x->light_ks = 0.35f;
   x->light_shine = 24.0f;
+  rf__light_setup(x, s);
   x->kern = rf__kernel_select(NULL); /* RF_KERNEL or the best the CPU has */
   return x->tf_tab ? RF_OK : RF_EINVAL;
 }
@@ -204,6 +211,7 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
   rf__worker w;
   rf__held own;
   int *phase_of = NULL;
+  uint16_t *lgrid = NULL;
   if (!s || !prov || !img || !stats || worker < 0 || worker >= s->workers) return RF_EINVAL;
   memset(stats, 0, sizeof *stats);
   rf_status st = rf_render_settings_check(s, NULL, 0);
@@ -233,7 +241,17 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
     rf_render_stripe_rows(s, worker, w.rows);
     w.progress_total = (uint64_t)s->frames * (uint64_t)w.nrows * (uint64_t)s->width;
     stats->phases = (uint64_t)rf_render_phases(s, &w.x.g, phase_of);
-    st = traversal_run[s->traversal](&w, phase_of);
+    st = rf__light_run(&w, &lgrid); /* one light sweep serves every frame */
+    if (st == RF_OK && s->shadows && s->traversal != RF_TRAVERSAL_RAYFRONT) {
+      /* the baselines keep their own LRU: the light's cells go first */
+      rf__held_flush(w.held);
+      for (int i = 0; i < w.held->C; i++) {
+        free(w.held->buf[i]);
+        w.held->buf[i] = NULL;
+      }
+      w.slots_in_use = 0;
+    }
+    if (st == RF_OK) st = traversal_run[s->traversal](&w, phase_of);
   }
   if (st == RF_OK) st = rf__prov_finish(prov);
   rf_provider_counters pc;
@@ -254,6 +272,7 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
   free(w.home);
   free(w.x.empty);
   free(w.x.grad);
+  free(lgrid);
   free(w.rows);
   free(phase_of);
   return st;

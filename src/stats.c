@@ -50,7 +50,16 @@ void rf_worker_stats_add(rf_worker_stats *a, const rf_worker_stats *b) {
   a->render_s = max_d(a->render_s, b->render_s);
   a->stall_s = max_d(a->stall_s, b->stall_s);
   a->peak_cache_bytes = max_u(a->peak_cache_bytes, b->peak_cache_bytes);
+  a->light_rays += b->light_rays;
+  a->light_samples += b->light_samples;
+  a->light_cells_needed += b->light_cells_needed;
+  a->light_fetches += b->light_fetches;
+  a->light_refetches += b->light_refetches;
+  a->light_s = max_d(a->light_s, b->light_s);
 }
+
+/* The light sweep's own counters, as an object "light" (shadows only). */
+static void put_light(json_t *o, const rf_worker_stats *s, int *bad);
 
 /* ---- building the document; each setter records a failure in *bad ---- */
 
@@ -83,6 +92,22 @@ static void put_times(json_t *o, const rf_worker_stats *s, int *bad) {
   set_u64(o, "peak_cache_bytes", s->peak_cache_bytes, bad);
 }
 
+static void put_light(json_t *o, const rf_worker_stats *s, int *bad) {
+  if (!s->light_rays) return;
+  json_t *l = json_object();
+  if (!l) {
+    *bad = 1;
+    return;
+  }
+  set_u64(l, "rays", s->light_rays, bad);
+  set_u64(l, "samples", s->light_samples, bad);
+  set_u64(l, "cells_needed", s->light_cells_needed, bad);
+  set_u64(l, "fetches", s->light_fetches, bad);
+  set_u64(l, "refetches", s->light_refetches, bad);
+  set_real(l, "light_s", s->light_s, bad);
+  set_new(o, "light", l, bad);
+}
+
 static double per_second(uint64_t n, double s) { return s > 0 ? (double)n / s : 0.0; }
 
 static json_t *worker_json(const rf_worker_stats *s, int w, int *bad) {
@@ -97,6 +122,7 @@ static json_t *worker_json(const rf_worker_stats *s, int w, int *bad) {
   put_times(o, s, bad);
   set_real(o, "samples_per_s", per_second(s->samples, s->render_s), bad);
   set_u64(o, "skipped_cells", s->skipped_cells, bad);
+  put_light(o, s, bad);
   return o;
 }
 
@@ -144,6 +170,7 @@ static json_t *run_json(const rf_run_info *run, const rf_worker_stats *pw, int w
   set_u64(o, "peak_cache_bytes_max", peak_max, bad);
   set_real(o, "samples_per_s", per_second(t.samples, t.render_s), bad);
   set_u64(o, "skipped_cells", t.skipped_cells, bad);
+  put_light(o, &t, bad);
   for (int w = 0; w < workers; w++)
     if (json_array_append_new(arr, worker_json(&pw[w], w, bad)) != 0) *bad = 1;
   set_new(o, "per_worker", arr, bad);

@@ -78,6 +78,10 @@ typedef struct rf__worker {
  * with an LRU cache that lives across phases (traverse.c). */
 rf_status rf__rayfront_run(rf__worker *w, const int *phase_of);
 rf_status rf__baseline_run(rf__worker *w, const int *phase_of);
+/* The light sweep (light.c): with shadows, the light grid of the whole
+ * volume into *grid (caller frees; also set as w->x.lgrid), by a ray-front
+ * in the light's order through the worker's slots. */
+rf_status rf__light_run(rf__worker *w, uint16_t **grid);
 /* Pixel order of a traversal over the whole screen, restricted to the
  * worker's rows: n pixel indices in *out (caller frees). */
 rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *row_mine,

@@ -88,6 +88,9 @@ test_defs += [['faults_provider', ['unit'], files('test_faults_provider.c'), 300
 # --- provider conformance: the same cases against every back-end ---
 test_defs += [['conformance', ['unit'], files('test_conformance.c')]]
 
+# --- light and shadows ---
+test_defs += [['shadows', ['image'], files('test_shadows.c'), 300]]
+
 # --- end of sections ---
 
 foreach t : test_defs

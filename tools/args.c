@@ -310,6 +310,22 @@ static int fn_shading(rf_render_opts *o, const opt *op, const char *val, char *e
   return 0;
 }
 
+static int fn_light(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  double v[2];
+  if (list_of(op, val, 2, 0, NULL, v, err) != 0) return -1;
+  if (!(fabs(v[1]) <= 90.0)) return bad(err, op, val, "needs AZ,EL with EL in [-90, 90]");
+  o->settings.light = 1;
+  o->settings.light_azimuth = v[0];
+  o->settings.light_elevation = v[1];
+  return 0;
+}
+
+static int fn_shadows(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  (void)op, (void)val, (void)err;
+  o->settings.light = o->settings.shadows = 1;
+  return 0;
+}
+
 /* ---- the table ---- */
 
 #define INF HUGE_VAL
@@ -357,6 +373,10 @@ static const opt options[] = {
            "(RayFront or ParaView JSON) (ramp:0.1,0.9,1)"),
     FN_OPT("range", fn_range, -INF, INF, 0, "LO,HI", "values mapped to the tf (data min,max)"),
     FN_FLAG("shading", fn_shading, "gradient shading, headlight Blinn-Phong"),
+    FN_OPT("light", fn_light, -INF, INF, 0, "AZ,EL",
+           "directional light towards AZ,EL degrees, fixed to the world (-60,45)"),
+    FN_FLAG("shadows", fn_shadows, "shadows from the light, by a light sweep"),
+    INT_OPT("shadow-res", settings.shadow_res, 1, 1024, "VOXELS", "light grid spacing (2)"),
     FN_FLAG("no-skip", fn_noskip, "disable empty-space skipping"),
     FN_OPT("opacity-threshold", fn_threshold, 0, 1, LO_OPEN, "A",
            "early ray termination opacity (0.99)"),

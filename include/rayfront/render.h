@@ -55,6 +55,9 @@ typedef int (*rf_layer_hook)(void *user, int worker, int phase, int first_frame,
 /* Progress: work done so far out of total, per worker. */
 typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t total);
 
+/* The light grid's default node spacing in voxels (rf_render_settings.shadow_res 0). */
+#define RF_SHADOW_RES_DEFAULT 2
+
 typedef struct rf_render_settings {
   int width, height;        /* image size in pixels */
   int frames;               /* >= 1 */
@@ -80,7 +83,18 @@ typedef struct rf_render_settings {
    * viewer drops a stale frame this way. Threads only: under MPI every rank
    * must be cancelled alike. */
   const volatile int *cancel;
-  char reserved[56];
+  /* A directional light (docs/design.md, "Light and shadows"): with light
+   * set, it replaces the headlight. light_azimuth / light_elevation give the
+   * direction towards the light in degrees, as the camera's azimuth and
+   * elevation do, fixed to the world (rotate does not move it). shadows
+   * attenuates it by the transmittance along that direction, read from a
+   * light grid with nodes every shadow_res voxels (0: the default, 2),
+   * computed by one light sweep per render. shadows implies light. */
+  double light_azimuth, light_elevation;
+  int light;
+  int shadows;
+  int shadow_res;
+  char reserved[28];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);

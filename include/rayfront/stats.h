@@ -31,6 +31,16 @@ typedef struct rf_worker_stats {
   double render_s;         /* time in the sweep */
   double stall_s;          /* time waiting for cells */
   uint64_t peak_cache_bytes;
+  /* The light sweep (shadows): light rays (one per light-grid node), their
+   * samples, the distinct non-home cells it sampled, its loads of non-home
+   * cells, the loads after a cell's first (0: thrashless), and its time
+   * (also part of render_s). All 0 without shadows. */
+  uint64_t light_rays;
+  uint64_t light_samples;
+  uint64_t light_cells_needed;
+  uint64_t light_fetches;
+  uint64_t light_refetches;
+  double light_s;
 } rf_worker_stats;
 
 /* Add b's counters into a (times and peaks: maximum). */

@@ -50,13 +50,53 @@ static void shade(const rf__ctx *x, const rf__ray *r, const float *gx, const flo
   }
 }
 
-static inline int composite(const rf__ctx *x, const rf__ray *r, float val, const float *gx,
-                            const float *gy, const float *gz, const float f[3], float rgba[4],
-                            float thr) {
+/* The directional light (x->lit): two-sided diffuse on n.l and specular on
+ * n.h, h the half vector between the light and the eye (-d), both scaled by
+ * the transmittance T; the ambient term is not. */
+static void shade_lit(const rf__ctx *x, const rf__ray *r, const float *gx, const float *gy,
+                      const float *gz, const float f[3], float T, float col[4]) {
+  float n[3] = {rf__trilerp(gx, f), rf__trilerp(gy, f), rf__trilerp(gz, f)};
+  float n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+  if (!(n2 > 1e-12f)) return; /* flat: leave the colour unshaded */
+  float inv = 1.0f / sqrtf(n2);
+  const float *L = x->light_f;
+  float h[3] = {L[0] - (float)r->d[0], L[1] - (float)r->d[1], L[2] - (float)r->d[2]};
+  float h2 = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
+  float hinv = h2 > 1e-12f ? 1.0f / sqrtf(h2) : 0.0f;
+  float ndl = (n[0] * L[0] + n[1] * L[1] + n[2] * L[2]) * inv;
+  float ndh = (n[0] * h[0] + n[1] * h[1] + n[2] * h[2]) * inv * hinv;
+  if (ndl < 0) ndl = -ndl;
+  if (ndh < 0) ndh = -ndh;
+  float spec = pow_shine(ndh, x->light_shine) * x->light_ks * T;
+  float k = x->light_ka + x->light_kd * ndl * T;
+  for (int c = 0; c < 3; c++) {
+    float v = col[c] * k + spec;
+    col[c] = v > 1.0f ? 1.0f : v;
+  }
+}
+
+/* The light at sample k of an opaque sample: shaded, shade_lit; unshaded
+ * with shadows, emission times ka + (1 - ka) T. */
+static inline void light_sample(const rf__ctx *x, const rf__ray *r, int32_t k, const float *gx,
+                                const float *gy, const float *gz, const float f[3],
+                                float col[4]) {
+  float T = x->lgrid ? rf__light_at(x, r, k) : 1.0f;
+  if (gx) {
+    shade_lit(x, r, gx, gy, gz, f, T, col);
+  } else if (x->lgrid) {
+    float m = x->light_ka + (1.0f - x->light_ka) * T;
+    for (int c = 0; c < 3; c++) col[c] *= m;
+  }
+}
+
+static inline int composite(const rf__ctx *x, const rf__ray *r, int32_t k, float val,
+                            const float *gx, const float *gy, const float *gz, const float f[3],
+                            float rgba[4], float thr) {
   float col[4];
   tf_eval(x, val, col);
   if (col[3] <= 0.0f) return 0; /* adds exactly nothing */
-  if (gx) shade(x, r, gx, gy, gz, f, col);
+  if (x->lit) light_sample(x, r, k, gx, gy, gz, f, col);
+  else if (gx) shade(x, r, gx, gy, gz, f, col);
   float w = (1.0f - rgba[3]) * col[3];
   rgba[0] += w * col[0];
   rgba[1] += w * col[1];
@@ -65,9 +105,10 @@ static inline int composite(const rf__ctx *x, const rf__ray *r, float val, const
   return rgba[3] >= thr;
 }
 
-int rf__shade_composite(const rf__ctx *x, const rf__ray *r, float val, const float *gx,
-                        const float *gy, const float *gz, const float f[3], float rgba[4]) {
-  return composite(x, r, val, gx, gy, gz, f, rgba, x->s->opacity_threshold);
+int rf__shade_composite(const rf__ctx *x, const rf__ray *r, int32_t k, float val,
+                        const float *gx, const float *gy, const float *gz, const float f[3],
+                        float rgba[4]) {
+  return composite(x, r, k, val, gx, gy, gz, f, rgba, x->s->opacity_threshold);
 }
 
 /* The local corner index of fixed-point coordinate u in a cell whose first
@@ -111,7 +152,7 @@ static inline uint32_t sample_span(const rf__ctx *x, const float *cell, rf__ray 
     u[1] += du1;
     u[2] += du2;
     k++;
-    if (composite(x, r, rf__trilerp(v8, f), shading ? gx : NULL, gy, gz, f, rgba, thr)) {
+    if (composite(x, r, k - 1, rf__trilerp(v8, f), shading ? gx : NULL, gy, gz, f, rgba, thr)) {
       *done = 1;
       break;
     }
@@ -169,7 +210,12 @@ static inline uint32_t lanes_span(const rf__ctx *x, const float *cell, rf__ray *
       val[l] = rf__trilerp(v8, f[l]);
     }
     for (int l = 0; l < L; l++) tf_eval(x, val[l], col[l]);
-    if (shading)
+    if (x->lit)
+      for (int l = 0; l < L; l++) {
+        if (col[l][3] > 0.0f)
+          light_sample(x, r[l], r[l]->k + n, shading ? gx[l] : NULL, gy[l], gz[l], f[l], col[l]);
+      }
+    else if (shading)
       for (int l = 0; l < L; l++)
         if (col[l][3] > 0.0f) shade(x, r[l], gx[l], gy[l], gz[l], f[l], col[l]);
     for (int l = 0; l < L; l++) {

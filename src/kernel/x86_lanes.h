@@ -426,6 +426,7 @@ static int shade_fast(const rf__ctx *x, rf__ray *const *rays, int64_t n) {
  * shade_fast says so, else through the portable kernel. */
 static uint64_t lanes_sample_rays(const rf__ctx *x, const float *cell, rf__ray *const *rays,
                                   int64_t n, int *done) {
+  if (x->lit) return rf__rays_lanes(x, cell, rays, n, done); /* the light: portable */
   if (!x->s->shading) return lanes_rays(x, cell, rays, n, done, 0);
   if (shade_fast(x, rays, n)) return lanes_rays(x, cell, rays, n, done, 1);
   return rf__rays_lanes(x, cell, rays, n, done);

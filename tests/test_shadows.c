@@ -1,0 +1,287 @@
+/* The light and its shadows (docs/design.md, "Light and shadows") under the
+ * invariants of every other image: a shadowed image is bit-identical across
+ * traversals, cell sizes, workers, stripes, caches, frames per phase,
+ * skipping and providers (shm, disk), and equal to the unbricked reference
+ * computing the same light grid; the light sweep is thrashless (no light
+ * refetch, at C = 1 too) and loads no more cells than it samples; edge
+ * lights (along an axis, straight down, steep) and odd volume sizes and
+ * grid spacings hold the same. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#define RFT_TAG "test-shadows"
+#include "disk/rf_disk.h"
+#include "rf_internal.h"
+#include "rf_test_util.h"
+
+static rf_volume *vol;
+static rf_tf *tf;
+
+static int setup(void **state) {
+  vol = rft_volume(30, 26, 34, RF_DTYPE_UINT8, 1.0);
+  if (!vol || rf_tf_parse("ramp:0.15,0.9,0.8", &tf, NULL, 0) != RF_OK) return -1;
+  rf_tf_set_range(tf, 0, 255);
+  rf_tf_prepare(tf, 0.5);
+  return rft_setup(state);
+}
+
+static int teardown(void **state) {
+  rf_volume_close(&vol);
+  rf_tf_close(&tf);
+  return rft_teardown(state);
+}
+
+static void base(rf_render_settings *s) {
+  rf_render_settings_default(s);
+  s->tf = tf;
+  s->width = 32, s->height = 28, s->frames = 3, s->rotate = 40, s->step = 0.5;
+  s->cache_cells = 4, s->workers = 2, s->stripe = 4;
+  s->shadows = 1;
+  s->light = 1;
+  s->light_azimuth = -60;
+  s->light_elevation = 45;
+}
+
+static rf_image *reference(const rf_volume *v, const rf_render_settings *s) {
+  rf_image *ref = NULL;
+  assert_int_equal(rf_image_create(&ref, s->width, s->height, s->frames), RF_OK);
+  assert_int_equal(rf_render_reference(s, v, ref), RF_OK);
+  assert_true(rft_coverage(ref) > 0.05 * s->width * s->height * s->frames);
+  return ref;
+}
+
+/* The light sweep's own accounting, per worker: one light ray per node,
+ * no refetch, no load it did not sample. */
+static void check_light(const rf_render_settings *s, const rf_worker_stats *pw, int64_t nodes) {
+  for (int w = 0; w < s->workers; w++) {
+    assert_int_equal(pw[w].light_rays, (uint64_t)nodes);
+    assert_int_equal(pw[w].light_refetches, 0);
+    assert_true(pw[w].light_fetches <= pw[w].light_cells_needed);
+    assert_true(pw[w].light_samples > 0);
+    assert_int_equal(pw[w].fetches,
+                     pw[w].cells_needed + pw[w].wasted_fetches + pw[w].refetches);
+  }
+}
+
+static int64_t nodes_of(const rf_volume *v, int res) {
+  const rf_volume_info *in = rf_volume_get_info(v);
+  int64_t n = 1;
+  for (int a = 0; a < 3; a++) n *= (in->dims[a] - 1 + res - 1) / res + 1;
+  return n;
+}
+
+static void matrix(const rf_volume *v, rf_render_settings *s, int combos) {
+  rf_image *ref = reference(v, s);
+  static const int cells[] = {3, 4, 8, 16};
+  static const int caches[] = {1, 4, 100000};
+  static const int stripes[] = {1, 3, 8, 64};
+  uint64_t rng = 777;
+  int res = s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT;
+  for (int i = 0; i < combos; i++) {
+    rf_render_settings t = *s;
+    t.traversal = (rf_traversal)(i % 4);
+    int cell = cells[(i / 4) % 4];
+    t.workers = 1 + (int)(rf__splitmix64(&rng) % 3);
+    t.stripe = stripes[rf__splitmix64(&rng) % 4];
+    t.cache_cells = caches[rf__splitmix64(&rng) % 3];
+    t.frames_per_phase = (int)(rf__splitmix64(&rng) % 3);
+    t.skip_empty = (int)(rf__splitmix64(&rng) % 2);
+    rf_image *img = NULL;
+    rf_worker_stats pw[3];
+    assert_int_equal(rft_render_shm(v, &t, cell, &img, pw, NULL), RF_OK);
+    if (!rft_same_image(img, ref))
+      fail_msg("shadowed image differs: traversal %d cell %d workers %d stripe %d cache %d "
+               "fpp %d skip %d", t.traversal, cell, t.workers, t.stripe, t.cache_cells,
+               t.frames_per_phase, t.skip_empty);
+    check_light(&t, pw, nodes_of(v, res));
+    if (t.traversal == RF_TRAVERSAL_RAYFRONT)
+      for (int w = 0; w < t.workers; w++) assert_int_equal(pw[w].refetches, 0);
+    rf_image_close(&img);
+  }
+  rf_image_close(&ref);
+}
+
+static void shaded_everywhere(void **state) {
+  (void)state;
+  rf_render_settings s;
+  base(&s);
+  s.shading = 1;
+  matrix(vol, &s, 32);
+}
+
+static void unshaded_everywhere(void **state) {
+  (void)state;
+  rf_render_settings s;
+  base(&s);
+  s.camera.elevation = -30;
+  s.camera.azimuth = 200;
+  matrix(vol, &s, 24);
+}
+
+static void perspective_everywhere(void **state) {
+  (void)state;
+  rf_render_settings s;
+  base(&s);
+  s.shading = 1;
+  s.camera.projection = RF_PROJECTION_PERSPECTIVE;
+  s.camera.fov = 40;
+  s.opacity_threshold = 0.8f;
+  s.shadow_res = 3;
+  matrix(vol, &s, 16);
+}
+
+/* Lights along an axis (rays in cell faces), straight down, steep and from
+ * below; an odd volume size and odd light-grid spacings. */
+static void edge_lights(void **state) {
+  (void)state;
+  static const double lights[][2] = {{0, 0}, {90, 0}, {180, 0}, {0, 90}, {33, 89.5}, {-120, -80}};
+  rf_volume *odd = rft_volume(17, 23, 11, RF_DTYPE_UINT8, 1.0);
+  assert_non_null(odd);
+  for (size_t i = 0; i < sizeof lights / sizeof lights[0]; i++) {
+    rf_render_settings s;
+    base(&s);
+    s.shading = (int)(i % 2);
+    s.light_azimuth = lights[i][0];
+    s.light_elevation = lights[i][1];
+    s.shadow_res = 1 + (int)(i % 4); /* 1, 2, 3, 4 */
+    matrix(i % 2 ? odd : vol, &s, 8);
+  }
+  rf_volume_close(&odd);
+}
+
+/* At C = 1 the light sweep loads every non-home cell it samples exactly
+ * once; the eye sweep stays thrashless. */
+static void light_thrashless_cache_one(void **state) {
+  (void)state;
+  rf_render_settings s;
+  base(&s);
+  s.cache_cells = 1;
+  s.frames = 6;
+  s.rotate = 20;
+  for (int workers = 1; workers <= 3; workers++) {
+    s.workers = workers;
+    rf_image *img = NULL;
+    rf_worker_stats pw[3];
+    assert_int_equal(rft_render_shm(vol, &s, 4, &img, pw, NULL), RF_OK);
+    check_light(&s, pw, nodes_of(vol, RF_SHADOW_RES_DEFAULT));
+    for (int w = 0; w < workers; w++) {
+      assert_int_equal(pw[w].light_fetches, pw[w].light_cells_needed);
+      assert_int_equal(pw[w].refetches, 0);
+      if (workers > 1) assert_true(pw[w].light_fetches > 0);
+    }
+    rf_image_close(&img);
+  }
+}
+
+static rf_status render_disk(const char *path, const rf_render_settings *s, rf_image **img,
+                             rf_worker_stats *pw) {
+  rf_store *d = NULL;
+  rf_provider *pv[3] = {0};
+  rf_status st = rf_store_open(&d, path, NULL, NULL, 0);
+  for (int w = 0; st == RF_OK && w < s->workers; w++) {
+    rf_disk_config c;
+    rf_disk_config_default(&c);
+    c.store = d;
+    st = rf_provider_open(&pv[w], &rf_disk_methods, &c);
+  }
+  if (st == RF_OK) st = rf_image_create(img, s->width, s->height, s->frames);
+  if (st == RF_OK) st = rf_render_threads(s, pv, *img, pw);
+  for (int w = 0; w < 3; w++) rf_provider_close(&pv[w]);
+  rf_store_close(&d);
+  return st;
+}
+
+/* The disk provider (no home cells: every cell through the slots) renders
+ * the shm provider's bits. */
+static void disk_equals_shm(void **state) {
+  (void)state;
+  static const int cells[] = {4, 8};
+  for (int ci = 0; ci < 2; ci++) {
+    const char *path = rft_path(ci ? "v8.rfb" : "v4.rfb");
+    assert_int_equal(rft_store(path, vol, cells[ci], 1), RF_OK);
+    for (int cache = 1; cache <= 64; cache *= 8) {
+      rf_render_settings s;
+      base(&s);
+      s.shading = ci;
+      s.cache_cells = cache;
+      s.workers = 1 + ci;
+      rf_image *a = NULL, *b = NULL;
+      rf_worker_stats pa[3], pb[3];
+      assert_int_equal(rft_render_shm(vol, &s, cells[ci], &a, pa, NULL), RF_OK);
+      assert_int_equal(render_disk(path, &s, &b, pb), RF_OK);
+      if (!rft_same_image(a, b)) fail_msg("disk differs: cell %d cache %d", cells[ci], cache);
+      check_light(&s, pb, nodes_of(vol, RF_SHADOW_RES_DEFAULT));
+      for (int w = 0; w < s.workers; w++) {
+        assert_int_equal(pb[w].light_fetches, pb[w].light_cells_needed);
+        assert_true(pb[w].light_fetches > 0);
+      }
+      rf_image_close(&a);
+      rf_image_close(&b);
+    }
+    remove(path);
+  }
+}
+
+/* Shadows darken: the shadowed image differs from the lit one and holds no
+ * more light; the light alone, unshaded, changes nothing; the headlight's
+ * images do not depend on the light's settings. */
+static void shadows_darken(void **state) {
+  (void)state;
+  rf_render_settings s;
+  base(&s);
+  s.shading = 1;
+  s.frames = 1;
+  rf_image *sh = NULL, *lit = NULL, *plain = NULL, *plain2 = NULL;
+  assert_int_equal(rft_render_shm(vol, &s, 8, &sh, NULL, NULL), RF_OK);
+  s.shadows = 0;
+  assert_int_equal(rft_render_shm(vol, &s, 8, &lit, NULL, NULL), RF_OK);
+  assert_false(rft_same_image(sh, lit));
+  double a = 0, b = 0;
+  size_t n = (size_t)s.width * (size_t)s.height;
+  for (size_t i = 0; i < n; i++)
+    for (int c = 0; c < 3; c++) {
+      a += rf_image_cframe(sh, 0)[4 * i + c];
+      b += rf_image_cframe(lit, 0)[4 * i + c];
+    }
+  assert_true(a < b);
+  /* unshaded: the light alone is no change, the headlight ignores it */
+  s.shading = 0;
+  assert_int_equal(rft_render_shm(vol, &s, 8, &plain, NULL, NULL), RF_OK);
+  s.light = 0;
+  s.light_azimuth = 10;
+  assert_int_equal(rft_render_shm(vol, &s, 8, &plain2, NULL, NULL), RF_OK);
+  assert_true(rft_same_image(plain, plain2));
+  rf_image_close(&sh);
+  rf_image_close(&lit);
+  rf_image_close(&plain);
+  rf_image_close(&plain2);
+}
+
+static void settings_checked(void **state) {
+  (void)state;
+  rf_render_settings s;
+  char e[256];
+  base(&s);
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_OK);
+  s.light_elevation = 90.5;
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_ERANGE);
+  assert_non_null(strstr(e, "light"));
+  base(&s);
+  s.shadow_res = 1025;
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_ERANGE);
+  assert_non_null(strstr(e, "shadow"));
+  assert_int_equal(sizeof(rf_render_settings) % 8, 0);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(shaded_everywhere),   cmocka_unit_test(unshaded_everywhere),
+      cmocka_unit_test(perspective_everywhere), cmocka_unit_test(edge_lights),
+      cmocka_unit_test(light_thrashless_cache_one), cmocka_unit_test(disk_equals_shm),
+      cmocka_unit_test(shadows_darken),      cmocka_unit_test(settings_checked),
+  };
+  return cmocka_run_group_tests(tests, setup, teardown);
+}
