@@ -29,9 +29,18 @@
 
 #define RF__LIGHT_DEG (3.14159265358979323846 / 180.0)
 
-void rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
+void rf__light_half(const rf__ctx *x, const double d[3], float h[3]) {
+  const float *L = x->light_f;
+  float v[3] = {L[0] - (float)d[0], L[1] - (float)d[1], L[2] - (float)d[2]};
+  float h2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+  float inv = h2 > 1e-12f ? 1.0f / sqrtf(h2) : 0.0f;
+  for (int a = 0; a < 3; a++) h[a] = v[a] * inv;
+}
+
+rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   x->lit = s->light || s->shadows;
   x->lgrid = NULL;
+  x->half = NULL;
   double az = s->light_azimuth * RF__LIGHT_DEG, el = s->light_elevation * RF__LIGHT_DEG;
   /* the camera's convention: where an eye at (az, el) would be */
   double p[3] = {cos(el) * sin(az), -cos(el) * cos(az), sin(el)};
@@ -43,6 +52,18 @@ void rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   x->lres_inv = 1.0f / (float)x->lres;
   for (int a = 0; a < 3; a++)
     x->ln[a] = (x->g.dims[a] - 1 + x->lres - 1) / x->lres + 1;
+  if (!x->lit || s->camera.projection != RF_PROJECTION_PARALLEL) return RF_OK;
+  /* a parallel frame's rays share one direction, so one half vector */
+  x->half = malloc((size_t)s->frames * 3 * sizeof *x->half);
+  if (!x->half) return RF_ENOMEM;
+  for (int f = 0; f < s->frames; f++) {
+    rf_camera cam;
+    rf__view v;
+    rf__frame_camera(s, f, &cam);
+    rf__view_setup(&v, &cam, &x->g, s->width, s->height);
+    rf__light_half(x, v.dir, x->half + 3 * f);
+  }
+  return RF_OK;
 }
 
 int rf__light_start(const rf__ctx *x, const rf__raydir *rd, const int64_t node[3], rf__ray *r) {

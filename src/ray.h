@@ -92,6 +92,8 @@ typedef struct rf__ctx {
   int lit;
   double light_dir[3];
   float light_f[3];
+  float *half;    /* lit parallel views: per frame, the half vector's
+                   * direction (rf__light_half of the frame's ray direction) */
   int lres;
   float lres_inv;
   int64_t ln[3];
@@ -107,7 +109,11 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
 /* The light (light.c): lit, the direction, the light grid's spacing and
  * size from the settings (x->g set first); the grid itself is the light
  * sweep's (rf__light_run) or the reference's. */
-void rf__light_setup(rf__ctx *x, const rf_render_settings *s);
+rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s);
+/* The unit half vector between the light and the eye of a ray of direction
+ * d, in float: every path computes it with this function (or reads a
+ * frame's from x->half, which holds the same bits). */
+void rf__light_half(const rf__ctx *x, const double d[3], float h[3]);
 
 static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(t / x->dt); }
 

@@ -95,7 +95,10 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
   st = rf_grid_init(&x.g, rf_volume_get_info(vol), 16);
   if (st != RF_OK) return st;
   st = rf__ctx_init(&x, s); /* the engine's own set-up: same lights, same table */
-  if (st != RF_OK) return st;
+  if (st != RF_OK) {
+    free(x.half);
+    return st;
+  }
   refvol rv = {NULL, {x.g.dims[0], x.g.dims[1], x.g.dims[2]}};
   float *data = NULL;
   st = to_floats(vol, &data);
@@ -114,12 +117,15 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
         double o[3], d[3];
         rf__ray r;
         rf__view_ray(&v, xx, y, o, d);
-        if (rf__ray_start(&x, &r, o, d)) cast(&x, &rv, &r);
+        int hit = rf__ray_start(&x, &r, o, d);
+        r.frame = f; /* the frame's half vector */
+        if (hit) cast(&x, &rv, &r);
         float *p = px + 4 * ((size_t)y * (size_t)s->width + (size_t)xx);
         for (int c = 0; c < 4; c++) p[c] = r.rgba[c];
       }
   }
   free(data);
   free(lgrid);
+  free(x.half);
   return st;
 }

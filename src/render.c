@@ -148,9 +148,9 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->light_kd = 0.75f;
   x->light_ks = 0.35f;
   x->light_shine = 24.0f;
-  rf__light_setup(x, s);
   x->kern = rf__kernel_select(NULL); /* RF_KERNEL or the best the CPU has */
-  return x->tf_tab ? RF_OK : RF_EINVAL;
+  if (!x->tf_tab) return RF_EINVAL;
+  return rf__light_setup(x, s);
 }
 
 static rf_status ctx_init(rf__worker *w, const rf_render_settings *s) {
@@ -273,6 +273,7 @@ rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov
   free(w.x.empty);
   free(w.x.grad);
   free(lgrid);
+  free(w.x.half);
   free(w.rows);
   free(phase_of);
   return st;

@@ -376,7 +376,7 @@ static const opt options[] = {
     FN_OPT("light", fn_light, -INF, INF, 0, "AZ,EL",
            "directional light towards AZ,EL degrees, fixed to the world (-60,45)"),
     FN_FLAG("shadows", fn_shadows, "shadows from the light, by a light sweep"),
-    INT_OPT("shadow-res", settings.shadow_res, 1, 1024, "VOXELS", "light grid spacing (2)"),
+    INT_OPT("shadow-res", settings.shadow_res, 1, 1024, "VOXELS", "light grid spacing (4)"),
     FN_FLAG("no-skip", fn_noskip, "disable empty-space skipping"),
     FN_OPT("opacity-threshold", fn_threshold, 0, 1, LO_OPEN, "A",
            "early ray termination opacity (0.99)"),

@@ -56,7 +56,7 @@ typedef int (*rf_layer_hook)(void *user, int worker, int phase, int first_frame,
 typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t total);
 
 /* The light grid's default node spacing in voxels (rf_render_settings.shadow_res 0). */
-#define RF_SHADOW_RES_DEFAULT 2
+#define RF_SHADOW_RES_DEFAULT 4
 
 typedef struct rf_render_settings {
   int width, height;        /* image size in pixels */
@@ -88,7 +88,7 @@ typedef struct rf_render_settings {
    * direction towards the light in degrees, as the camera's azimuth and
    * elevation do, fixed to the world (rotate does not move it). shadows
    * attenuates it by the transmittance along that direction, read from a
-   * light grid with nodes every shadow_res voxels (0: the default, 2),
+   * light grid with nodes every shadow_res voxels (0: the default, 4),
    * computed by one light sweep per render. shadows implies light. */
   double light_azimuth, light_elevation;
   int light;

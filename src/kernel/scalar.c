@@ -59,12 +59,16 @@ static void shade_lit(const rf__ctx *x, const rf__ray *r, const float *gx, const
   float n2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
   if (!(n2 > 1e-12f)) return; /* flat: leave the colour unshaded */
   float inv = 1.0f / sqrtf(n2);
-  const float *L = x->light_f;
-  float h[3] = {L[0] - (float)r->d[0], L[1] - (float)r->d[1], L[2] - (float)r->d[2]};
-  float h2 = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
-  float hinv = h2 > 1e-12f ? 1.0f / sqrtf(h2) : 0.0f;
+  const float *L = x->light_f, *h;
+  float hr[3];
+  if (x->half) {
+    h = x->half + 3 * r->frame;
+  } else {
+    rf__light_half(x, r->d, hr);
+    h = hr;
+  }
   float ndl = (n[0] * L[0] + n[1] * L[1] + n[2] * L[2]) * inv;
-  float ndh = (n[0] * h[0] + n[1] * h[1] + n[2] * h[2]) * inv * hinv;
+  float ndh = (n[0] * h[0] + n[1] * h[1] + n[2] * h[2]) * inv;
   if (ndl < 0) ndl = -ndl;
   if (ndh < 0) ndh = -ndh;
   float spec = pow_shine(ndh, x->light_shine) * x->light_ks * T;
