@@ -276,12 +276,48 @@ static void settings_checked(void **state) {
   assert_int_equal(sizeof(rf_render_settings) % 8, 0);
 }
 
+/* rf-render: the options, one clear line for a bad value, and the light
+ * sweep's counters in the stats JSON. */
+static void cli_options(void **state) {
+  (void)state;
+  const char *tool = rft_tool("rf-render");
+  rft_outcome r;
+  static const char *const bad[][2] = {{"--light=10,91", "--light"},
+                                       {"--light=10", "--light"},
+                                       {"--light=a,b", "--light"},
+                                       {"--shadow-res=0", "--shadow-res"},
+                                       {"--shadows=1", "--shadows"}};
+  for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+    char args[256];
+    snprintf(args, sizeof args, "--volume=D/none.nrrd %s", bad[i][0]);
+    rft_exec(tool, args, rft_dir, &r);
+    assert_int_equal(r.rc, 2);
+    assert_non_null(strstr(r.err, bad[i][1]));
+    assert_non_null(strchr(r.err, '\n'));
+    assert_true(strchr(r.err, '\n')[1] == '\0'); /* one line */
+  }
+  assert_int_equal(rf_volume_write_nrrd(vol, rft_path("v.nrrd"), NULL, 0), RF_OK);
+  rft_exec(tool,
+           "--volume=D/v.nrrd --size=24 --cell=8 --workers=2 --cache=1 --shading "
+           "--light=30,60 --shadows --shadow-res=3 --quiet --output=D/f.png --stats=D/s.json",
+           rft_dir, &r);
+  if (r.rc != 0) fail_msg("rf-render: %s", r.err);
+  char text[16384];
+  rft_slurp(rft_path("s.json"), text, sizeof text);
+  assert_non_null(strstr(text, "\"light\""));
+  assert_non_null(strstr(text, "\"refetches\": 0"));
+  remove(rft_path("s.json"));
+  remove(rft_path("f.png"));
+  remove(rft_path("v.nrrd"));
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(shaded_everywhere),   cmocka_unit_test(unshaded_everywhere),
       cmocka_unit_test(perspective_everywhere), cmocka_unit_test(edge_lights),
       cmocka_unit_test(light_thrashless_cache_one), cmocka_unit_test(disk_equals_shm),
       cmocka_unit_test(shadows_darken),      cmocka_unit_test(settings_checked),
+      cmocka_unit_test(cli_options),
   };
   return cmocka_run_group_tests(tests, setup, teardown);
 }
