@@ -28,11 +28,23 @@ zlib_dep = dependency('zlib')
 jansson_dep = dependency('jansson')
 mpi_dep = dependency('mpi', language: 'c', required: get_option('mpi'))
 cmocka_dep = dependency('cmocka', required: get_option('tests'))
+# Optional readers: each is in when its library is found (docs/formats.md);
+# without it the reader refuses its files in one line.
+tiff_dep = dependency('libtiff-4', required: get_option('tiff'))
+hdf5_dep = dependency('hdf5', language: 'c', required: get_option('hdf5'))
+blosc_dep = dependency('blosc', required: get_option('blosc'))
+reader_deps = []
+foreach r : [[tiff_dep, 'RF_HAVE_TIFF'], [hdf5_dep, 'RF_HAVE_HDF5'], [blosc_dep, 'RF_HAVE_BLOSC']]
+  if r[0].found()
+    add_project_arguments('-D' + r[1] + '=1', language: ['c', 'cpp'])
+    reader_deps += r[0]
+  endif
+endforeach
 
 inc = include_directories('include', 'src', 'transports')
 
 rf_src = []
-rf_deps = [m_dep, threads_dep, zstd_dep, png_dep, zlib_dep, jansson_dep]
+rf_deps = [m_dep, threads_dep, zstd_dep, png_dep, zlib_dep, jansson_dep] + reader_deps
 subdir('include')
 subdir('src')
 subdir('transports')
@@ -85,6 +97,13 @@ elif get_option('fuzz')
   subdir('tests/fuzz')
 endif
 
+summary({
+  'TIFF (libtiff)': tiff_dep.found(),
+  'HDF5 (libhdf5)': hdf5_dep.found(),
+  'Zarr, OME-Zarr (jansson, zlib, zstd)': true,
+  'Zarr blosc codec (libblosc)': blosc_dep.found(),
+  'DICOM series': false,
+}, section: 'Readers')
 summary({
   'librayfront-mpi (mpi provider)': mpi_dep.found(),
   'tests': get_option('tests') and cmocka_dep.found(),

@@ -9,7 +9,8 @@ build="${2:-build}"
 case "$what" in demo|test) ;; *) echo "usage: bash scripts/quickstart.sh demo|test [BUILD_DIR]" >&2; exit 2 ;; esac
 
 packages=(meson ninja-build pkg-config gcc g++ libc6-dev libzstd-dev libpng-dev zlib1g-dev
-          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin python3-matplotlib)
+          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin python3-matplotlib
+          libtiff-dev libhdf5-dev libblosc-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

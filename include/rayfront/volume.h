@@ -75,7 +75,12 @@ typedef struct rf_read_hints {
   rf_dtype dtype;
   int have_spacing;
   double spacing[3];
-  char reserved[32];
+  /* Index of a multiscale level (OME-Zarr: 0 is full resolution), of a
+   * channel and of a time point (OME-Zarr axes c and t); 0 by default. */
+  int32_t level;
+  int32_t channel;
+  int32_t time;
+  char reserved[20];
 } rf_read_hints;
 
 RF_API void rf_read_hints_default(rf_read_hints *h);

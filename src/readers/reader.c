@@ -116,6 +116,9 @@ rf_status rf_volume_read(const char *path, const rf_read_hints *hints, rf_volume
   if (errbuf && errlen) errbuf[0] = '\0';
   if (out) *out = NULL;
   if (!path || !out) return rf__errf(errbuf, errlen, RF_EINVAL, "rf_volume_read: no path or out");
+  int claimed = 0;
+  s = rf__path_read(path, hints, out, &claimed, errbuf, errlen);
+  if (claimed || s != RF_OK) return s;
   if ((s = rf__open_regular(path, path, &f, errbuf, errlen)) != RF_OK) return s;
   r = rf__choose_reader(f, path);
   if (!r) {

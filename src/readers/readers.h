@@ -161,6 +161,13 @@ typedef struct rf__slabsrc {
   FILE *data;        /* a separate data file, owned, or NULL */
   int check_end;     /* read the compressed stream to its end after the last plane */
   rf_volume *whole;  /* fallback: the volume read whole, owned, or NULL */
+  /* A reader that decodes its own planes (TIFF, HDF5, Zarr: paths.c) sets
+   * these instead of a stream: own_read gives planes z .. z+nz-1 (z in
+   * order, as rf_volume_slabs asks for them); own_close frees own. */
+  void *own;
+  rf_status (*own_read)(void *own, int64_t z, int64_t nz, void *planes, char *errbuf,
+                        size_t errlen);
+  void (*own_close)(void *own);
 } rf__slabsrc;
 
 /* Release what an open_stream left in src (not the header FILE). */
@@ -181,6 +188,44 @@ rf_status rf__read_streamed(rf__open_stream_fn open_stream, FILE *f, const char 
  * XxYxZ volume", naming path) on failure. */
 rf_status rf__volume_alloc(rf_volume **out, const rf_volume_info *info, const char *path,
                            char *errbuf, size_t errlen);
+
+/* ---- readers of paths (paths.c): directories, globs, FILE:/dataset ---------
+ * Formats whose volume is not one stream of one file: TIFF (a multi-page
+ * file, a directory of slices, a glob), HDF5 (FILE.h5[:/dataset]) and Zarr
+ * (an array or OME-Zarr directory). Each opens its source from the path and
+ * fills src->own*; a build without its library refuses in one line. */
+typedef rf_status (*rf__path_open_fn)(const char *path, const rf_read_hints *hints,
+                                      rf__slabsrc *src, char *errbuf, size_t errlen);
+rf_status rf__tiff_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
+                        char *errbuf, size_t errlen);
+rf_status rf__hdf5_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
+                        char *errbuf, size_t errlen);
+rf_status rf__zarr_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
+                        char *errbuf, size_t errlen);
+/* rf__open_regular for a descriptor: opened without blocking (a FIFO is
+ * refused before anything waits on it), then made blocking; same messages. */
+rf_status rf__open_fd_regular(const char *path, int *fd, char *errbuf, size_t errlen);
+/* 1 if the file at path starts with the HDF5 or the TIFF signature. */
+int rf__is_hdf5_file(const char *path);
+int rf__is_tiff_file(const char *path);
+
+/* If one of those readers takes path, set *claimed and open it into src
+ * (zeroed by the caller; release with rf__slabsrc_close); else *claimed = 0
+ * and RF_OK, and path is an ordinary file for the table. */
+rf_status rf__path_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
+                        int *claimed, char *errbuf, size_t errlen);
+/* The same for rf_volume_read: the whole volume from the planes. */
+rf_status rf__path_read(const char *path, const rf_read_hints *hints, rf_volume **out,
+                        int *claimed, char *errbuf, size_t errlen);
+/* The entries of directory dir that keep accepts (keep(NULL) accepts all),
+ * as dir/name paths in natural order; free with rf__free_names. */
+rf_status rf__list_dir(const char *dir, int (*keep)(const char *name), char ***names, size_t *n,
+                       char *errbuf, size_t errlen);
+void rf__free_names(char **names, size_t n);
+/* 1 for a TIFF slice's name (.tif, .tiff). */
+int rf__tiff_name(const char *name);
+/* strcmp with runs of digits compared as numbers ("s2" < "s10"). */
+int rf__natcmp(const char *a, const char *b);
 
 /* The reader the table picks for f, or NULL; reads f's first bytes (the caller
  * seeks back). */

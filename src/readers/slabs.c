@@ -29,6 +29,8 @@ void rf__slabsrc_close(rf__slabsrc *src) {
   if (src->data) fclose(src->data);
   src->data = NULL;
   rf_volume_close(&src->whole);
+  if (src->own_close) src->own_close(src->own);
+  src->own = NULL, src->own_read = NULL, src->own_close = NULL;
 }
 
 rf_status rf__volume_alloc(rf_volume **out, const rf_volume_info *info, const char *path,
@@ -98,8 +100,10 @@ rf_status rf_volume_slabs_open(const char *path, const rf_read_hints *hints,
     goto fail;
   }
   memcpy(s->path, path, strlen(path) + 1);
-  if ((st = rf__open_regular(path, path, &s->f, errbuf, errlen)) != RF_OK) goto fail;
-  if ((st = open_source(s, hints, errbuf, errlen)) != RF_OK) goto fail;
+  int claimed = 0;
+  if ((st = rf__path_open(path, hints, &s->src, &claimed, errbuf, errlen)) != RF_OK) goto fail;
+  if (!claimed && (st = rf__open_regular(path, path, &s->f, errbuf, errlen)) != RF_OK) goto fail;
+  if (!claimed && (st = open_source(s, hints, errbuf, errlen)) != RF_OK) goto fail;
   *out = s;
   return RF_OK;
 fail:
@@ -136,7 +140,9 @@ rf_status rf_volume_slabs_read(rf_volume_slabs *s, int64_t nz, void *planes, cha
     return rf__errf(errbuf, errlen, RF_EINVAL, "rf_volume_slabs_read: bad arguments or state");
   plane_bytes = (size_t)s->src.info.dims[0] * (size_t)s->src.info.dims[1] *
                 rf_dtype_size(s->src.info.dtype);
-  if (s->src.whole) {
+  if (s->src.own_read) {
+    st = s->src.own_read(s->src.own, s->next_z, nz, planes, errbuf, errlen);
+  } else if (s->src.whole) {
     memcpy(planes, (const unsigned char *)rf_volume_cdata(s->src.whole) +
                        plane_bytes * (size_t)s->next_z,
            plane_bytes * (size_t)nz);

@@ -1,0 +1,306 @@
+/* The TIFF reader against volumes written here with libtiff: a multi-page
+ * file, a directory of slices and a glob; every type (uint8, uint16, int16,
+ * float32, and int32 becoming float32), strips and tiles, each compression;
+ * exact voxels, slabs equal to the whole read, a render equal to the NRRD
+ * of the same voxels, and the refusals with their messages. */
+#include "formats_util.h"
+#include "bigfmt_util.h"
+
+#ifdef RF_HAVE_TIFF
+#include <tiffio.h>
+
+#define NX 21
+#define NY 17
+#define NZ 9
+
+static int quiet(TIFF *t, void *u, const char *m, const char *f, va_list ap) {
+  (void)t, (void)u, (void)m, (void)f, (void)ap;
+  return 1;
+}
+
+static uint16_t fmt_of(rf_dtype d) {
+  return d == RF_DTYPE_INT16 ? SAMPLEFORMAT_INT : d == RF_DTYPE_FLOAT32 ? SAMPLEFORMAT_IEEEFP : SAMPLEFORMAT_UINT;
+}
+
+/* One page per plane k0 .. k1-1 of v into an open TIFF. */
+static void put_pages(TIFF *t, const rf_volume *v, int k0, int k1, int tiled, uint16_t comp) {
+  const rf_volume_info *in = rf_volume_get_info(v);
+  size_t w = rf_dtype_size(in->dtype);
+  uint32_t nx = (uint32_t)in->dims[0], ny = (uint32_t)in->dims[1];
+  for (int k = k0; k < k1; k++) {
+    const unsigned char *p = bf_plane(v, k);
+    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, nx);
+    TIFFSetField(t, TIFFTAG_IMAGELENGTH, ny);
+    TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, (uint16_t)(8 * w));
+    TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, fmt_of(in->dtype));
+    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    TIFFSetField(t, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+    TIFFSetField(t, TIFFTAG_COMPRESSION, comp);
+    if (comp == COMPRESSION_LZW || comp == COMPRESSION_ADOBE_DEFLATE)
+      TIFFSetField(t, TIFFTAG_PREDICTOR, in->dtype == RF_DTYPE_FLOAT32 ? PREDICTOR_FLOATINGPOINT : PREDICTOR_HORIZONTAL);
+    if (k1 - k0 > 1) {
+      TIFFSetField(t, TIFFTAG_SUBFILETYPE, FILETYPE_PAGE);
+      TIFFSetField(t, TIFFTAG_PAGENUMBER, (uint16_t)(k - k0), (uint16_t)(k1 - k0));
+    }
+    if (tiled) {
+      uint32_t tw = 16, th = 16;
+      TIFFSetField(t, TIFFTAG_TILEWIDTH, tw);
+      TIFFSetField(t, TIFFTAG_TILELENGTH, th);
+      unsigned char *tile = calloc((size_t)tw * th, w);
+      assert_non_null(tile);
+      for (uint32_t y0 = 0; y0 < ny; y0 += th)
+        for (uint32_t x0 = 0; x0 < nx; x0 += tw) {
+          memset(tile, 0, (size_t)tw * th * w);
+          for (uint32_t y = y0; y < ny && y < y0 + th; y++)
+            for (uint32_t x = x0; x < nx && x < x0 + tw; x++)
+              memcpy(tile + ((y - y0) * tw + (x - x0)) * w, p + ((size_t)y * nx + x) * w, w);
+          assert_true(TIFFWriteTile(t, tile, x0, y0, 0, 0) >= 0);
+        }
+      free(tile);
+    } else {
+      TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, (uint32_t)5);
+      /* (libtiff's predictors work in place: hand it a copy) */
+      unsigned char *row = malloc((size_t)nx * w);
+      assert_non_null(row);
+      for (uint32_t y = 0; y < ny; y++) {
+        memcpy(row, p + (size_t)y * nx * w, (size_t)nx * w);
+        assert_int_equal(TIFFWriteScanline(t, row, y, 0), 1);
+      }
+      free(row);
+    }
+    assert_int_equal(TIFFWriteDirectory(t), 1);
+  }
+}
+
+static TIFF *open_w(const char *path) {
+  TIFFOpenOptions *o = TIFFOpenOptionsAlloc();
+  TIFFOpenOptionsSetErrorHandlerExtR(o, quiet, NULL);
+  TIFFOpenOptionsSetWarningHandlerExtR(o, quiet, NULL);
+  TIFF *t = TIFFOpenExt(path, "w", o);
+  TIFFOpenOptionsFree(o);
+  assert_non_null(t);
+  return t;
+}
+
+static void write_multi(const char *path, const rf_volume *v, int tiled, uint16_t comp) {
+  TIFF *t = open_w(path);
+  put_pages(t, v, 0, (int)rf_volume_get_info(v)->dims[2], tiled, comp);
+  TIFFClose(t);
+}
+
+/* Slices name0 .. name{nz-1} (written in reverse, so order comes from names). */
+static void write_slices(const char *dir, const char *stem, const rf_volume *v, int tiled, uint16_t comp) {
+  mkdir(dir, 0700);
+  for (int k = (int)rf_volume_get_info(v)->dims[2] - 1; k >= 0; k--) {
+    char p[1200];
+    snprintf(p, sizeof p, "%s/%s%d.tif", dir, stem, k);
+    TIFF *t = open_w(p);
+    put_pages(t, v, k, k + 1, tiled, comp);
+    TIFFClose(t);
+  }
+}
+
+static rf_read_hints sp_hints(void) {
+  rf_read_hints h;
+  rf_read_hints_default(&h);
+  h.have_spacing = 1;
+  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
+  return h;
+}
+
+static void check_same(const char *path, const rf_volume *ref) {
+  rf_read_hints h = sp_hints();
+  rf_volume *got = rft_read_ok(path, &h);
+  fu_same_volume(got, ref);
+  rf_volume_close(&got);
+}
+
+static void test_types_layouts_codecs(void **state) {
+  (void)state;
+  static const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
+  static const uint16_t comps[] = {COMPRESSION_NONE, COMPRESSION_LZW, COMPRESSION_ADOBE_DEFLATE,
+                                   COMPRESSION_PACKBITS, COMPRESSION_ZSTD};
+  for (size_t a = 0; a < 4; a++) {
+    rf_volume *v = bf_volume(NX, NY, NZ, types[a]);
+    for (int tiled = 0; tiled < 2; tiled++)
+      for (size_t c = 0; c < sizeof comps / sizeof comps[0]; c++) {
+        if (!TIFFIsCODECConfigured(comps[c])) continue;
+        write_multi(rft_path("m.tif"), v, tiled, comps[c]);
+        check_same(rft_path("m.tif"), v);
+      }
+    rf_volume_close(&v);
+  }
+}
+
+static void test_directory_and_glob(void **state) {
+  (void)state;
+  rf_volume *v = bf_volume(NX, NY, 12, RF_DTYPE_UINT16);
+  char dir[1100];
+  snprintf(dir, sizeof dir, "%s", rft_path("stack"));
+  write_slices(dir, "s", v, 0, COMPRESSION_LZW);
+  rft_write_text("stack/notes.txt", "not a slice");
+  check_same(dir, v);
+  char pat[1200];
+  snprintf(pat, sizeof pat, "%s/s*.tif", dir);
+  check_same(pat, v);
+  bf_render_same("stack/s*.tif", "--spacing=1,1.25,1", v);
+  bf_render_same("stack", "--spacing=1,1.25,1", v);
+  rft_remove_all(dir);
+  write_multi(rft_path("r.tiff"), v, 1, COMPRESSION_ADOBE_DEFLATE);
+  bf_render_same("r.tiff", "--spacing=1,1.25,1", v);
+  rf_volume_close(&v);
+}
+
+/* int32 pages become float32 (exact here: the values are small). */
+static void test_int32_to_float(void **state) {
+  (void)state;
+  TIFF *t = open_w(rft_path("i32.tif"));
+  int32_t row[4];
+  for (int k = 0; k < 2; k++) {
+    TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 4);
+    TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
+    TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 32);
+    TIFFSetField(t, TIFFTAG_SAMPLEFORMAT, SAMPLEFORMAT_INT);
+    TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+    for (int i = 0; i < 4; i++) row[i] = (k * 4 + i) * 1000 - 70000;
+    TIFFWriteScanline(t, row, 0, 0);
+    TIFFWriteDirectory(t);
+  }
+  TIFFClose(t);
+  rf_volume *got = rft_read_ok(rft_path("i32.tif"), NULL);
+  assert_int_equal(rf_volume_get_info(got)->dtype, RF_DTYPE_FLOAT32);
+  for (int k = 0; k < 2; k++)
+    for (int i = 0; i < 4; i++) assert_true(rf_volume_value(got, i, 0, k) == (k * 4 + i) * 1000 - 70000);
+  rf_volume_close(&got);
+}
+
+static void test_refusals(void **state) {
+  (void)state;
+  char want[2048];
+  rf_volume *v = bf_volume(NX, NY, 3, RF_DTYPE_UINT8);
+  /* RGB */
+  TIFF *t = open_w(rft_path("rgb.tif"));
+  unsigned char row[3 * 4] = {0};
+  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 4);
+  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
+  TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 3);
+  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 8);
+  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
+  TIFFWriteScanline(t, row, 0, 0);
+  TIFFClose(t);
+  snprintf(want, sizeof want, "%s: page 0: 3 samples per pixel (only single-channel grey images are read)",
+           rft_path("rgb.tif"));
+  bf_refused(rft_path("rgb.tif"), NULL, RF_EDTYPE, want);
+  /* 1-bit */
+  t = open_w(rft_path("bits.tif"));
+  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
+  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
+  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 1);
+  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+  TIFFWriteScanline(t, row, 0, 0);
+  TIFFClose(t);
+  snprintf(want, sizeof want, "%s: page 0: unsupported sample type: 1-bit unsigned", rft_path("bits.tif"));
+  bf_refused(rft_path("bits.tif"), NULL, RF_EDTYPE, want);
+  /* pages of different sizes */
+  rf_volume *small = bf_volume(NX - 1, NY, 1, RF_DTYPE_UINT8);
+  t = open_w(rft_path("mixed.tif"));
+  put_pages(t, v, 0, 2, 0, COMPRESSION_NONE);
+  put_pages(t, small, 0, 1, 0, COMPRESSION_NONE);
+  TIFFClose(t);
+  snprintf(want, sizeof want, "%s: page 2: 20x17, the first page is 21x17", rft_path("mixed.tif"));
+  bf_refused(rft_path("mixed.tif"), NULL, RF_EFORMAT, want);
+  /* a slice of another size in a directory */
+  char dir[1100];
+  snprintf(dir, sizeof dir, "%s", rft_path("bad"));
+  write_slices(dir, "z", v, 0, COMPRESSION_NONE);
+  t = open_w(rft_path("bad/z1.tif"));
+  put_pages(t, small, 0, 1, 0, COMPRESSION_NONE);
+  TIFFClose(t);
+  snprintf(want, sizeof want, "%s/z1.tif: 20x17, the first slice is 21x17", dir);
+  bf_refused(dir, NULL, RF_EFORMAT, want);
+  rft_remove_all(dir);
+  /* a truncated file: the header survives, the strips do not */
+  write_multi(rft_path("full.tif"), v, 0, COMPRESSION_NONE);
+  size_t n = 0;
+  uint8_t *b = rft_read_file(rft_path("full.tif"), &n);
+  assert_non_null(b);
+  /* libtiff writes the data before each directory: keep page 0's header by
+   * cutting only the first strip's bytes to zero length is not possible,
+   * so cut the file in the middle and expect one clean line. */
+  for (size_t cut = 8; cut < n; cut += n / 13) {
+    rft_write(rft_path("cut.tif"), b, cut, NULL, 0);
+    rf_volume *g = NULL;
+    char err[512] = "";
+    rf_status s = rf_volume_read(rft_path("cut.tif"), NULL, &g, err, sizeof err);
+    assert_true(s < 0);
+    assert_null(g);
+    assert_non_null(strstr(err, "cut.tif: "));
+    assert_null(strchr(err, '\n'));
+    sc_check(rft_path("cut.tif"), NULL, NULL, s);
+  }
+  free(b);
+  /* no match, not TIFF, an empty directory, a FIFO */
+  snprintf(want, sizeof want, "%s: no file matches", rft_path("none*.tif"));
+  bf_refused(rft_path("none*.tif"), NULL, RF_ENOENT, want);
+  rft_write_text("fake.tif", "just text, not a TIFF header");
+  rf_volume *g = NULL;
+  char err[512];
+  assert_int_equal(rf_volume_read(rft_path("fake.tif"), NULL, &g, err, sizeof err), RF_EFORMAT);
+  assert_non_null(strstr(err, "fake.tif: not a readable TIFF file: "));
+  mkdir(rft_path("empty"), 0700);
+  snprintf(want, sizeof want, "%s: a directory with no zarr.json, .zarray or .zattrs, no *.tif slices and no DICOM files (0 entries)",
+           rft_path("empty"));
+  bf_refused(rft_path("empty"), NULL, RF_EFORMAT, want);
+  rmdir(rft_path("empty"));
+  /* a FIFO among the slices is refused, never waited on */
+  write_slices(dir, "z", v, 0, COMPRESSION_NONE);
+  char fifo[1200];
+  snprintf(fifo, sizeof fifo, "%s/z3.tif", dir);
+  assert_int_equal(mkfifo(fifo, 0600), 0);
+  snprintf(want, sizeof want, "%s: not a regular file", fifo);
+  bf_refused(dir, NULL, RF_EIO, want);
+  rft_remove_all(dir);
+  rf_volume_close(&small);
+  rf_volume_close(&v);
+}
+
+/* Prefixes and mutations of a small tiled, compressed file: clean refusals. */
+static void test_mutations(void **state) {
+  (void)state;
+  rf_volume *v = bf_volume(9, 7, 3, RF_DTYPE_UINT16);
+  write_multi(rft_path("mut.tif"), v, 1, COMPRESSION_ADOBE_DEFLATE);
+  size_t n = 0;
+  uint8_t *b = rft_read_file(rft_path("mut.tif"), &n);
+  fu_mutations("mu.tif", b, n, 7, 300);
+  free(b);
+  rf_volume_close(&v);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_types_layouts_codecs),
+      cmocka_unit_test(test_directory_and_glob),
+      cmocka_unit_test(test_int32_to_float),
+      cmocka_unit_test(test_refusals),
+      cmocka_unit_test(test_mutations),
+  };
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
+}
+
+#else
+/* A build without libtiff refuses TIFF in one line. */
+static void test_no_tiff(void **state) {
+  (void)state;
+  char want[1200];
+  rft_write_text("x.tif", "II*\0");
+  snprintf(want, sizeof want, "%s: TIFF: this build of RayFront has no TIFF reader (built without libtiff)",
+           rft_path("x.tif"));
+  bf_refused(rft_path("x.tif"), NULL, RF_EFORMAT, want);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {cmocka_unit_test(test_no_tiff)};
+  return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
+}
+#endif
