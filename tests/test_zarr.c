@@ -282,9 +282,28 @@ static void test_ome(void **state) {
     snprintf(want, sizeof want, "%s: --channel=2, but axis c has 2", rft_path(g));
     bf_refused(rft_path(g), &h, RF_ERANGE, want);
   }
-  /* rf-render --level */
-  rf_volume *one = NULL;
-  (void)one;
+  /* rf-render --level=1 renders level 1, at its scale */
+  mkdir(rft_path("omer.zarr"), 0700);
+  zspec s = {0, K_GZIP, 0, {0, 1, 2, 3}, '.', 0, {4, 8, 8}, 0, NULL, 0};
+  char p[1400];
+  snprintf(p, sizeof p, "%s/s0", rft_path("omer.zarr"));
+  write_zarr(p, l0, &s);
+  snprintf(p, sizeof p, "%s/s1", rft_path("omer.zarr"));
+  write_zarr(p, l1, &s);
+  const char *m = "{\"multiscales\": [{\"axes\": [\"z\", \"y\", \"x\"], \"datasets\": ["
+                  "{\"path\": \"s0\", \"coordinateTransformations\": [{\"type\": \"scale\", \"scale\": [0.5, 0.625, 0.5]}]},"
+                  "{\"path\": \"s1\", \"coordinateTransformations\": [{\"type\": \"scale\", \"scale\": [1, 1.25, 1]}]}]}]}";
+  rft_write(rft_path("omer.zarr/.zattrs"), m, strlen(m), NULL, 0);
+  bf_render_same("omer.zarr", "--level=1", l1);
+  bf_render_same("omer.zarr", NULL, l0);
+  /* rf-brick build streams a level into a store holding its voxels */
+  char cmd[3000];
+  snprintf(cmd, sizeof cmd, "'%s/rf-brick' build '%s' -o '%s' --input-level=1 --cell=4 >/dev/null 2>&1",
+           getenv("RF_TOOLS_DIR") ? getenv("RF_TOOLS_DIR") : "tools", rft_path("omer.zarr"), rft_path("l1.rfb"));
+  assert_int_equal(rft_shell(cmd), 0);
+  rf_volume *st = rft_read_ok(rft_path("l1.rfb"), NULL);
+  fu_same_volume(st, l1);
+  rf_volume_close(&st);
   rf_volume_close(&l0);
   rf_volume_close(&l1);
 }

@@ -213,6 +213,13 @@ static int fn_spacing(rf_render_opts *o, const opt *op, const char *val, char *e
   return 0;
 }
 
+static int fn_level(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  long long l[1];
+  if (list_of(op, val, 1, 1, l, NULL, err) != 0) return -1;
+  o->hints.level = (int32_t)l[0];
+  return 0;
+}
+
 static int fn_range(rf_render_opts *o, const opt *op, const char *val, char *err) {
   double r[2];
   if (list_of(op, val, 2, 0, NULL, r, err) != 0) return -1;
@@ -324,12 +331,14 @@ static int fn_shading(rf_render_opts *o, const opt *op, const char *val, char *e
 static const opt options[] = {
     FN_OPT("provider", fn_provider, 0, 0, 0, "shm|disk|mpi", "cell provider (shm)"),
     STR_OPT("volume", volume, "PATH",
-            "input volume: NRRD, NIfTI-1 (.nii, .nii.gz, .hdr), MetaImage (.mha, .mhd), or raw "
+            "input volume: NRRD, NIfTI-1 (.nii, .nii.gz, .hdr), MetaImage (.mha, .mhd), TIFF "
+            "(file, slice directory or glob), HDF5 (FILE.h5[:/dataset]), Zarr / OME-Zarr, or raw "
             "with --dims/--dtype"),
     FN_OPT("dims", fn_dims, 1, 2147483647.0, 0, "X,Y,Z", "raw input: voxels per axis"),
     FN_OPT("dtype", fn_dtype, 0, 0, 0, "uint8|uint16|int16|float32", "raw input: voxel type"),
     FN_OPT("spacing", fn_spacing, 0, INF, LO_OPEN | HI_OPEN, "SX,SY,SZ",
            "raw input: voxel spacing (1,1,1)"),
+    FN_OPT("level", fn_level, 0, 64, 0, "N", "OME-Zarr input: the multiscale level (0)"),
     INT_OPT("cell", cell, 2, 1024, "N", "cell edge in voxels (16)"),
     INT_OPT("cache", cache, 1, 16777216, "CELLS", "non-home cells a worker may hold (64)"),
     INT_OPT("workers", workers, 1, 4096, "N", "worker threads (number of cores)"),

@@ -21,6 +21,7 @@
 #define USAGE                                                                           \
   "usage: rf-brick build INPUT -o OUT.rfb [--cell=N] [--level=L] [--threads=T]\n"       \
   "                      [--dims=X,Y,Z --dtype=TYPE --spacing=SX,SY,SZ]\n"              \
+  "                      [--input-level=N (OME-Zarr multiscale level)]\n"               \
   "       rf-brick info STORE\n"                                                        \
   "       rf-brick verify STORE\n"
 
@@ -69,6 +70,13 @@ static int parse_hint(build_args *b, const char *arg) {
     if (parse_triple(arg + 10, 0, t)) return usage_error("bad --spacing '%s'", arg + 10);
     b->hints.have_spacing = 1;
     for (int a = 0; a < 3; a++) b->hints.spacing[a] = t[a];
+  } else if (!strncmp(arg, "--input-level=", 14)) {
+    /* (--level is the store's zstd level) */
+    char *end;
+    long l = strtol(arg + 14, &end, 10);
+    if (end == arg + 14 || *end || l < 0 || l > 64)
+      return usage_error("bad --input-level '%s'", arg + 14);
+    b->hints.level = (int32_t)l;
   } else if (!strncmp(arg, "--dtype=", 8)) {
     if (rf_dtype_parse(arg + 8, &b->hints.dtype) != RF_OK)
       return usage_error("unknown --dtype '%s'", arg + 8);
