@@ -249,9 +249,9 @@ static void test_refusals(void **state) {
   assert_int_equal(rf_volume_read(rft_path("fake.tif"), NULL, &g, err, sizeof err), RF_EFORMAT);
   assert_non_null(strstr(err, "fake.tif: not a readable TIFF file: "));
   mkdir(rft_path("empty"), 0700);
-  snprintf(want, sizeof want, "%s: a directory with no zarr.json, .zarray or .zattrs, no *.tif slices and no DICOM files (0 entries)",
+  snprintf(want, sizeof want, "%s: not a regular file, nor a volume directory: 0 entries, no zarr.json, .zarray or .zattrs, no *.tif slices, no DICOM files",
            rft_path("empty"));
-  bf_refused(rft_path("empty"), NULL, RF_EFORMAT, want);
+  bf_refused(rft_path("empty"), NULL, RF_EIO, want);
   rmdir(rft_path("empty"));
   /* a FIFO among the slices is refused, never waited on */
   write_slices(dir, "z", v, 0, COMPRESSION_NONE);

@@ -89,7 +89,9 @@ RF_API void rf_read_hints_default(rf_read_hints *h);
  * NRRD (".nrrd" attached, ".nhdr" detached; raw, gzip and ascii encodings),
  * NIfTI-1 (".nii", ".nii.gz", ".hdr"+".img"; the first volume of 4-D files,
  * scl_slope/scl_inter applied), MetaImage (".mha", ".mhd"; zlib
- * CompressedData), and raw (anything else, needing hints->dims and
+ * CompressedData), TIFF (a multi-page file, a directory of slices or a glob),
+ * HDF5 ("FILE.h5" or "FILE.h5:/dataset"), Zarr v2/v3 and OME-Zarr
+ * directories (the readers the build has), and raw (anything else, needing hints->dims and
  * hints->dtype). hints may be NULL. Orientation is not applied: voxels stay
  * in file order. docs/formats.md lists every rule.
  * On success *out is a new volume owned by the caller. On failure *out is

@@ -181,9 +181,9 @@ static rf_status open_dir(const char *path, const rf_read_hints *hints, rf__slab
     return rf__errf(errbuf, errlen, RF_EFORMAT,
                     "%s: a directory of DICOM files: this build of RayFront has no DICOM reader",
                     path);
-  return rf__errf(errbuf, errlen, RF_EFORMAT,
-                  "%s: a directory with no zarr.json, .zarray or .zattrs, no *.tif slices and no "
-                  "DICOM files (%zu entries)",
+  return rf__errf(errbuf, errlen, RF_EIO,
+                  "%s: not a regular file, nor a volume directory: %zu entries, no zarr.json, "
+                  ".zarray or .zattrs, no *.tif slices, no DICOM files",
                   path, n);
 }
 

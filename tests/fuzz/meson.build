@@ -9,6 +9,8 @@ fuzz_targets = {
   'nrrd': files('fuzz_nrrd.c'),
   'nifti': files('fuzz_reader.c'),
   'metaimage': files('fuzz_reader.c'),
+  'tiff': files('fuzz_reader.c'),
+  'hdf5': files('fuzz_reader.c'),
   'volume': files('fuzz_volume.c'),
   'slabs': files('fuzz_slabs.c'),
   'store': files('fuzz_store.c'),
@@ -18,7 +20,7 @@ fuzz_targets = {
 }
 
 # fuzz_reader.c serves every reader that needs only its file's name.
-fuzz_file = {'nifti': 'in.nii', 'metaimage': 'in.mha'}
+fuzz_file = {'nifti': 'in.nii', 'metaimage': 'in.mha', 'tiff': 'in.tif', 'hdf5': 'in.h5'}
 
 foreach name, src : fuzz_targets
   fuzz_cargs = name in fuzz_file ? ['-DFUZZ_FILE="' + fuzz_file[name] + '"'] : []
