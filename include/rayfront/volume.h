@@ -83,7 +83,12 @@ typedef struct rf_read_hints {
   rf_dtype dtype;
   int have_spacing;
   double spacing[3];
-  char reserved[32];
+  /* Index of a multiscale level (OME-Zarr: 0 is full resolution), of a
+   * channel and of a time point (OME-Zarr axes c and t); 0 by default. */
+  int32_t level;
+  int32_t channel;
+  int32_t time;
+  char reserved[20];
 } rf_read_hints;
 
 RF_API void rf_read_hints_default(rf_read_hints *h);
@@ -92,7 +97,9 @@ RF_API void rf_read_hints_default(rf_read_hints *h);
  * NRRD (".nrrd" attached, ".nhdr" detached; raw, gzip and ascii encodings),
  * NIfTI-1 (".nii", ".nii.gz", ".hdr"+".img"; the first volume of 4-D files,
  * scl_slope/scl_inter applied), MetaImage (".mha", ".mhd"; zlib
- * CompressedData), and raw (anything else, needing hints->dims and
+ * CompressedData), TIFF (a multi-page file, a directory of slices or a glob),
+ * HDF5 ("FILE.h5" or "FILE.h5:/dataset"), Zarr v2/v3 and OME-Zarr
+ * directories (the readers the build has), and raw (anything else, needing hints->dims and
  * hints->dtype). hints may be NULL. Orientation is not applied: voxels stay
  * in file order. docs/formats.md lists every rule.
  * On success *out is a new volume owned by the caller. On failure *out is
