@@ -86,9 +86,15 @@ static void test_fifo_volume_and_store(void **state) {
   snprintf(line, sizeof line, "%s: not a regular file (a FIFO)", p);
   assert_string_equal(err, line);
   assert_null(st);
-  /* A directory says what it is too. */
-  snprintf(line, sizeof line, "%s: not a regular file (a directory)", rft_dir);
-  read_refused(rft_dir, RF_EIO, line);
+  /* A directory says what it is too (an empty one: no volume in it). */
+  const char *dir = rft_path("empty-dir");
+  assert_int_equal(mkdir(dir, 0700), 0);
+  snprintf(line, sizeof line,
+           "%s: not a regular file, nor a volume directory: 0 entries, no zarr.json, .zarray "
+           "or .zattrs, no *.tif slices, no DICOM files",
+           dir);
+  read_refused(dir, RF_EIO, line);
+  assert_int_equal(rmdir(dir), 0);
 }
 
 static void test_fifo_data_files(void **state) {
