@@ -5,6 +5,8 @@
  * and alpha 255: the colour is already composited over black, so the picture
  * is opaque (a straight-alpha PNG of premultiplied colour would darken
  * twice in viewers that show transparency). The float frames keep alpha.
+ * rf_rgba_to_rgba8 is that conversion on its own, shared by the writer and
+ * anything that shows the pixels without a file.
  * Files are written crash-safe: a temporary beside the target, renamed when
  * complete, so a failed write leaves nothing at the path.
  */
@@ -73,6 +75,17 @@ static png_byte to_byte(float v) {
   return (png_byte)floor((double)v * 255.0 + 0.5);
 }
 
+rf_status rf_rgba_to_rgba8(const float *rgba, size_t pixels, uint8_t *out) {
+  if (!rgba || !out) return RF_EINVAL;
+  for (size_t p = 0; p < pixels; p++, rgba += 4, out += 4) {
+    out[0] = to_byte(rgba[0]);
+    out[1] = to_byte(rgba[1]);
+    out[2] = to_byte(rgba[2]);
+    out[3] = 255;
+  }
+  return RF_OK;
+}
+
 typedef struct png_job {
   const png_byte *px;
   int width, height;
@@ -115,7 +128,7 @@ rf_status rf_rgba_write_png(const float *rgba, int width, int height, const char
     return rf__errf(errbuf, errlen, RF_EOVERFLOW, "%s: image %dx%d is too large", path, width,
                     height);
   if (!(px = rf__malloc(n))) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  for (size_t i = 0; i < n; i++) px[i] = (i & 3) == 3 ? 255 : to_byte(rgba[i]);
+  (void)rf_rgba_to_rgba8(rgba, n / 4, px);
   png_job job = {px, width, height, path};
   st = rf__write_atomic(path, png_put, &job, errbuf, errlen);
   free(px);

@@ -1,6 +1,6 @@
 /* Images: allocation and frames, and PNG output read back with libpng's
- * simplified API: exact bytes, row 0 at the top, clamping and rounding,
- * crash-safe writes that leave nothing behind on failure. */
+ * simplified API: exact bytes, row 0 at the top, clamping and rounding (and
+ * rf_rgba_to_rgba8 giving the same bytes without a file), crash-safe writes that leave nothing behind on failure. */
 #include <dirent.h>
 #include <limits.h>
 #include <math.h>
@@ -122,6 +122,13 @@ static void test_png_roundtrip(void **state) {
   assert_int_equal(got[9], 1);   /* 0.5/255 rounds up */
   assert_int_equal(got[10], 0);
   assert_int_equal(got[4 * (W * H - 1)], 64); /* last pixel of the last row */
+  /* The conversion alone gives the file's bytes. */
+  uint8_t rgba8[W * H * 4];
+  memset(rgba8, 7, sizeof rgba8);
+  assert_int_equal(rf_rgba_to_rgba8(px, W * H, rgba8), RF_OK);
+  assert_memory_equal(rgba8, got, sizeof rgba8);
+  assert_int_equal(rf_rgba_to_rgba8(NULL, 1, rgba8), RF_EINVAL);
+  assert_int_equal(rf_rgba_to_rgba8(px, 1, NULL), RF_EINVAL);
   free(got);
   unlink(path);
 

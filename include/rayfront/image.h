@@ -9,6 +9,7 @@
 #define RAYFRONT_IMAGE_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #include "rayfront/export.h"
 #include "rayfront/status.h"
@@ -40,6 +41,14 @@ RF_API rf_status rf_image_write_png(const rf_image *img, int frame, const char *
 /* Same, from a bare RGBA float buffer. */
 RF_API rf_status rf_rgba_write_png(const float *rgba, int width, int height,
                                    const char *path, char *errbuf, size_t errlen);
+
+/* The PNG writers' pixels without the file: pixels RGBA floats (a frame is
+ * width*height of them) to 8-bit RGBA into out (4 bytes a pixel, caller's),
+ * each colour clamp(v, 0, 1) * 255 rounded to nearest (NaN -> 0), alpha 255.
+ * Bindings and viewers use it to show exactly what rf-render writes.
+ * RF_EINVAL if rgba or out is NULL. Reads and writes nothing else, so
+ * distinct threads may convert distinct buffers at once. */
+RF_API rf_status rf_rgba_to_rgba8(const float *rgba, size_t pixels, uint8_t *out);
 
 #ifdef __cplusplus
 }
