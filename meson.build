@@ -37,57 +37,91 @@ subdir('include')
 subdir('src')
 subdir('transports')
 
-librayfront = both_libraries('rayfront', rf_src,
-  include_directories: inc,
-  dependencies: rf_deps,
-  c_args: ['-DRF_BUILDING_LIBRARY'],
-  gnu_symbol_visibility: 'hidden',
-  version: meson.project_version(),
-  # The ABI's number: bumped whenever a public struct or the provider table
-  # changes other than into reserved space (0.2: the store's rf_store_*
-  # names, provider table version 2).
-  soversion: '2',
-  install: true)
-rayfront_dep = declare_dependency(link_with: librayfront.get_static_lib(),
-  include_directories: inc, dependencies: rf_deps)
-# Tests link the static library so they can reach rf__ internals.
-rayfront_shared_dep = declare_dependency(link_with: librayfront.get_shared_lib(),
+# -Dlibrary=false (the Python package's build): no shared library, nothing
+# installed, one static PIC archive that the extension module links in.
+if get_option('library')
+  librayfront = both_libraries('rayfront', rf_src,
+    include_directories: inc,
+    dependencies: rf_deps,
+    c_args: ['-DRF_BUILDING_LIBRARY'],
+    gnu_symbol_visibility: 'hidden',
+    version: meson.project_version(),
+    # The ABI's number: bumped whenever a public struct or the provider table
+    # changes other than into reserved space (0.2: the store's rf_store_*
+    # names, provider table version 2).
+    soversion: '2',
+    install: true)
+  librayfront_static = librayfront.get_static_lib()
+else
+  librayfront_static = static_library('rayfront', rf_src,
+    include_directories: inc,
+    dependencies: rf_deps,
+    c_args: ['-DRF_BUILDING_LIBRARY'],
+    gnu_symbol_visibility: 'hidden',
+    pic: true,
+    install: false)
+endif
+rayfront_dep = declare_dependency(link_with: librayfront_static,
   include_directories: inc, dependencies: rf_deps)
 
-# What other projects use: the shared library and the public headers only
-# (rayfront/*.h; the providers' rf_shm.h and rf_disk.h, installed beside them,
-# as <rf_shm.h> / <rf_disk.h>). As a Meson
-# subproject: dependency('rayfront', fallback: 'rayfront') finds it (or
-# get_variable('rayfront_public_dep')); rayfront_dep is this tree's own
-# static build with the internals, for the tools and tests.
-rayfront_public_dep = declare_dependency(link_with: librayfront.get_shared_lib(),
-  include_directories: include_directories('include', 'transports/shm', 'transports/disk'))
-meson.override_dependency('rayfront', rayfront_public_dep)
+if get_option('library')
+  # Tests link the static library so they can reach rf__ internals.
+  rayfront_shared_dep = declare_dependency(link_with: librayfront.get_shared_lib(),
+    include_directories: inc, dependencies: rf_deps)
 
-pkg = import('pkgconfig')
-# subdirs: <rayfront/rayfront.h> and <rf_shm.h> both resolve, as with the
-# subproject's dependency.
-pkg.generate(librayfront.get_shared_lib(), name: 'rayfront',
-  description: 'Parallel out-of-core volume ray casting with an advancing ray-front',
-  subdirs: ['.', 'rayfront'])
+  # What other projects use: the shared library and the public headers only
+  # (rayfront/*.h; the providers' rf_shm.h and rf_disk.h, installed beside them,
+  # as <rf_shm.h> / <rf_disk.h>). As a Meson
+  # subproject: dependency('rayfront', fallback: 'rayfront') finds it (or
+  # get_variable('rayfront_public_dep')); rayfront_dep is this tree's own
+  # static build with the internals, for the tools and tests.
+  rayfront_public_dep = declare_dependency(link_with: librayfront.get_shared_lib(),
+    include_directories: include_directories('include', 'transports/shm', 'transports/disk'))
+  meson.override_dependency('rayfront', rayfront_public_dep)
+
+  pkg = import('pkgconfig')
+  # subdirs: <rayfront/rayfront.h> and <rf_shm.h> both resolve, as with the
+  # subproject's dependency.
+  pkg.generate(librayfront.get_shared_lib(), name: 'rayfront',
+    description: 'Parallel out-of-core volume ray casting with an advancing ray-front',
+    subdirs: ['.', 'rayfront'])
+endif
 
 # librayfront-mpi, over the core (transports/mpi/meson.build).
 rayfront_mpi_dep = disabler()
 if mpi_dep.found()
+  if not get_option('library')
+    error('the mpi provider needs -Dlibrary=true (or -Dmpi=disabled)')
+  endif
   subdir('transports/mpi')
 endif
 
-subdir('tools')
-subdir('bench')
-if get_option('tests') and cmocka_dep.found()
+if get_option('tools')
+  subdir('tools')
+  subdir('bench')
+endif
+tests_on = get_option('tests') and cmocka_dep.found()
+if tests_on and not (get_option('tools') and get_option('library'))
+  error('the tests need -Dtools=true and -Dlibrary=true (or -Dtests=false)')
+endif
+if tests_on
   subdir('tests')
 elif get_option('fuzz')
   subdir('tests/fuzz')
 endif
 
+# The Python package (python/meson.build): pyproject.toml turns it on.
+py = import('python').find_installation(pure: false, required: get_option('python'))
+if py.found() and not get_option('python').disabled()
+  subdir('python')
+endif
+
 summary({
   'librayfront-mpi (mpi provider)': mpi_dep.found(),
-  'tests': get_option('tests') and cmocka_dep.found(),
+  'library (shared, installed)': get_option('library'),
+  'tools': get_option('tools'),
+  'tests': tests_on,
+  'python package': py.found() and not get_option('python').disabled(),
   'slow tests': get_option('slow_tests'),
   'fuzz targets': get_option('fuzz'),
 }, section: 'RayFront')

@@ -1,3 +1,5 @@
 # The out-of-core disk provider over a brick store (rf_disk.h).
 rf_src += files('disk_provider.c', 'disk_source.c')
-install_headers('rf_disk.h', subdir: 'rayfront')
+if get_option('library')
+  install_headers('rf_disk.h', subdir: 'rayfront')
+endif

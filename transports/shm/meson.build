@@ -1,2 +1,4 @@
 rf_src += files('shm.c', 'shm_source.c')
-install_headers('rf_shm.h', subdir: 'rayfront')
+if get_option('library')
+  install_headers('rf_shm.h', subdir: 'rayfront')
+endif
