@@ -16,3 +16,8 @@ benchmark('disk_1024', find_program('disk_bench.sh'), args: [disk_bench],
 # finds rf-render and rf-gen in BUILD/tools (tests/meson.build's rf-bench-fig7
 # runs this copy).
 rf_bench = configure_file(input: 'rf-bench', output: 'rf-bench', copy: true)
+
+# The C side of the Python binding's per-call overhead (bench/call_overhead.py
+# runs it interleaved with rayfront.Renderer.render; docs/python.md).
+call_overhead_bench = executable('call-overhead-bench', 'call-overhead.c',
+  include_directories: inc, dependencies: [rayfront_dep])
