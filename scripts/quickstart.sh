@@ -1,15 +1,20 @@
 #!/usr/bin/env bash
-# RayFront quick start: install what is missing, build, then run the demo or
-# the test suite. Usage: bash scripts/quickstart.sh demo|test [BUILD_DIR]
+# RayFront quick start: install what is missing, build, then run the demo,
+# the test suite, or the Python package's tests.
+# Usage: bash scripts/quickstart.sh demo|test|python [BUILD_DIR]
+#   python: a venv in BUILD_DIR/venv (Debian's python3), `pip install .` into
+#   it with pytest and numpy, then pytest on python/tests, comparing images
+#   with the rf-render built in BUILD_DIR.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 what="${1:-}"
 build="${2:-build}"
-case "$what" in demo|test) ;; *) echo "usage: bash scripts/quickstart.sh demo|test [BUILD_DIR]" >&2; exit 2 ;; esac
+case "$what" in demo|test|python) ;; *) echo "usage: bash scripts/quickstart.sh demo|test|python [BUILD_DIR]" >&2; exit 2 ;; esac
 
 packages=(meson ninja-build pkg-config gcc g++ libc6-dev libzstd-dev libpng-dev zlib1g-dev
-          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin python3-matplotlib)
+          libcmocka-dev libjansson-dev libopenmpi-dev openmpi-bin python3-matplotlib
+          python3-dev python3-venv)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -31,6 +36,28 @@ ninja -C "$build"
 
 if [ "$what" = test ]; then
   exec meson test -C "$build" --print-errorlogs --num-processes 2
+fi
+
+if [ "$what" = python ]; then
+  # Debian's interpreter (/usr/bin/python3: python3-dev and python3-venv
+  # are for it), whatever python3 comes first on PATH.
+  venv="$(cd "$build" && pwd)/venv"
+  [ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --upgrade pip
+  "$venv/bin/python" -m pip install -q . pytest numpy
+  # Run from outside the checkout so `import rayfront` is the installed
+  # package; the image tests must find rf-render (no skipping them here).
+  rc=0 root=$PWD
+  (cd "$build" && RAYFRONT_TOOLS="$PWD/tools" RAYFRONT_REQUIRE_TOOLS=1 \
+     "$venv/bin/python" -m pytest -q -p no:cacheprovider "$root/python/tests") || rc=$?
+  # pytest: 0 all passed, 1 some failed, 2 interrupted, 3 internal error,
+  # 4 usage error, 5 no tests collected (a failure here: there are tests).
+  case $rc in
+    0) echo "quickstart: python tests passed" ;;
+    5) echo "quickstart: pytest collected no tests" >&2; exit 1 ;;
+    *) echo "quickstart: python tests failed (pytest exit $rc)" >&2; exit 1 ;;
+  esac
+  exit 0
 fi
 
 out=out
