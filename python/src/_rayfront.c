@@ -393,7 +393,7 @@ typedef struct {
   char *tf_spec;
   int tf_have_range;
   double tf_range[2], tf_step;
-  /* the last float image, reused when the size matches */
+  /* the last one-frame float image, reused when the size matches */
   rf_image *img;
   rf_worker_stats *stats;
 } RendererObject;
@@ -706,6 +706,9 @@ static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
   if (!interrupted && j->st == RF_OK)
     for (int f = 0; f < frames; f++)
       (void)rf_rgba_to_rgba8(rf_image_cframe(self->img, f), px, dst + (size_t)f * px * 4);
+  /* Keep a one-frame image for the next turned view; an animation's frames
+   * are freed now rather than held for the renderer's life. */
+  if (frames > 1) rf_image_close(&self->img);
   PyEval_RestoreThread(ts);
   self->busy = 0;
   pthread_mutex_unlock(&self->lock);
