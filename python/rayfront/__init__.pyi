@@ -8,6 +8,25 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+__all__ = [
+    "render",
+    "Renderer",
+    "Store",
+    "presets",
+    "dataset",
+    "read_volume",
+    "Error",
+    "ArgumentError",
+    "NotFoundError",
+    "FormatError",
+    "CorruptError",
+    "InputOutputError",
+    "OutOfMemoryError",
+    "NotSupportedError",
+    "ProviderError",
+    "Cancelled",
+    "DTYPES",
+]
 DTYPES: tuple[str, ...]
 
 class Error(Exception):
@@ -26,34 +45,34 @@ class ProviderError(Error, RuntimeError): ...
 class Cancelled(Error): ...
 
 _Path = str | os.PathLike[str]
-Volume = npt.ArrayLike | _Path | Store
-Image = npt.NDArray[np.uint8]
-Stats = dict[str, Any]
-Progress = Callable[[int, int], object]
-Provider = Literal["shm", "disk", "mpi"]
-Projection = Literal["parallel", "perspective"]
-Traversal = Literal["rayfront", "scanline", "spiral", "hilbert"]
-Dtype = Literal["uint8", "uint16", "int16", "float32"]
-Triple = tuple[float, float, float]
+_Volume = npt.ArrayLike | _Path | Store
+_Image = npt.NDArray[np.uint8]
+_Stats = dict[str, Any]
+_Progress = Callable[[int, int], object]
+_Provider = Literal["shm", "disk", "mpi"]
+_Projection = Literal["parallel", "perspective"]
+_Traversal = Literal["rayfront", "scanline", "spiral", "hilbert"]
+_Dtype = Literal["uint8", "uint16", "int16", "float32"]
+_Triple = tuple[float, float, float]
 
 class Renderer:
     def __init__(
         self,
-        volume: Volume,
+        volume: _Volume,
         *,
-        provider: Provider | None = None,
+        provider: _Provider | None = None,
         cell: int | None = None,
         workers: int | None = None,
         seed: int = 1,
         io_threads: int | None = None,
-        spacing: Triple | None = None,
+        spacing: _Triple | None = None,
         dims: tuple[int, int, int] | None = None,
-        dtype: Dtype | None = None,
+        dtype: _Dtype | None = None,
         size: int | tuple[int, int] = 256,
         azimuth: float = 30.0,
         elevation: float = 20.0,
         zoom: float = 1.0,
-        projection: Projection = "parallel",
+        projection: _Projection = "parallel",
         fov: float = 30.0,
         step: float = 0.5,
         tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
@@ -64,16 +83,16 @@ class Renderer:
         frames_per_phase: int | Literal["auto"] = "auto",
         cache: int = 64,
         stripe: int = 8,
-        traversal: Traversal = "rayfront",
+        traversal: _Traversal = "rayfront",
         skip: bool = True,
         opacity_threshold: float = 0.99,
         stats: bool = False,
-        progress: Progress | None = None,
+        progress: _Progress | None = None,
     ) -> None: ...
     @property
     def shape(self) -> tuple[int, int, int]: ...
     @property
-    def spacing(self) -> Triple: ...
+    def spacing(self) -> _Triple: ...
     @property
     def value_range(self) -> tuple[float, float]: ...
     @property
@@ -90,7 +109,7 @@ class Renderer:
         azimuth: float = ...,
         elevation: float = ...,
         zoom: float = ...,
-        projection: Projection = ...,
+        projection: _Projection = ...,
         fov: float = ...,
         step: float = ...,
         tf: str | os.PathLike[str] = ...,
@@ -101,11 +120,11 @@ class Renderer:
         frames_per_phase: int | Literal["auto"] = ...,
         cache: int = ...,
         stripe: int = ...,
-        traversal: Traversal = ...,
+        traversal: _Traversal = ...,
         skip: bool = ...,
         opacity_threshold: float = ...,
-        progress: Progress | None = ...,
-    ) -> Image: ...
+        progress: _Progress | None = ...,
+    ) -> _Image: ...
     @overload
     def render(
         self,
@@ -115,7 +134,7 @@ class Renderer:
         azimuth: float = ...,
         elevation: float = ...,
         zoom: float = ...,
-        projection: Projection = ...,
+        projection: _Projection = ...,
         fov: float = ...,
         step: float = ...,
         tf: str | os.PathLike[str] = ...,
@@ -126,11 +145,11 @@ class Renderer:
         frames_per_phase: int | Literal["auto"] = ...,
         cache: int = ...,
         stripe: int = ...,
-        traversal: Traversal = ...,
+        traversal: _Traversal = ...,
         skip: bool = ...,
         opacity_threshold: float = ...,
-        progress: Progress | None = ...,
-    ) -> tuple[Image, Stats]: ...
+        progress: _Progress | None = ...,
+    ) -> tuple[_Image, _Stats]: ...
     def cancel(self) -> None: ...
     def close(self) -> None: ...
     def __enter__(self) -> Renderer: ...
@@ -138,14 +157,14 @@ class Renderer:
 
 @overload
 def render(
-    volume: Volume,
+    volume: _Volume,
     *,
     stats: Literal[False] = False,
     size: int | tuple[int, int] = 256,
     azimuth: float = 30.0,
     elevation: float = 20.0,
     zoom: float = 1.0,
-    projection: Projection = "parallel",
+    projection: _Projection = "parallel",
     fov: float = 30.0,
     step: float = 0.5,
     tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
@@ -159,26 +178,26 @@ def render(
     cell: int | None = None,
     stripe: int = 8,
     seed: int = 1,
-    traversal: Traversal = "rayfront",
+    traversal: _Traversal = "rayfront",
     skip: bool = True,
     opacity_threshold: float = 0.99,
-    spacing: Triple | None = None,
-    provider: Provider | None = None,
+    spacing: _Triple | None = None,
+    provider: _Provider | None = None,
     io_threads: int | None = None,
     dims: tuple[int, int, int] | None = None,
-    dtype: Dtype | None = None,
-    progress: Progress | None = None,
-) -> Image: ...
+    dtype: _Dtype | None = None,
+    progress: _Progress | None = None,
+) -> _Image: ...
 @overload
 def render(
-    volume: Volume,
+    volume: _Volume,
     *,
     stats: Literal[True],
     size: int | tuple[int, int] = 256,
     azimuth: float = 30.0,
     elevation: float = 20.0,
     zoom: float = 1.0,
-    projection: Projection = "parallel",
+    projection: _Projection = "parallel",
     fov: float = 30.0,
     step: float = 0.5,
     tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
@@ -192,16 +211,16 @@ def render(
     cell: int | None = None,
     stripe: int = 8,
     seed: int = 1,
-    traversal: Traversal = "rayfront",
+    traversal: _Traversal = "rayfront",
     skip: bool = True,
     opacity_threshold: float = 0.99,
-    spacing: Triple | None = None,
-    provider: Provider | None = None,
+    spacing: _Triple | None = None,
+    provider: _Provider | None = None,
     io_threads: int | None = None,
     dims: tuple[int, int, int] | None = None,
-    dtype: Dtype | None = None,
-    progress: Progress | None = None,
-) -> tuple[Image, Stats]: ...
+    dtype: _Dtype | None = None,
+    progress: _Progress | None = None,
+) -> tuple[_Image, _Stats]: ...
 
 class Store:
     path: str
@@ -219,18 +238,18 @@ class Store:
         cell: int = 16,
         level: int = 3,
         threads: int = 0,
-        spacing: Triple | None = None,
+        spacing: _Triple | None = None,
         dims: tuple[int, int, int] | None = None,
-        dtype: Dtype | None = None,
+        dtype: _Dtype | None = None,
     ) -> Store: ...
     def __fspath__(self) -> str: ...
 
 def presets() -> dict[str, str]: ...
-def dataset(name: Literal["head", "spheres", "transparent"], size: int | tuple[int, int, int] = 128) -> Image: ...
+def dataset(name: Literal["head", "spheres", "transparent"], size: int | tuple[int, int, int] = 128) -> _Image: ...
 def read_volume(
     path: _Path,
     *,
     dims: tuple[int, int, int] | None = None,
-    dtype: Dtype | None = None,
-    spacing: Triple | None = None,
-) -> tuple[np.ndarray, Triple]: ...
+    dtype: _Dtype | None = None,
+    spacing: _Triple | None = None,
+) -> tuple[np.ndarray, _Triple]: ...

@@ -1,13 +1,14 @@
 """Stubs of the C binding under the rayfront package (private: use rayfront)."""
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, final
 
 from _typeshed import ReadableBuffer
 
 version: str
 TF_TABLE: int
 
+@final
 class _Renderer:
     def __new__(
         cls,
