@@ -167,7 +167,7 @@ _VIEW_DEFAULTS = {
     "rotate": 1.0,
     "frames_per_phase": "auto",
     "cache": 64,
-    "stripe": 8,
+    "stripe": "auto",
     "traversal": "rayfront",
     "skip": True,
     "opacity_threshold": 0.99,
@@ -288,7 +288,7 @@ def _view(options):
         ),
         traversal=_choice("traversal", o["traversal"], _TRAVERSALS),
         cache=_int("cache", o["cache"], 1, 16777216),
-        stripe=_int("stripe", o["stripe"], 1, 65536),
+        stripe=0 if o["stripe"] == "auto" else _int("stripe", o["stripe"], 1, 65536),
         frames_per_phase=fpp,
         progress=progress,
         stats=_flag("stats", o["stats"]),
@@ -510,7 +510,7 @@ class Renderer:
         'PATH.json[#NAME]'), ``range`` ((lo, hi); default the tf's own, else
         the data's min and max), ``shading`` (False), ``frames`` (1),
         ``rotate`` (1 degree of azimuth per frame), ``frames_per_phase``
-        ('auto' or an int), ``cache`` (64 cells), ``stripe`` (8 rows),
+        ('auto' or an int), ``cache`` (64 cells), ``stripe`` ('auto': image height / (4 workers), 1..8 rows),
         ``traversal`` ('rayfront' | 'scanline' | 'spiral' | 'hilbert'),
         ``skip`` (True: exact empty-space skipping), ``opacity_threshold``
         (0.99).

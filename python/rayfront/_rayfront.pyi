@@ -42,7 +42,7 @@ class _Renderer:
         opacity_threshold: float = 0.99,
         traversal: str = "rayfront",
         cache: int = 64,
-        stripe: int = 8,
+        stripe: int = 0,
         frames_per_phase: int = 0,
         progress: Callable[[int, int], object] | None = None,
         stats: bool = False,

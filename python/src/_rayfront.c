@@ -609,7 +609,7 @@ static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
                            "opacity_threshold", "traversal", "cache", "stripe",
                            "frames_per_phase", "progress", "stats", NULL};
   RendererObject *self = (RendererObject *)o;
-  int width, height, frames, shading = 0, skip = 1, cache = 64, stripe = 8, fpp = 0,
+  int width, height, frames, shading = 0, skip = 1, cache = 64, stripe = 0, fpp = 0,
                                  want_stats = 0;
   const char *projection = "parallel", *spec = "ramp:0.1,0.9,1", *traversal = "rayfront";
   double az = 30, el = 20, zoom = 1, fov = 30, rotate = 1, step = 0.5, threshold = 0.99;
