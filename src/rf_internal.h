@@ -28,7 +28,7 @@ rf_status rf__errf(char *errbuf, size_t errlen, rf_status s, const char *fmt, ..
 double rf__now(void);
 
 /* The system-call and allocator seam (SQLite's aSyscall table): the calls
- * of the library's own output files (rf__atomic_*) and its allocations on
+ * of the library's own output files (rf__out_*) and its allocations on
  * the writer and provider paths go through this table, so a test can inject
  * ENOSPC, EIO, a failing fsync or rename, or an allocation failure after N
  * calls, without linker tricks. The disk back-end has its own per-object
@@ -52,15 +52,46 @@ void *rf__malloc(size_t n);
 void *rf__calloc(size_t n, size_t size);
 void *rf__realloc(void *p, size_t n);
 
-/* Crash-safe output: open a temporary file beside path ("path.tmp.PID.N"),
- * write to *f, then commit (fflush, fsync, fclose, rename) or abort (fclose,
- * unlink). tmp must hold at least strlen(path) + 32 bytes. */
-rf_status rf__atomic_open(const char *path, char *tmp, size_t tmplen, FILE **f);
-/* commit: on failure the temporary is removed, nothing appears at path (an
- * existing file there is untouched) and errno holds the first failure's
- * cause. After the rename the directory is fsynced (best effort). */
-rf_status rf__atomic_commit(const char *path, const char *tmp, FILE *f);
-void rf__atomic_abort(const char *tmp, FILE *f);
+/* Output files. rf__out_open resolves path (symlinks followed) and decides:
+ * a missing path or a regular file is written to a temporary beside it
+ * (".tmp.PID.N", exclusive) that commit fsyncs and renames over it, keeping
+ * a replaced file's mode; a character device or FIFO is written in place (a
+ * FIFO that nobody reads is an error, never a wait); a directory, block
+ * device or socket is refused with "PATH: cannot write: ...". While a
+ * temporary exists its name is registered for rf_output_remove_temporaries.
+ * commit: on failure the temporary is removed, nothing appears at path (an
+ * existing file there is untouched) and the line says "NAME: cannot write:
+ * ERRNO"; errno holds the first failure's cause. After the rename the
+ * directory is fsynced (best effort). abort: close, remove the temporary. */
+typedef struct rf__out {
+  char *path; /* the destination, symlinks resolved */
+  char *tmp;  /* the temporary; NULL when written in place */
+  FILE *f;
+  int slot;   /* in the temporaries' registry, or -1 */
+} rf__out;
+rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen);
+rf_status rf__out_commit(rf__out *o, const char *name, char *errbuf, size_t errlen);
+void rf__out_abort(rf__out *o);
+
+typedef enum rf__out_kind_t { RF__OUT_NEW, RF__OUT_REPLACE, RF__OUT_IN_PLACE } rf__out_kind_t;
+/* What writing to path (already resolved) means; RF_EWRITE with the line
+ * for a destination that is refused, naming name. *mode: a replaced file's
+ * mode bits. */
+rf_status rf__out_kind(const char *path, const char *name, rf__out_kind_t *kind, unsigned *mode,
+                       char *errbuf, size_t errlen);
+/* path with every symlink followed, malloc'ed; NULL (errno) on a loop or
+ * out of memory. */
+char *rf__out_resolve(const char *path);
+/* Open a character device or FIFO for writing without blocking on a FIFO
+ * nobody reads (then -1 with errno EPIPE). */
+int rf__open_in_place(const char *path);
+/* The temporary name for dest: its directory, then ".tmp.PID.N". -1 if it
+ * does not fit in len. */
+int rf__tmp_name(const char *dest, unsigned n, char *buf, size_t len);
+/* Record a temporary for rf_output_remove_temporaries; returns the slot to
+ * unregister (-1: not recorded). Async-signal-safe to read. */
+int rf__tmp_register(const char *tmp);
+void rf__tmp_unregister(int slot);
 /* The three together: path written crash-safely by put, which writes f and
  * on failure fills errbuf and returns the status. The other failures say
  * "PATH: out of memory", "PATH: cannot create: ERRNO" or "PATH: cannot

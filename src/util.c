@@ -5,9 +5,11 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <stdarg.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -39,23 +41,180 @@ void *rf__malloc(size_t n) { return sys.malloc(n); }
 void *rf__calloc(size_t n, size_t size) { return sys.calloc(n, size); }
 void *rf__realloc(void *p, size_t n) { return sys.realloc(p, n); }
 
+/* Output files: where the bytes of a destination go (rf__out_*). A path that
+ * does not exist or holds a regular file is written crash-safely: a
+ * temporary beside it, fsync, rename, the old file's mode kept. A symlink is
+ * followed and its target replaced the same way. A character device or a
+ * FIFO is written in place (so /dev/stdout and pipes work); a directory, a
+ * block device or a socket is refused. */
+
+/* ".tmp.PID.N" in the destination's directory: short, so any legal file
+ * name can be a destination. */
+int rf__tmp_name(const char *dest, unsigned n, char *buf, size_t len) {
+  const char *slash = strrchr(dest, '/');
+  int dir = slash ? (int)(slash - dest + 1) : 0;
+  int k = snprintf(buf, len, "%.*s.tmp.%ld.%u", dir, dest, (long)getpid(), n);
+  return k < 0 || (size_t)k >= len ? -1 : 0;
+}
+
+/* ---- temporaries to remove on a fatal signal ---- */
+
+#define TMP_SLOTS 64
+enum { SLOT_FREE, SLOT_BUSY, SLOT_SET };
+static struct {
+  atomic_int state;
+  char path[4096];
+} tmp_slots[TMP_SLOTS];
+
+int rf__tmp_register(const char *tmp) {
+  if (strlen(tmp) >= sizeof tmp_slots[0].path) return -1;
+  for (int i = 0; i < TMP_SLOTS; i++) {
+    int expect = SLOT_FREE;
+    if (atomic_compare_exchange_strong(&tmp_slots[i].state, &expect, SLOT_BUSY)) {
+      memcpy(tmp_slots[i].path, tmp, strlen(tmp) + 1);
+      atomic_store(&tmp_slots[i].state, SLOT_SET);
+      return i;
+    }
+  }
+  return -1;
+}
+
+void rf__tmp_unregister(int slot) {
+  if (slot >= 0 && slot < TMP_SLOTS) atomic_store(&tmp_slots[slot].state, SLOT_FREE);
+}
+
+void rf_output_remove_temporaries(void) {
+  for (int i = 0; i < TMP_SLOTS; i++)
+    if (atomic_load(&tmp_slots[i].state) == SLOT_SET) (void)unlink(tmp_slots[i].path);
+}
+
+/* ---- destinations ---- */
+
+/* path with every symlink followed (a dangling one to the path it names),
+ * malloc'ed; NULL when out of memory or in a loop (errno ELOOP). */
+char *rf__out_resolve(const char *path) {
+  char *p = strdup(path);
+  for (int hops = 0; p && hops < 40; hops++) {
+    struct stat st;
+    char target[4096];
+    if (lstat(p, &st) != 0 || !S_ISLNK(st.st_mode)) return p;
+    ssize_t n = readlink(p, target, sizeof target - 1);
+    if (n < 0) return p;
+    target[n] = '\0';
+    const char *slash = strrchr(p, '/');
+    size_t dir = target[0] == '/' || !slash ? 0 : (size_t)(slash - p + 1);
+    char *next = malloc(dir + (size_t)n + 1);
+    if (next) {
+      memcpy(next, p, dir);
+      memcpy(next + dir, target, (size_t)n + 1);
+    }
+    free(p);
+    p = next;
+  }
+  if (p) {
+    free(p);
+    errno = ELOOP;
+  }
+  return NULL;
+}
+
+rf_status rf__out_kind(const char *path, const char *name, rf__out_kind_t *kind, unsigned *mode,
+                       char *errbuf, size_t errlen) {
+  struct stat st;
+  *kind = RF__OUT_NEW;
+  *mode = 0;
+  if (stat(path, &st) != 0) return RF_OK; /* creating it will say why, if it cannot */
+  if (S_ISREG(st.st_mode)) {
+    *kind = RF__OUT_REPLACE;
+    *mode = (unsigned)(st.st_mode & 07777);
+    return RF_OK;
+  }
+  if (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)) {
+    *kind = RF__OUT_IN_PLACE;
+    return RF_OK;
+  }
+  const char *what = S_ISDIR(st.st_mode)   ? "Is a directory"
+                     : S_ISBLK(st.st_mode) ? "is a block device, not written over"
+                     : S_ISSOCK(st.st_mode) ? "is a socket, not written over"
+                                            : "is not a regular file, not written over";
+  return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot write: %s", name, what);
+}
+
+int rf__open_in_place(const char *path) {
+  int fd = open(path, O_WRONLY | O_NONBLOCK | O_NOCTTY | O_CLOEXEC);
+  if (fd < 0) {
+    if (errno == ENXIO) errno = EPIPE; /* a FIFO nobody reads: never wait for one */
+    return -1;
+  }
+  int fl = fcntl(fd, F_GETFL);
+  if (fl >= 0) (void)fcntl(fd, F_SETFL, fl & ~O_NONBLOCK);
+  return fd;
+}
+
+static void out_reset(rf__out *o) {
+  free(o->path);
+  free(o->tmp);
+  rf__tmp_unregister(o->slot);
+  memset(o, 0, sizeof *o);
+  o->slot = -1;
+}
+
 /* The temporary is created exclusively ("x": O_EXCL), so a stale file or a
  * planted symlink of the same name is never written through; a name that
  * exists is skipped for the next. */
-rf_status rf__atomic_open(const char *path, char *tmp, size_t tmplen, FILE **f) {
+rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen) {
   static unsigned counter;
-  *f = NULL;
+  rf__out_kind_t kind;
+  unsigned mode;
+  rf_status st;
+  memset(o, 0, sizeof *o);
+  o->slot = -1;
+  o->path = rf__out_resolve(path);
+  if (!o->path) {
+    int e = errno;
+    out_reset(o);
+    if (e == ELOOP) return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(e));
+    return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  }
+  if ((st = rf__out_kind(o->path, path, &kind, &mode, errbuf, errlen)) != RF_OK) {
+    out_reset(o);
+    return st;
+  }
+  if (kind == RF__OUT_IN_PLACE) {
+    int fd = rf__open_in_place(o->path);
+    if (fd >= 0 && !(o->f = fdopen(fd, "wb"))) close(fd);
+    if (!o->f) {
+      int e = errno;
+      out_reset(o);
+      return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot write: %s", path,
+                      e == EPIPE ? "no process reads the FIFO" : strerror(e));
+    }
+    return RF_OK;
+  }
+  size_t len = strlen(o->path) + 40;
+  if (!(o->tmp = rf__malloc(len))) {
+    out_reset(o);
+    return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  }
+  int e = EIO;
   for (int tries = 0; tries < 100; tries++) {
     unsigned n = __atomic_fetch_add(&counter, 1u, __ATOMIC_RELAXED);
-    if (snprintf(tmp, tmplen, "%s.tmp.%ld.%u", path, (long)getpid(), n) >= (int)tmplen) {
-      errno = ENAMETOOLONG;
-      return RF_EINVAL;
+    if (rf__tmp_name(o->path, n, o->tmp, len) != 0) {
+      e = ENAMETOOLONG;
+      break;
     }
-    *f = sys.fopen(tmp, "wbx");
-    if (*f) return RF_OK;
-    if (errno != EEXIST) break;
+    o->f = sys.fopen(o->tmp, "wbx");
+    if (o->f) break;
+    e = errno;
+    if (e != EEXIST) break;
   }
-  return RF_EWRITE;
+  if (!o->f) {
+    out_reset(o);
+    return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(e));
+  }
+  o->slot = rf__tmp_register(o->tmp);
+  if (kind == RF__OUT_REPLACE && fileno(o->f) >= 0) (void)fchmod(fileno(o->f), (mode_t)mode);
+  return RF_OK;
 }
 
 /* Make the rename durable: fsync the directory that holds path. A failure
@@ -75,41 +234,90 @@ static void sync_parent(const char *path) {
   close(fd);
 }
 
-rf_status rf__atomic_commit(const char *path, const char *tmp, FILE *f) {
+rf_status rf__out_commit(rf__out *o, const char *name, char *errbuf, size_t errlen) {
+  FILE *f = o->f;
   int e = ferror(f) ? EIO : 0;
+  o->f = NULL;
+  errno = 0;
   if (fflush(f) != 0 && !e) e = errno ? errno : EIO;
-  if (sys.fsync(fileno(f)) != 0 && errno != EINVAL && !e) e = errno ? errno : EIO;
-  if (sys.fclose(f) != 0 && !e) e = errno ? errno : EIO;
-  if (!e && sys.rename(tmp, path) == 0) {
-    sync_parent(path);
-    return RF_OK;
+  if (!o->tmp) { /* in place: a device or a pipe, nothing to sync or rename */
+    if (fclose(f) != 0 && !e) e = errno ? errno : EIO;
+  } else {
+    if (sys.fsync(fileno(f)) != 0 && errno != EINVAL && !e) e = errno ? errno : EIO;
+    if (sys.fclose(f) != 0 && !e) e = errno ? errno : EIO;
+    if (!e && sys.rename(o->tmp, o->path) == 0) {
+      sync_parent(o->path);
+    } else {
+      if (!e) e = errno ? errno : EIO;
+      sys.unlink(o->tmp);
+    }
   }
-  if (!e) e = errno ? errno : EIO;
-  sys.unlink(tmp);
+  out_reset(o);
+  if (!e) return RF_OK;
   errno = e;
-  return RF_EWRITE;
+  return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot write: %s", name, strerror(e));
 }
 
-void rf__atomic_abort(const char *tmp, FILE *f) {
+void rf__out_abort(rf__out *o) {
   int e = errno;
-  if (f) sys.fclose(f);
-  if (tmp) sys.unlink(tmp);
+  if (o->f) (o->tmp ? sys.fclose : fclose)(o->f);
+  if (o->tmp) sys.unlink(o->tmp);
+  out_reset(o);
   errno = e;
 }
 
 rf_status rf__write_atomic(const char *path, rf__put_fn put, void *ctx, char *errbuf,
                            size_t errlen) {
-  size_t tmplen = strlen(path) + 32;
-  char *tmp = rf__malloc(tmplen);
-  FILE *f = NULL;
+  rf__out o;
+  rf_status st = rf__out_open(&o, path, errbuf, errlen);
+  if (st != RF_OK) return st;
+  if ((st = put(o.f, ctx, errbuf, errlen)) != RF_OK) {
+    rf__out_abort(&o);
+    return st;
+  }
+  return rf__out_commit(&o, path, errbuf, errlen);
+}
+
+rf_status rf_output_check(const char *path, char *errbuf, size_t errlen) {
+  rf__out_kind_t kind;
+  unsigned mode;
   rf_status st;
-  if (!tmp) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  if ((st = rf__atomic_open(path, tmp, tmplen, &f)) != RF_OK)
-    st = rf__errf(errbuf, errlen, st, "%s: cannot create: %s", path, strerror(errno));
-  else if ((st = put(f, ctx, errbuf, errlen)) != RF_OK)
-    rf__atomic_abort(tmp, f);
-  else if ((st = rf__atomic_commit(path, tmp, f)) != RF_OK)
-    st = rf__errf(errbuf, errlen, st, "%s: cannot write: %s", path, strerror(errno));
-  free(tmp);
-  return st;
+  if (!path || !*path) return rf__errf(errbuf, errlen, RF_EINVAL, "no output path");
+  char *p = rf__out_resolve(path);
+  if (!p) {
+    if (errno == ELOOP)
+      return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(ELOOP));
+    return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  }
+  if ((st = rf__out_kind(p, path, &kind, &mode, errbuf, errlen)) != RF_OK) {
+    free(p);
+    return st;
+  }
+  if (kind == RF__OUT_IN_PLACE) {
+    free(p);
+    return RF_OK;
+  }
+  const char *slash = strrchr(p, '/');
+  const char *base = slash ? slash + 1 : p;
+  char *dir = strdup(slash ? p : ".");
+  int e = 0;
+  if (!dir) {
+    free(p);
+    return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
+  }
+  if (slash) dir[slash == p ? 1 : slash - p] = '\0';
+  struct stat st_dir;
+  char tmp[64];
+  long name_max = pathconf(dir, _PC_NAME_MAX);
+  if (stat(dir, &st_dir) != 0) e = errno;
+  else if (!S_ISDIR(st_dir.st_mode)) e = ENOTDIR;
+  else if (access(dir, W_OK | X_OK) != 0) e = errno;
+  else if (!*base || (name_max > 0 && strlen(base) > (size_t)name_max)) e = *base ? ENAMETOOLONG : EISDIR;
+  else if (name_max > 0 && rf__tmp_name("", 4294967295u, tmp, sizeof tmp) == 0 &&
+           strlen(tmp) > (size_t)name_max)
+    e = ENAMETOOLONG;
+  free(dir);
+  free(p);
+  if (e) return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(e));
+  return RF_OK;
 }

@@ -4,7 +4,7 @@
  *
  * Invariant: an rf_volume's info always passes rf_volume_info_check, so its
  * byte count fits in size_t and below 2^62. The writer emits an attached
- * raw little-endian NRRD through rf__atomic_*: a failed write leaves nothing
+ * raw little-endian NRRD through rf__out_*: a failed write leaves nothing
  * at the target path. The readers live in src/readers/.
  */
 #include <errno.h>
@@ -187,32 +187,14 @@ static int write_voxels(FILE *f, const rf_volume *v) {
 }
 
 rf_status rf_volume_write_nrrd(const rf_volume *v, const char *path, char *errbuf, size_t errlen) {
-  FILE *f = NULL;
-  char *tmp = NULL;
-  size_t tmplen;
+  rf__out o;
   rf_status s;
   if (!v || !path) return rf__errf(errbuf, errlen, RF_EINVAL, "write_nrrd: no volume or path");
-  tmplen = strlen(path) + 32;
-  if (!(tmp = rf__malloc(tmplen)))
-    return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
-  if ((s = rf__atomic_open(path, tmp, tmplen, &f)) != RF_OK) {
-    s = rf__errf(errbuf, errlen, s, "%s: cannot create: %s", path, strerror(errno));
-    goto fail;
-  }
-  if (write_header(f, &v->info) != 0 || write_voxels(f, v) != 0) {
+  if ((s = rf__out_open(&o, path, errbuf, errlen)) != RF_OK) return s;
+  if (write_header(o.f, &v->info) != 0 || write_voxels(o.f, v) != 0) {
     s = rf__errf(errbuf, errlen, RF_EWRITE, "%s: write failed: %s", path, strerror(errno));
-    goto fail;
+    rf__out_abort(&o);
+    return s;
   }
-  s = rf__atomic_commit(path, tmp, f);
-  f = NULL; /* commit closed it, whatever happened */
-  if (s != RF_OK) {
-    s = rf__errf(errbuf, errlen, s, "%s: cannot complete the write: %s", path, strerror(errno));
-    goto fail;
-  }
-  free(tmp);
-  return RF_OK;
-fail:
-  if (f) rf__atomic_abort(tmp, f);
-  free(tmp);
-  return s;
+  return rf__out_commit(&o, path, errbuf, errlen);
 }

@@ -73,7 +73,10 @@ static inline ssize_t fault_ck_write(void *c, const char *buf, size_t n) {
     errno = fault_cur.write_errno ? fault_cur.write_errno : ENOSPC;
     return -1;
   }
-  return (ssize_t)ok; /* a short write; the rest comes back and fails */
+  /* A short write: glibc does not come back for the rest, it reports the
+   * stream failed with errno as it stands, so set the cause now. */
+  if (ok < n) errno = fault_cur.write_errno ? fault_cur.write_errno : ENOSPC;
+  return (ssize_t)ok;
 }
 
 static inline int fault_ck_close(void *c) {

@@ -23,7 +23,7 @@ endif
 
 # Every public header compiles on its own (a rule of the public API, after dav1d).
 foreach h : ['rayfront.h', 'export.h', 'status.h', 'volume.h', 'grid.h', 'tf.h', 'view.h',
-             'image.h', 'stats.h', 'provider.h', 'render.h', 'gen.h', 'store.h', 'renderer.h']
+             'image.h', 'output.h', 'stats.h', 'provider.h', 'render.h', 'gen.h', 'store.h', 'renderer.h']
   src = configure_file(input: 'header_alone.c.in', output: 'header_' + h.replace('.', '_') + '.c',
     configuration: {'HEADER': h})
   test('header_' + h.replace('.h', ''), executable('header_' + h.replace('.', '_'), src,

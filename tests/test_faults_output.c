@@ -1,5 +1,5 @@
 /* Fault injection on the library's own output files: PNG frames, the stats
- * JSON and NRRD volumes go through rf__atomic_open/commit and the rf__sys
+ * JSON and NRRD volumes go through rf__out_open/commit and the rf__sys
  * seam (tests/fault.h). Whatever fails -- ENOSPC or EIO after any number of
  * bytes, fsync, close, rename, creating the temporary, any allocation -- the
  * call returns a clear status with a line naming the file and the cause,
@@ -12,6 +12,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <cmocka.h>
 
 #define RFT_TAG "faults"
@@ -280,7 +281,7 @@ static void test_stale_temporary_untouched(void **state) {
   assert_int_equal(writers[0].write(path, err, sizeof err), RF_OK);
   unsigned n0 = (unsigned)strtoul(strrchr(last_tmp, '.') + 1, NULL, 10);
   for (unsigned n = n0 + 1; n <= n0 + 20; n++) {
-    snprintf(link, sizeof link, "%s.tmp.%ld.%u", path, (long)getpid(), n);
+    assert_int_equal(rf__tmp_name(path, n, link, sizeof link), 0);
     assert_int_equal(symlink(victim, link), 0);
   }
   assert_int_equal(writers[0].write(path, err, sizeof err), RF_OK);
@@ -292,11 +293,158 @@ static void test_stale_temporary_untouched(void **state) {
   fclose(f);
   assert_string_equal(buf, "keep\n");
   for (unsigned n = n0 + 1; n <= n0 + 20; n++) {
-    snprintf(link, sizeof link, "%s.tmp.%ld.%u", path, (long)getpid(), n);
+    assert_int_equal(rf__tmp_name(path, n, link, sizeof link), 0);
     unlink(link);
   }
   unlink(path);
   unlink(victim);
+  assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 0);
+}
+
+
+/* The bytes of a good write of w, malloc'ed, and their count. */
+static uint8_t *good_bytes(const writer *w, size_t *n) {
+  char path[512], err[512] = "";
+  path_of(w, path, sizeof path);
+  assert_int_equal(w->write(path, err, sizeof err), RF_OK);
+  uint8_t *b = rft_read_file(path, n);
+  assert_non_null(b);
+  unlink(path);
+  return b;
+}
+
+static mode_t kind_of(const char *p) {
+  struct stat st;
+  return lstat(p, &st) == 0 ? (st.st_mode & S_IFMT) : 0;
+}
+
+/* What is at the path decides how it is written: a character device and a
+ * FIFO in place (the node stays), a symlink followed (the link stays, its
+ * target replaced, a dangling one's target created), a block device, a
+ * directory or a socket refused and left as they are, a replaced file's
+ * mode kept. The nodes are made here, never the system's. */
+static void test_destination_kinds(void **state) {
+  (void)state;
+  char dev[512], fifo[512], blk[512], target[512], link[512], dangling[512], err[512];
+  snprintf(dev, sizeof dev, "%s/null", rft_dir);
+  snprintf(fifo, sizeof fifo, "%s/fifo", rft_dir);
+  snprintf(blk, sizeof blk, "%s/blk", rft_dir);
+  snprintf(target, sizeof target, "%s/target", rft_dir);
+  snprintf(link, sizeof link, "%s/link", rft_dir);
+  snprintf(dangling, sizeof dangling, "%s/dangling", rft_dir);
+  for (size_t k = 0; k < NWRITERS; k++) {
+    const writer *w = &writers[k];
+    size_t n_good, n;
+    uint8_t *good = good_bytes(w, &n_good);
+
+    assert_int_equal(mknod(dev, S_IFCHR | 0666, makedev(1, 3)), 0);
+    assert_int_equal(w->write(dev, err, sizeof err), RF_OK);
+    assert_int_equal(kind_of(dev), S_IFCHR);
+    assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 1);
+    assert_int_equal(unlink(dev), 0);
+
+    /* A FIFO with a reader gets the bytes; without one, an error at once. */
+    assert_int_equal(mkfifo(fifo, 0600), 0);
+    int rd = open(fifo, O_RDONLY | O_NONBLOCK);
+    assert_true(rd >= 0);
+    uint8_t *got = malloc(n_good + 1);
+    size_t have = 0;
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) _exit(w->write(fifo, err, sizeof err) == RF_OK ? 0 : 1);
+    for (;;) { /* drain while the child writes */
+      ssize_t r = read(rd, got + have, n_good + 1 - have);
+      if (r > 0) have += (size_t)r;
+      int status;
+      if (r <= 0 && waitpid(pid, &status, WNOHANG) == pid) {
+        assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+        while ((r = read(rd, got + have, n_good + 1 - have)) > 0) have += (size_t)r;
+        break;
+      }
+      if (r <= 0) usleep(1000);
+    }
+    close(rd);
+    assert_int_equal(have, n_good);
+    assert_memory_equal(got, good, n_good);
+    free(got);
+    assert_int_equal(w->write(fifo, err, sizeof err), RF_EWRITE);
+    assert_non_null(strstr(err, ": cannot write: no process reads the FIFO"));
+    assert_int_equal(kind_of(fifo), S_IFIFO);
+    assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 1);
+    assert_int_equal(unlink(fifo), 0);
+
+    assert_int_equal(mknod(blk, S_IFBLK | 0600, makedev(7, 200)), 0);
+    assert_int_equal(w->write(blk, err, sizeof err), RF_EWRITE);
+    char want[700];
+    snprintf(want, sizeof want, "%s: cannot write: is a block device, not written over", blk);
+    assert_string_equal(err, want);
+    assert_int_equal(kind_of(blk), S_IFBLK);
+    assert_int_equal(unlink(blk), 0);
+
+    /* A symlink: the target replaced, with its mode; the link kept. */
+    rft_write_file(target, "old", 3);
+    assert_int_equal(chmod(target, 0640), 0);
+    assert_int_equal(symlink("target", link), 0);
+    assert_int_equal(w->write(link, err, sizeof err), RF_OK);
+    assert_int_equal(kind_of(link), S_IFLNK);
+    uint8_t *b = rft_read_file(target, &n);
+    assert_int_equal(n, n_good);
+    assert_memory_equal(b, good, n);
+    free(b);
+    struct stat st;
+    assert_int_equal(stat(target, &st), 0);
+    assert_int_equal(st.st_mode & 07777, 0640);
+    assert_int_equal(symlink("created", dangling), 0);
+    assert_int_equal(w->write(dangling, err, sizeof err), RF_OK);
+    assert_int_equal(kind_of(dangling), S_IFLNK);
+    assert_int_equal(file_size(rft_path("created")), (long)n_good);
+    unlink(rft_path("created"));
+    unlink(dangling);
+    unlink(link);
+    unlink(target);
+    assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 0);
+    free(good);
+  }
+}
+
+/* A 250-character name (legal: NAME_MAX is 255) is written, and checked. */
+static void test_long_name(void **state) {
+  (void)state;
+  char name[251], path[800], err[512];
+  memset(name, 'n', 250);
+  name[250] = '\0';
+  memcpy(name + 246, ".png", 4);
+  snprintf(path, sizeof path, "%s/%s", rft_dir, name);
+  for (size_t k = 0; k < NWRITERS; k++) {
+    assert_int_equal(rf_output_check(path, err, sizeof err), RF_OK);
+    assert_int_equal(writers[k].write(path, err, sizeof err), RF_OK);
+    assert_true(file_size(path) > 0);
+    assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 1);
+    unlink(path);
+  }
+}
+
+/* rf_output_check says before a run what the writer would say after it. */
+static void test_output_check(void **state) {
+  (void)state;
+  char path[600], err[512], werr[512];
+  snprintf(path, sizeof path, "%s/no/such/x.png", rft_dir);
+  assert_int_equal(rf_output_check(path, err, sizeof err), RF_EWRITE);
+  assert_int_equal(write_png(path, werr, sizeof werr), RF_EWRITE);
+  assert_string_equal(err, werr);
+  snprintf(path, sizeof path, "%s/adir", rft_dir);
+  assert_int_equal(mkdir(path, 0755), 0);
+  assert_int_equal(rf_output_check(path, err, sizeof err), RF_EWRITE);
+  assert_int_equal(write_png(path, werr, sizeof werr), RF_EWRITE);
+  assert_string_equal(err, werr);
+  rmdir(path);
+  snprintf(path, sizeof path, "%s/file/x.png", rft_dir);
+  rft_write_file(rft_path("file"), "x", 1);
+  assert_int_equal(rf_output_check(path, err, sizeof err), RF_EWRITE);
+  assert_non_null(strstr(err, "x.png: cannot create: Not a directory"));
+  unlink(rft_path("file"));
+  snprintf(path, sizeof path, "%s/fine.png", rft_dir);
+  assert_int_equal(rf_output_check(path, err, sizeof err), RF_OK);
   assert_int_equal(fault_dir_entries(rft_dir, NULL, 0), 0);
 }
 
@@ -308,6 +456,9 @@ int main(void) {
       cmocka_unit_test(test_alloc_failures),
       cmocka_unit_test(test_bad_destinations),
       cmocka_unit_test(test_stale_temporary_untouched),
+      cmocka_unit_test(test_destination_kinds),
+      cmocka_unit_test(test_long_name),
+      cmocka_unit_test(test_output_check),
   };
   return cmocka_run_group_tests(tests, fixtures, free_fixtures);
 }

@@ -10,6 +10,7 @@
 #include "rayfront/tf.h"
 #include "rayfront/view.h"
 #include "rayfront/image.h"
+#include "rayfront/output.h"
 #include "rayfront/stats.h"
 #include "rayfront/provider.h"
 #include "rayfront/render.h"

@@ -26,6 +26,9 @@ typedef struct wctx {
 struct rf_store_writer {
   rf_store_io io;
   char *path, *tmp;
+  char *dest;     /* path with symlinks followed: what the rename replaces */
+  int in_place;   /* dest is a character device or FIFO: copied there at the end */
+  int tmp_slot;   /* in the temporaries' registry (rf_output_remove_temporaries) */
   int fd;
   rf_volume_info info;
   rf_grid grid;
@@ -82,20 +85,79 @@ static rf_status check_settings(const rf_store_writer_settings *s, char *errbuf,
   return RF_OK;
 }
 
+/* The temporary: beside the destination, so the rename is atomic; for a
+ * device or a FIFO (written in place, sequentially, once complete) in
+ * TMPDIR. A replaced file's mode is kept. */
 static rf_status open_tmp(rf_store_writer *w) {
-  size_t len = strlen(w->path) + 48;
+  rf__out_kind_t kind;
+  unsigned mode;
+  char line[sizeof w->err];
+  if (!(w->dest = rf__out_resolve(w->path))) {
+    snprintf(w->err, sizeof w->err, "%s: cannot create: %s", w->path, strerror(errno));
+    return errno == ENOMEM ? RF_ENOMEM : RF_EWRITE;
+  }
+  if (rf__out_kind(w->dest, w->path, &kind, &mode, line, sizeof line) != RF_OK) {
+    snprintf(w->err, sizeof w->err, "%s", line);
+    return RF_EWRITE;
+  }
+  w->in_place = kind == RF__OUT_IN_PLACE;
+  const char *tdir = getenv("TMPDIR");
+  if (!tdir || !*tdir) tdir = "/tmp";
+  size_t len = strlen(w->in_place ? tdir : w->dest) + 48;
   w->tmp = rf__malloc(len);
   if (!w->tmp) return RF_ENOMEM;
+  char base[4200];
+  snprintf(base, sizeof base, "%s/rf-store", tdir);
+  int e = EIO;
   for (unsigned n = 0; n < 1000; n++) {
-    snprintf(w->tmp, len, "%s.tmp.%ld.%u", w->path, (long)getpid(), n);
+    if (rf__tmp_name(w->in_place ? base : w->dest, n, w->tmp, len) != 0) {
+      e = ENAMETOOLONG;
+      break;
+    }
     w->fd = w->io.open(w->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-    if (w->fd >= 0) return RF_OK;
-    if (errno != EEXIST) break;
+    if (w->fd >= 0) {
+      w->tmp_slot = rf__tmp_register(w->tmp);
+      if (kind == RF__OUT_REPLACE) (void)fchmod(w->fd, (mode_t)mode);
+      return RF_OK;
+    }
+    e = errno;
+    if (e != EEXIST) break;
   }
-  snprintf(w->err, sizeof w->err, "%s: cannot create %s: %s", w->path, w->tmp, strerror(errno));
+  snprintf(w->err, sizeof w->err, "%s: cannot create: %s", w->path, strerror(e));
   free(w->tmp);
   w->tmp = NULL;
   return RF_EWRITE;
+}
+
+/* A finished store into a device or FIFO: its bytes in order. */
+static int copy_in_place(rf_store_writer *w) {
+  int in = w->io.open(w->tmp, O_RDONLY | O_CLOEXEC, 0), out = -1, ok = 0;
+  char buf[1 << 16];
+  if (in >= 0 && (out = rf__open_in_place(w->dest)) >= 0) {
+    off_t off = 0;
+    for (;;) {
+      ssize_t n = w->io.pread(in, buf, sizeof buf, off);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        ok = n == 0;
+        break;
+      }
+      off += n;
+      ssize_t done = 0;
+      while (done < n) {
+        ssize_t k = write(out, buf + done, (size_t)(n - done));
+        if (k < 0 && errno == EINTR) continue;
+        if (k <= 0) break;
+        done += k;
+      }
+      if (done < n) break;
+    }
+  }
+  int e = errno;
+  if (out >= 0 && close(out) != 0 && ok) ok = 0, e = errno;
+  if (in >= 0) w->io.close(in);
+  errno = e;
+  return ok ? 0 : -1;
 }
 
 static rf_status alloc_ctx(rf_store_writer *w) {
@@ -152,6 +214,7 @@ rf_status rf_store_writer_open(rf_store_writer **out, const char *path,
   w = rf__calloc(1, sizeof *w);
   if (!w) return rf__errf(errbuf, errlen, RF_ENOMEM, "out of memory");
   w->fd = -1;
+  w->tmp_slot = -1;
   w->info = *info;
   w->level = s->level;
   w->threads = default_threads(s->threads);
@@ -358,7 +421,7 @@ static rf_status write_header(rf_store_writer *w) {
 
 /* Make the rename itself durable; a failure here loses nothing. */
 static void sync_dir(rf_store_writer *w) {
-  char *dir = strdup(w->path), *slash;
+  char *dir = strdup(w->dest), *slash;
   if (!dir) return;
   slash = strrchr(dir, '/');
   if (slash) slash == dir ? (void)(slash[1] = 0) : (void)(*slash = 0);
@@ -395,7 +458,16 @@ static rf_status commit(rf_store_writer *w) {
     snprintf(w->err, sizeof w->err, "%s: cannot flush %s: %s", w->path, w->tmp, strerror(e));
     return RF_EWRITE;
   }
-  if (w->io.rename(w->tmp, w->path) != 0) {
+  if (w->in_place) {
+    if (copy_in_place(w) != 0) {
+      snprintf(w->err, sizeof w->err, "%s: cannot write: %s", w->path,
+               errno == EPIPE ? "no process reads the FIFO" : strerror(errno));
+      return RF_EWRITE;
+    }
+    w->io.unlink(w->tmp);
+    return RF_OK;
+  }
+  if (w->io.rename(w->tmp, w->dest) != 0) {
     snprintf(w->err, sizeof w->err, "%s: cannot rename %s into place: %s", w->path, w->tmp,
              strerror(errno));
     return RF_EWRITE;
@@ -424,6 +496,7 @@ void rf_store_writer_close(rf_store_writer **wp) {
   if (!w) return;
   if (w->fd >= 0) w->io.close(w->fd);
   if (w->tmp && !w->finished) w->io.unlink(w->tmp);
+  rf__tmp_unregister(w->tmp_slot);
   free_frames(w);
   for (int t = 0; w->ctx && t < w->threads; t++) {
     free(w->ctx[t].f);
@@ -436,6 +509,7 @@ void rf_store_writer_close(rf_store_writer **wp) {
   free(w->index);
   free(w->buf);
   free(w->tmp);
+  free(w->dest);
   free(w->path);
   free(w);
   *wp = NULL;
