@@ -11,6 +11,7 @@
 #include <errno.h>
 #include <math.h>
 #include <png.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,10 +21,11 @@
 struct rf_image {
   int width, height, frames;
   size_t frame_values; /* width * height * 4 */
-  float *data;
+  float *data;         /* every frame, or NULL for a streamed image */
+  _Atomic(float *) *held; /* streamed: each frame's own memory, NULL until held */
 };
 
-rf_status rf_image_create(rf_image **out, int width, int height, int frames) {
+static rf_status image_new(rf_image **out, int width, int height, int frames, int streamed) {
   size_t px, vals, total, bytes;
   if (!out) return RF_EINVAL;
   *out = NULL;
@@ -33,8 +35,9 @@ rf_status rf_image_create(rf_image **out, int width, int height, int frames) {
     return RF_EOVERFLOW;
   rf_image *img = rf__calloc(1, sizeof *img);
   if (!img) return RF_ENOMEM;
-  img->data = rf__calloc(total, sizeof(float));
-  if (!img->data) {
+  if (streamed) img->held = rf__calloc((size_t)frames, sizeof *img->held);
+  else img->data = rf__calloc(total, sizeof(float));
+  if (!img->data && !img->held) {
     free(img);
     return RF_ENOMEM;
   }
@@ -46,8 +49,34 @@ rf_status rf_image_create(rf_image **out, int width, int height, int frames) {
   return RF_OK;
 }
 
+rf_status rf_image_create(rf_image **out, int width, int height, int frames) {
+  return image_new(out, width, height, frames, 0);
+}
+
+rf_status rf_image_create_streamed(rf_image **out, int width, int height, int frames) {
+  return image_new(out, width, height, frames, 1);
+}
+
+rf_status rf_image_hold_frames(rf_image *img, int first, int n) {
+  if (!img || first < 0 || n < 0 || first > img->frames - n) return RF_EINVAL;
+  for (int f = first; img->held && f < first + n; f++) {
+    if (atomic_load(&img->held[f])) continue;
+    float *p = rf__calloc(img->frame_values, sizeof(float)), *none = NULL;
+    if (!p) return RF_ENOMEM;
+    if (!atomic_compare_exchange_strong(&img->held[f], &none, p)) free(p); /* another's won */
+  }
+  return RF_OK;
+}
+
+void rf_image_release_frames(rf_image *img, int first, int n) {
+  if (!img || !img->held || first < 0 || n < 0 || first > img->frames - n) return;
+  for (int f = first; f < first + n; f++) free(atomic_exchange(&img->held[f], NULL));
+}
+
 void rf_image_close(rf_image **img) {
   if (!img || !*img) return;
+  if ((*img)->held) rf_image_release_frames(*img, 0, (*img)->frames);
+  free((*img)->held);
   free((*img)->data);
   free(*img);
   *img = NULL;
@@ -59,12 +88,12 @@ int rf_image_frames(const rf_image *img) { return img->frames; }
 
 float *rf_image_frame(rf_image *img, int frame) {
   if (!img || frame < 0 || frame >= img->frames) return NULL;
+  if (img->held) return atomic_load_explicit(&img->held[frame], memory_order_acquire);
   return img->data + (size_t)frame * img->frame_values;
 }
 
 const float *rf_image_cframe(const rf_image *img, int frame) {
-  if (!img || frame < 0 || frame >= img->frames) return NULL;
-  return img->data + (size_t)frame * img->frame_values;
+  return rf_image_frame((rf_image *)img, frame);
 }
 
 static png_byte to_byte(float v) {

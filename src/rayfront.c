@@ -421,7 +421,9 @@ rf_status rf__rayfront_run(rf__worker *w, const int *phase_of) {
   while (st == RF_OK && f0 < s->frames) {
     int nf = 1;
     while (f0 + nf < s->frames && phase_of[f0 + nf] == phase_of[f0]) nf++;
-    st = rayfront_phase(w, phase_of[f0], f0, nf);
+    st = rf__phase_begin(w, f0, nf);
+    if (st == RF_OK) st = rayfront_phase(w, phase_of[f0], f0, nf);
+    if (st == RF_OK) st = rf__phase_end(w, phase_of[f0], f0, nf);
     f0 += nf;
   }
   /* A worker that fails early tells the hook once, so a hook that makes the

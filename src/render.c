@@ -182,8 +182,8 @@ static rf_status (*const traversal_run[RF_TRAVERSAL_COUNT])(rf__worker *w,
     [RF_TRAVERSAL_HILBERT] = rf__baseline_run,
 };
 
-rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
-                           rf_image *img, rf_worker_stats *stats) {
+static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
+                               rf_image *img, rf_worker_stats *stats, rf__phase_sync *psync) {
   rf__worker w;
   int *phase_of = NULL;
   if (!s || !prov || !img || !stats || worker < 0 || worker >= s->workers) return RF_EINVAL;
@@ -199,6 +199,7 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   w.worker = worker;
   w.img = img;
   w.st = stats;
+  w.psync = psync;
   st = ctx_init(&w, s);
   if (st == RF_OK) st = cells_init(&w);
   if (st == RF_OK) st = rf__tally_init(&w.tally, w.x.g.cells_total);
@@ -234,6 +235,11 @@ rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int w
   return st;
 }
 
+rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
+                           rf_image *img, rf_worker_stats *stats) {
+  return worker_render(s, prov, worker, img, stats, NULL);
+}
+
 /* ---- threads ---- */
 
 typedef struct job {
@@ -243,11 +249,13 @@ typedef struct job {
   rf_image *img;
   rf_worker_stats *st;
   rf_status status;
+  rf__phase_sync *psync;
 } job;
 
 static void *job_main(void *arg) {
   job *j = arg;
-  j->status = rf_worker_render(j->s, j->prov, j->worker, j->img, j->st);
+  j->status = worker_render(j->s, j->prov, j->worker, j->img, j->st, j->psync);
+  if (j->status != RF_OK && j->psync) rf__phase_sync_fail(j->psync); /* release the others */
   return NULL;
 }
 
@@ -255,18 +263,22 @@ rf_status rf_render_threads(const rf_render_settings *s, rf_provider **provs, rf
                             rf_worker_stats *per_worker) {
   if (!s || !provs || !img || !per_worker || s->workers < 1) return RF_EINVAL;
   int n = s->workers, started = 0;
+  rf__phase_sync psync = {0};
   job *jobs = rf__calloc((size_t)n, sizeof *jobs);
   pthread_t *th = rf__calloc((size_t)n, sizeof *th);
   rf_status st = jobs && th ? RF_OK : RF_ENOMEM;
+  if (st == RF_OK && s->on_phase && s->frames >= 1) st = rf__phase_sync_init(&psync, s);
   for (int i = 0; st == RF_OK && i < n; i++) {
-    jobs[i] = (job){s, provs[i], i, img, &per_worker[i], RF_OK};
+    jobs[i] = (job){s, provs[i], i, img, &per_worker[i], RF_OK, s->on_phase ? &psync : NULL};
     if (pthread_create(&th[i], NULL, job_main, &jobs[i]) != 0) st = RF_ETHREAD;
     else started++;
   }
+  if (st != RF_OK && s->on_phase && psync.done) rf__phase_sync_fail(&psync);
   for (int i = 0; i < started; i++) {
     pthread_join(th[i], NULL);
     if (st == RF_OK || (st == RF_EABORT && jobs[i].status != RF_OK)) st = jobs[i].status;
   }
+  rf__phase_sync_free(&psync);
   free(jobs);
   free(th);
   return st;

@@ -243,11 +243,18 @@ rf_status rf__baseline_run(rf__worker *w, const int *phase_of) {
   const rf_render_settings *s = w->x.s;
   lru_cache *l = NULL;
   rf_status st = lru_open(&l, w);
+  int f0 = 0; /* the current phase's first frame */
   for (int f = 0; st == RF_OK && f < s->frames; f++) {
-    if (f > 0 && phase_of[f] != phase_of[f - 1]) rf__tally_phase_end(&w->tally, w->st);
-    st = baseline_frame(w, l, f);
+    if (f > 0 && phase_of[f] != phase_of[f - 1]) {
+      rf__tally_phase_end(&w->tally, w->st);
+      st = rf__phase_end(w, phase_of[f0], f0, f - f0);
+      f0 = f;
+    }
+    if (st == RF_OK) st = rf__phase_begin(w, f, 1);
+    if (st == RF_OK) st = baseline_frame(w, l, f);
   }
   rf__tally_phase_end(&w->tally, w->st);
+  if (st == RF_OK) st = rf__phase_end(w, phase_of[f0], f0, s->frames - f0);
   lru_close(&l);
   return st;
 }

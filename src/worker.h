@@ -4,8 +4,30 @@
 #ifndef RAYFRONT_WORKER_H
 #define RAYFRONT_WORKER_H
 
+#include <pthread.h>
+
 #include "provider_calls.h"
 #include "ray.h"
+
+/* ---- phases done by every thread of rf_render_threads (worker.c) ---- */
+/* rf_render_settings.on_phase: the last worker to finish a phase calls the
+ * hook (phases in order, one call at a time); a worker starts a phase only
+ * once the phase two before it is out, so at most two phases' frames are
+ * held. Indexed by a phase's first frame. */
+typedef struct rf__phase_sync {
+  pthread_mutex_t lock;
+  pthread_cond_t cond;
+  const rf_render_settings *s;
+  int workers;
+  int *done, *nframes, *phase; /* per first frame: workers done, the phase's frames, its number */
+  int next;                    /* first frame of the next phase to hand to the hook */
+  int announcing;
+  int failed;                  /* a worker or the hook failed: everyone stops */
+} rf__phase_sync;
+
+rf_status rf__phase_sync_init(rf__phase_sync *p, const rf_render_settings *s);
+void rf__phase_sync_fail(rf__phase_sync *p);
+void rf__phase_sync_free(rf__phase_sync *p);
 
 /* ---- per-phase fetch accounting (tally.c) ---- */
 typedef struct rf__tally {
@@ -39,6 +61,7 @@ typedef struct rf__worker {
   uint64_t slots_in_use, peak_slots;
   uint64_t layer_calls, layer_calls_total; /* wave hooks made / due */
   int layer_aborted;                       /* a hook asked to stop */
+  rf__phase_sync *psync;                   /* rf_render_threads with on_phase, else NULL */
 } rf__worker;
 
 /* The traversals' entry points: render every frame at worker w, phase_of[f]
@@ -56,8 +79,15 @@ rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *
 /* 1 once the caller asked to stop (rf_render_settings.cancel). */
 static inline int rf__cancelled(const rf__worker *w) {
   const volatile int *c = w->x.s->cancel;
+  if (w->psync && __atomic_load_n(&w->psync->failed, __ATOMIC_RELAXED)) return 1;
   return c && __atomic_load_n(c, __ATOMIC_RELAXED) != 0;
 }
+
+/* A traversal calls these around each phase's frames [f0, f0 + nf): begin
+ * holds them in a streamed image; end hands a phase every worker has done
+ * to on_phase (rf_render_threads only) and may wait for the others. */
+rf_status rf__phase_begin(rf__worker *w, int f0, int nf);
+rf_status rf__phase_end(rf__worker *w, int phase, int f0, int nf);
 
 /* Wait for any slot arrival, accounting stall time. */
 rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n);

@@ -11,6 +11,7 @@ test_defs = []
 test_defs += [
   ['engine', ['unit'], files('test_engine.c')],
   ['renderer', ['unit'], files('test_renderer.c')],
+  ['phases', ['unit'], files('test_phases.c')],
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
   ['faces', ['image'], files('test_faces.c'), 300],

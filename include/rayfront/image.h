@@ -22,11 +22,26 @@ typedef struct rf_image rf_image;
 /* Allocate frames zero-filled frames of width x height. *out is owned by the
  * caller. RF_EOVERFLOW if the size does not fit. */
 RF_API rf_status rf_image_create(rf_image **out, int width, int height, int frames);
+/* An image whose frames take memory only while held: rf_image_frame is NULL
+ * for a frame until rf_image_hold_frames (zero-filled) and again after
+ * rf_image_release_frames. A render into it holds each phase's frames as it
+ * starts the phase; a caller writes them out when the phase is done
+ * (rf_render_settings.on_phase) and releases them, so a long animation never
+ * holds all its frames. Same RF_EOVERFLOW checks as rf_image_create. */
+RF_API rf_status rf_image_create_streamed(rf_image **out, int width, int height, int frames);
+/* Give frames [first, first + n) their memory if they have none (a plain
+ * image: nothing to do). Several threads may hold the same frames at once.
+ * RF_ENOMEM, RF_EINVAL for frames outside the image. */
+RF_API rf_status rf_image_hold_frames(rf_image *img, int first, int n);
+/* Free the memory of frames [first, first + n) of a streamed image (a plain
+ * image keeps its frames). No thread may use them meanwhile. */
+RF_API void rf_image_release_frames(rf_image *img, int first, int n);
 RF_API void rf_image_close(rf_image **img);
 RF_API int rf_image_width(const rf_image *img);
 RF_API int rf_image_height(const rf_image *img);
 RF_API int rf_image_frames(const rf_image *img);
-/* The frame's width*height*4 floats; owned by the image. */
+/* The frame's width*height*4 floats; owned by the image (NULL for a frame
+ * of a streamed image that is not held). */
 RF_API float *rf_image_frame(rf_image *img, int frame);
 RF_API const float *rf_image_cframe(const rf_image *img, int frame);
 

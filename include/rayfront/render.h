@@ -52,6 +52,17 @@ RF_API rf_status rf_traversal_parse(const char *name, rf_traversal *out);
 typedef int (*rf_layer_hook)(void *user, int worker, int phase, int first_frame,
                              int layer, int layers);
 
+/* Called by rf_render_threads once per phase, after every worker has
+ * finished it: frames [first_frame, first_frame + frames) of the image are
+ * complete and no worker writes them again, so the hook may write them out
+ * and release them (rf_image_release_frames). Calls come one at a time,
+ * phases in order, from a worker thread; a worker starts a phase only once
+ * the hook has had the phase two before it, so a streamed image
+ * (rf_image_create_streamed) holds at most two phases' frames. Return
+ * non-zero to abort the render (RF_EABORT). rf_worker_render alone never
+ * calls it. */
+typedef int (*rf_phase_hook)(void *user, int phase, int first_frame, int frames);
+
 /* Progress: work done so far out of total, per worker. */
 typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t total);
 
@@ -80,7 +91,8 @@ typedef struct rf_render_settings {
    * viewer drops a stale frame this way. Threads only: under MPI every rank
    * must be cancelled alike. */
   const volatile int *cancel;
-  char reserved[56];
+  rf_phase_hook on_phase;   /* optional */
+  char reserved[56 - sizeof(rf_phase_hook)];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);

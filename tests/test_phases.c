@@ -1,0 +1,132 @@
+/* rf_render_settings.on_phase and streamed images: rf_render_threads hands
+ * each phase to the hook once every worker has finished it, in order, one
+ * call at a time; the frames are then complete (equal to a render into a
+ * plain image) and may be released, so a streamed image never holds more
+ * than two phases' frames; a hook that fails aborts every worker. For the
+ * ray-front (phase by phase) and the baselines (frame by frame). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <cmocka.h>
+
+#include "rf_test_util.h"
+
+typedef struct hook_log {
+  rf_image *img, *want;
+  int calls, phase[64], first[64], n[64];
+  int held_max, fail_at, frames_done;
+} hook_log;
+
+static int held_frames(rf_image *img) {
+  int n = 0;
+  for (int f = 0; f < rf_image_frames(img); f++) n += rf_image_frame(img, f) != NULL;
+  return n;
+}
+
+static int on_phase(void *user, int phase, int first, int n) {
+  hook_log *h = user;
+  int held = held_frames(h->img);
+  if (held > h->held_max) h->held_max = held;
+  h->phase[h->calls] = phase, h->first[h->calls] = first, h->n[h->calls] = n;
+  h->calls++;
+  size_t px = (size_t)rf_image_width(h->img) * (size_t)rf_image_height(h->img) * 4;
+  for (int f = first; f < first + n; f++) {
+    assert_non_null(rf_image_frame(h->img, f));
+    assert_memory_equal(rf_image_cframe(h->img, f), rf_image_cframe(h->want, f),
+                        px * sizeof(float));
+  }
+  h->frames_done += n;
+  rf_image_release_frames(h->img, first, n);
+  return h->calls == h->fail_at;
+}
+
+static rf_status render_streamed(const rf_volume *vol, const rf_render_settings *s, int cell,
+                                 hook_log *h) {
+  rf_shm *shm = NULL;
+  rf_provider *pv[4] = {0};
+  rf_worker_stats pw[4];
+  rf_status st = rf_shm_create(&shm, vol, cell, s->workers, s->seed);
+  assert_int_equal(st, RF_OK);
+  for (int w = 0; w < s->workers; w++) {
+    rf_shm_config cfg = {shm, w};
+    assert_int_equal(rf_provider_open(&pv[w], &rf_shm_methods, &cfg), RF_OK);
+  }
+  assert_int_equal(rf_image_create_streamed(&h->img, s->width, s->height, s->frames), RF_OK);
+  assert_int_equal(held_frames(h->img), 0);
+  st = rf_render_threads(s, pv, h->img, pw);
+  for (int w = 0; w < s->workers; w++) rf_provider_close(&pv[w]);
+  rf_shm_close(&shm);
+  rf_image_close(&h->img);
+  return st;
+}
+
+static void test_phases_handed_over(void **state) {
+  (void)state;
+  rf_volume *vol = rft_volume(30, 26, 34, RF_DTYPE_UINT8, 1.0);
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 255);
+  rf_tf_prepare(tf, 0.5);
+  for (int t = 0; t < RF_TRAVERSAL_COUNT; t++)
+    for (int workers = 1; workers <= 3; workers += 2) {
+      rf_render_settings s;
+      rf_render_settings_default(&s);
+      s.tf = tf;
+      s.width = 31, s.height = 27, s.frames = 7, s.rotate = 3, s.cache_cells = 3;
+      s.workers = workers, s.stripe = 2, s.frames_per_phase = 2;
+      s.traversal = (rf_traversal)t;
+      hook_log h = {0};
+      assert_int_equal(rft_render_shm(vol, &s, 8, &h.want, NULL, NULL), RF_OK);
+      s.on_phase = on_phase;
+      s.user = &h;
+      assert_int_equal(render_streamed(vol, &s, 8, &h), RF_OK);
+      assert_int_equal(h.calls, 4);
+      for (int i = 0; i < 4; i++) {
+        assert_int_equal(h.phase[i], i);
+        assert_int_equal(h.first[i], 2 * i);
+        assert_int_equal(h.n[i], i < 3 ? 2 : 1);
+      }
+      assert_int_equal(h.frames_done, 7);
+      assert_true(h.held_max <= 4); /* two phases of two frames */
+      /* A hook that fails aborts the render: no more calls. */
+      hook_log bad = {0};
+      bad.want = h.want;
+      bad.fail_at = 2;
+      s.user = &bad;
+      assert_int_equal(render_streamed(vol, &s, 8, &bad), RF_EABORT);
+      assert_int_equal(bad.calls, 2);
+      rf_image_close(&h.want);
+    }
+  rf_tf_close(&tf);
+  rf_volume_close(&vol);
+}
+
+/* The hook field takes bytes from reserved[]: the struct keeps its size. */
+static void test_settings_size(void **state) {
+  (void)state;
+  struct old_settings {
+    int width, height, frames;
+    rf_camera camera;
+    double rotate, step;
+    const rf_tf *tf;
+    int shading, skip_empty;
+    float opacity_threshold;
+    rf_traversal traversal;
+    int cache_cells, stripe, workers, frames_per_phase;
+    uint64_t ray_budget_bytes, seed;
+    rf_layer_hook on_layer;
+    rf_progress_hook on_progress;
+    void *user;
+    const volatile int *cancel;
+    char reserved[56];
+  };
+  assert_int_equal(sizeof(rf_render_settings), sizeof(struct old_settings));
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_phases_handed_over),
+      cmocka_unit_test(test_settings_size),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
