@@ -146,7 +146,8 @@ static void check_all(const rf_render_opts *o) {
   assert_true(s->opacity_threshold == 0.95f);
   assert_string_equal(o->output, "o-%04d.png");
   assert_string_equal(o->stats, "s.json");
-  assert_string_equal(o->wave, "w-%03d.png");
+  assert_null(o->wave); /* --wave needs the ray-front; test_good has it */
+  assert_true(o->memory == 1610612736u);
   assert_int_equal(o->quiet, 1);
   assert_int_equal(o->progress, 0);
   assert_int_equal(o->drop_cache, 1);
@@ -161,7 +162,7 @@ static const char *const all_eq =
     "--traversal=hilbert --projection=perspective --azimuth=-45.5 --elevation=89.9 --zoom=2.5 "
     "--fov=60 --frames=30 --rotate=-1 --frames-per-phase=7 --size=640x480 --step=0.25 "
     "--tf=head --range=-10,300 --shading --output=o-%04d.png --stats=s.json --quiet --no-skip "
-    "--opacity-threshold=0.95 --wave=w-%03d.png --drop-cache --io-threads=4 --latency=1.5 "
+    "--opacity-threshold=0.95 --memory=1.5G --drop-cache --io-threads=4 --latency=1.5 "
     "--bandwidth=100";
 
 static void test_all_options(void **state) {
@@ -210,6 +211,23 @@ static void test_spellings(void **state) {
     parse(line, &o, &r);
     if (r.rc != RF_ARGS_RUN) fail_msg("%s: %s", line, r.err);
   }
+  /* Sizes: bytes, K, M, G, T in powers of 1024, an optional B or iB. */
+  static const struct {
+    const char *arg;
+    uint64_t bytes;
+  } sizes[] = {{"--memory=512M", 536870912u}, {"--memory=4G", 4294967296u},
+               {"--memory=1048576", 1048576u}, {"--memory=2gib", 2147483648u},
+               {"--memory=1T", 1099511627776u}, {"--memory=64MB", 67108864u}};
+  for (size_t i = 0; i < sizeof sizes / sizeof sizes[0]; i++) {
+    char line[256];
+    snprintf(line, sizeof line, "--volume=v %s", sizes[i].arg);
+    parse(line, &o, &r);
+    if (r.rc != RF_ARGS_RUN) fail_msg("%s: %s", line, r.err);
+    assert_true(o.memory == sizes[i].bytes);
+  }
+  parse("--volume=v --opacity-threshold=1e-30", &o, &r);
+  assert_int_equal(r.rc, RF_ARGS_RUN);
+  assert_true(o.settings.opacity_threshold > 0.0f);
   parse("--volume=v --dtype=uint8 --traversal=scanline --projection=parallel --provider=mpi",
         &o, &r);
   assert_int_equal(r.rc, RF_ARGS_RUN);
@@ -267,7 +285,17 @@ static const struct {
     {"--workers=-2", "--workers: '-2' is not an integer in [1, 4096]"},
     {"--stripe=0", "--stripe: '0' is not an integer in [1, 65536]"},
     {"--frames=0", "--frames: '0' is not an integer in [1, 100000]"},
-    {"--io-threads=0", "--io-threads: '0' is not an integer in [1, 256]"},
+    {"--io-threads=0", "--io-threads: '0' is not an integer in [1, 64]"},
+    {"--io-threads=256", "--io-threads: '256' is not an integer in [1, 64]"},
+    {"--io-threads=65", "--io-threads: '65' is not an integer in [1, 64]"},
+    {"--opacity-threshold=1e-300", "--opacity-threshold: '1e-300' is too small: as a float opacity it is 0"},
+    {"--memory=0", "--memory: '0' is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)"},
+    {"--memory=512K", "--memory: '512K' is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)"},
+    {"--memory=4Q", "--memory: '4Q' is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)"},
+    {"--memory=-4G", "--memory: '-4G' is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)"},
+    {"--memory=nanG", "--memory: 'nanG' is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)"},
+    {"--traversal=scanline --wave=w%d.png", "--wave: only the ray-front has wave layers (--traversal=scanline casts one ray at a time)"},
+    {"--wave=w%d.png --traversal=hilbert", "--wave: only the ray-front has wave layers (--traversal=hilbert casts one ray at a time)"},
     {"--seed=-1", "--seed: '-1' is not an integer in [0, 2^64)"},
     {"--seed=18446744073709551616", "--seed: '18446744073709551616' is not an integer in [0, 2^64)"},
     {"--seed=1.5", "--seed: '1.5' is not an integer in [0, 2^64)"},

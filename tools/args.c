@@ -280,7 +280,28 @@ static int fn_tf(rf_render_opts *o, const opt *op, const char *val, char *err) {
 static int fn_threshold(rf_render_opts *o, const opt *op, const char *val, char *err) {
   double v;
   if (dbl_in(op, val, val, val + strlen(val), &v, err) != 0) return -1;
+  /* The engine compares in float: a value that rounds to 0 would stop nothing. */
+  if (!((float)v > 0.0f)) return bad(err, op, val, "is too small: as a float opacity it is 0");
   o->settings.opacity_threshold = (float)v;
+  return 0;
+}
+
+/* SIZE: bytes, or a number with K, M, G or T (powers of 1024), an optional B. */
+static int fn_memory(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  char *e;
+  errno = 0;
+  double v = strtod(val, &e);
+  double unit = 1;
+  if (e != val && *e) {
+    const char *u = strchr("KMGT", toupper((unsigned char)*e));
+    if (u && *e) unit = (double)(1ull << (10 * (int)(u - "KMGT" + 1))), e++;
+    if (*e == 'i' && unit > 1) e++;
+    if (toupper((unsigned char)*e) == 'B') e++;
+  }
+  if (e == val || *e || errno == ERANGE || !isfinite(v) || !(v * unit >= 1048576.0) ||
+      v * unit > 1152921504606846976.0 || !isdigit((unsigned char)val[0]))
+    return bad(err, op, val, "is not a size from 1M to 1024P (a number of bytes, or with K, M, G or T)");
+  o->memory = (uint64_t)(v * unit);
   return 0;
 }
 
@@ -350,7 +371,9 @@ static const opt options[] = {
     STR_OPT("wave", wave, "PATTERN", "partial image after every wave layer, e.g. wave-%04d.png"),
     FLAG_OPT("quiet", quiet, "no progress bar, no summary line"),
     FLAG_OPT("drop-cache", drop_cache, "disk: drop the store from the page cache first"),
-    INT_OPT("io-threads", io_threads, 1, 256, "N", "disk: reader threads (2)"),
+    INT_OPT("io-threads", io_threads, 1, 64, "N", "disk: reader threads (2)"),
+    FN_OPT("memory", fn_memory, 0, 0, 0, "SIZE",
+           "memory for cache slots, rays and frames held, e.g. 512M, 4G (half the RAM)"),
     DBL_OPT("latency", latency_ms, 0, 1e6, 0, "MS", "mpi: latency added per remote fetch (0)"),
     DBL_OPT("bandwidth", bandwidth_mbs, 0, 1e9, 0, "MBS", "mpi: MB/s cap per remote fetch (0: none)"),
     {"list-presets", K_FLAG, 0, 0, 0, 0, NULL, NULL, "list the named transfer functions", NULL},
@@ -454,6 +477,12 @@ static int finish(rf_render_opts *o, char *err) {
   if (check_pattern("output", o->output, frames > 1 ? need : NULL, frames - 1, err) != 0)
     return -1;
   if (o->wave && check_pattern("wave", o->wave, "the layer number", 999999, err) != 0) return -1;
+  if (o->wave && o->settings.traversal != RF_TRAVERSAL_RAYFRONT) {
+    snprintf(err, ERRLEN,
+             "--wave: only the ray-front has wave layers (--traversal=%s casts one ray at a time)",
+             rf_traversal_name(o->settings.traversal));
+    return -1;
+  }
   if (!o->volume) {
     snprintf(err, ERRLEN, "--volume=PATH is required (see rf-render --help)");
     return -1;

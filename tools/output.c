@@ -1,20 +1,28 @@
-/* What rf-render makes of a render, whatever the provider: the transfer
- * function (spec, range, step), the progress bar and the wave images (the
- * engine's hooks, called from every worker thread, hence atomics, a lock and
- * a barrier), the PNG frames, the stats JSON and the summary line.
+/* What rf-render makes of a render, whatever the provider: the checks of
+ * the outputs before anything is read or written, the memory plan, the
+ * transfer function (spec, range, step), the progress bar, the wave images
+ * and the frames of each finished phase (the engine's hooks, called from
+ * worker threads, hence atomics, a lock and a barrier), the stats JSON and
+ * the summary line.
  *
- * Outputs are all-or-nothing: each file is written under a temporary name and
- * renamed, and when a later file fails the earlier ones of the run are removed.
+ * Each file is complete or absent: written under a temporary name and
+ * renamed (a device or FIFO is written in place). A failed run keeps the
+ * frames it completed and removes the wave images it created; it never
+ * removes a file that was there before it.
  */
 #include "output.h"
 
+#include <errno.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+
+#include "paths.h"
 
 #define PATH_LEN 4096
 #define BAR_WIDTH 40
@@ -31,16 +39,193 @@ int rf_out_fail(const char *fmt, ...) {
   va_start(ap, fmt);
   vsnprintf(line, sizeof line, fmt, ap);
   va_end(ap);
-  fprintf(stderr, "rf-render: %s\n", line);
+  rf_tool_print(stderr, "rf-render", line);
   return 1;
+}
+
+/* ---- outputs, before the run ---- */
+
+static void frame_path(const rf_render_opts *o, int f, char *path);
+
+typedef struct out_id {
+  rf_tool_id id;
+  int frame; /* -1: the stats file */
+} out_id;
+
+static int id_cmp(const void *pa, const void *pb) {
+  const out_id *a = pa, *b = pb;
+  if (a->id.dev != b->id.dev) return a->id.dev < b->id.dev ? -1 : 1;
+  if (a->id.ino != b->id.ino) return a->id.ino < b->id.ino ? -1 : 1;
+  if (!a->id.name || !b->id.name) return (a->id.name != NULL) - (b->id.name != NULL);
+  int c = strcmp(a->id.name, b->id.name);
+  return c ? c : a->frame - b->frame;
+}
+
+static int check_one(const char *opt, const char *path, const rf_tool_id *vol) {
+  char e[1024];
+  if (rf_output_check(path, e, sizeof e) != RF_OK) return rf_out_fail("--%s: %s", opt, e);
+  rf_tool_id id;
+  rf_tool_path_id(path, &id);
+  if (rf_tool_same_id(&id, vol))
+    return rf_out_fail("--%s: %s: is the input volume; not written over", opt, path);
+  return 0;
+}
+
+int rf_out_check_outputs(const rf_render_opts *o) {
+  char path[PATH_LEN];
+  rf_tool_id vol;
+  int frames = o->output ? o->settings.frames : 0, rc = 0;
+  rf_tool_path_id(o->volume, &vol);
+  if (vol.name) vol.known = 0; /* no volume there: the reader will say so */
+  out_id *ids = calloc((size_t)frames + 1, sizeof *ids);
+  if (!ids) return rf_out_fail("out of memory");
+  int n = 0;
+  for (int f = 0; f < frames && rc == 0; f++) {
+    frame_path(o, f, path);
+    if ((rc = check_one("output", path, &vol)) != 0) break;
+    rf_tool_path_id(path, &ids[n].id);
+    ids[n++].frame = f;
+  }
+  if (rc == 0 && o->stats) {
+    rc = check_one("stats", o->stats, &vol);
+    rf_tool_path_id(o->stats, &ids[n].id);
+    ids[n++].frame = -1;
+  }
+  if (rc == 0 && o->wave) {
+    snprintf(path, sizeof path, o->wave, 0);
+    rc = check_one("wave", path, &vol);
+  }
+  /* Two outputs that are one file: the second would replace the first. */
+  if (rc == 0) {
+    qsort(ids, (size_t)n, sizeof *ids, id_cmp);
+    for (int i = 1; i < n && rc == 0; i++) {
+      if (!rf_tool_same_id(&ids[i - 1].id, &ids[i].id)) continue;
+      int a = ids[i - 1].frame, b = ids[i].frame;
+      if (a > b) a ^= b, b ^= a, a ^= b;
+      if (a < 0) {
+        frame_path(o, b, path);
+        rc = rf_out_fail("--stats: %s: is the same file as --output %s; not written over", o->stats,
+                         path);
+      } else {
+        frame_path(o, b, path);
+        rc = rf_out_fail("--output: %s: frames %d and %d are the same file", path, a, b);
+      }
+    }
+  }
+  free(ids);
+  return rc;
+}
+
+/* ---- memory ---- */
+
+static void human(uint64_t b, char *buf, size_t n) {
+  static const char *const unit[] = {"bytes", "KiB", "MiB", "GiB", "TiB", "PiB"};
+  double v = (double)b;
+  int u = 0;
+  while (v >= 1024 && u < 5) v /= 1024, u++;
+  if (u == 0) snprintf(buf, n, "%llu bytes", (unsigned long long)b);
+  else snprintf(buf, n, "%.1f %s", v, unit[u]);
+}
+
+uint64_t rf_out_default_memory(void) {
+  long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return 4ull << 30;
+  return (uint64_t)pages * (uint64_t)page / 2;
+}
+
+/* Bytes for a phase of k frames: every local worker's slots and rays, and the
+ * frames held (two phases of a streamed image, else all). */
+typedef struct mem_plan {
+  uint64_t slots, rays_per_frame, fixed, frame_bytes;
+  int workers, frames, streamed;
+} mem_plan;
+
+static uint64_t mem_need(const mem_plan *m, int k) {
+  uint64_t held = m->streamed ? (uint64_t)(2 * k < m->frames ? 2 * k : m->frames) : (uint64_t)m->frames;
+  double need = (double)m->workers * ((double)m->slots + (double)m->fixed +
+                                      (double)k * (double)m->rays_per_frame) +
+                (double)held * (double)m->frame_bytes;
+  return need > 1.8e19 ? UINT64_MAX : (uint64_t)need;
+}
+
+int rf_out_plan_memory(const rf_render_opts *o, rf_render_settings *s, const rf_grid *g,
+                       int local_workers, int streamed, uint64_t limit) {
+  mem_plan m = {0};
+  uint64_t slots = (uint64_t)s->cache_cells < (uint64_t)g->cells_total ? (uint64_t)s->cache_cells
+                                                                        : (uint64_t)g->cells_total;
+  int rows = 0;
+  for (int w = 0; w < s->workers && w < s->height; w++) {
+    int n = rf_render_stripe_rows(s, w, NULL);
+    rows = n > rows ? n : rows;
+  }
+  m.slots = slots * (uint64_t)g->cell_values * sizeof(float);
+  m.workers = local_workers;
+  m.frames = s->frames;
+  m.streamed = streamed;
+  m.frame_bytes = (uint64_t)s->width * (uint64_t)s->height * 4 * sizeof(float);
+  if (s->traversal == RF_TRAVERSAL_RAYFRONT)
+    m.rays_per_frame = (uint64_t)rows * (uint64_t)s->width * rf_render_ray_bytes();
+  else /* one ray at a time, through a pixel order of the whole screen */
+    m.fixed = (uint64_t)s->width * (uint64_t)s->height * sizeof(int32_t);
+  int k = s->frames_per_phase;
+  if (k <= 0) { /* auto: the longest phase the engine would make */
+    int *phase_of = malloc((size_t)s->frames * sizeof *phase_of);
+    if (!phase_of) return rf_out_fail("out of memory");
+    int np = rf_render_phases(s, g, phase_of), run = 0;
+    k = 1;
+    for (int f = 0; f < s->frames; f++) {
+      run = f > 0 && phase_of[f] == phase_of[f - 1] ? run + 1 : 1;
+      k = run > k ? run : k;
+    }
+    (void)np;
+    free(phase_of);
+  }
+  if (mem_need(&m, k) <= limit) return 0;
+  if (s->frames_per_phase <= 0) {
+    int lo = 1, hi = k - 1; /* the most frames per phase that fit */
+    while (lo < hi) {
+      int mid = lo + (hi - lo + 1) / 2;
+      if (mem_need(&m, mid) <= limit) lo = mid;
+      else hi = mid - 1;
+    }
+    if (k > 1 && mem_need(&m, lo) <= limit) {
+      s->frames_per_phase = lo;
+      return 0;
+    }
+    k = 1;
+  }
+  char need[32], lim[32], slot[32], ray[32], frame[32];
+  human(mem_need(&m, k), need, sizeof need);
+  human(limit, lim, sizeof lim);
+  human((uint64_t)g->cell_values * sizeof(float), slot, sizeof slot);
+  human(m.rays_per_frame * (uint64_t)k + m.fixed, ray, sizeof ray);
+  human(m.frame_bytes, frame, sizeof frame);
+  uint64_t held = streamed ? (uint64_t)(2 * k < s->frames ? 2 * k : s->frames) : (uint64_t)s->frames;
+  return rf_out_fail("--memory: the render needs %s (%d worker%s x (%llu cache slot%s of %s + rays "
+                     "%s) + %llu frame%s of %s), more than %s%s; lower --cache, --workers%s or --size, "
+                     "or raise --memory",
+                     need, local_workers, local_workers == 1 ? "" : "s", (unsigned long long)slots,
+                     slots == 1 ? "" : "s", slot, ray, (unsigned long long)held,
+                     held == 1 ? "" : "s", frame, lim,
+                     o->memory ? " allowed" : ", the default (half the RAM)",
+                     s->frames_per_phase > 0 ? ", --frames-per-phase" : "");
 }
 
 /* ---- transfer function ---- */
 
-int rf_out_tf(const rf_render_opts *o, double dmin, double dmax, rf_tf **out) {
+int rf_out_tf(const rf_render_opts *o, const rf_grid *g, double dmin, double dmax, rf_tf **out) {
   char e[1024];
   rf_tf *tf = NULL;
   double lo = dmin, hi = dmax > dmin ? dmax : dmin + 1;
+  /* The engine's sample indices along a ray must stay below 2e9. */
+  double diag2 = 0;
+  for (int a = 0; a < 3; a++) diag2 += pow((double)g->dims[a] * g->spacing[a], 2);
+  double reach = sqrt(diag2) * fmax(2.5 * o->settings.camera.zoom, 5.0);
+  if (reach / o->settings.step > 2.0e9)
+    return rf_out_fail("--step: %g is too small for this volume%s: a ray would take more than 2e9 "
+                       "samples (want --step >= %.3g)",
+                       o->settings.step, o->settings.camera.zoom > 2 ? " at this zoom" : "",
+                       reach / 2.0e9 * (1 + 1e-9));
   if (rf_tf_parse(o->tf_spec, &tf, e, sizeof e) != RF_OK) return rf_out_fail("--tf: %s", e);
   if (o->have_range) {
     lo = o->range[0];
@@ -95,6 +280,33 @@ static void on_progress(void *user, int worker, uint64_t done, uint64_t total) {
 
 /* ---- wave images ---- */
 
+/* The wave images this run created (not those that replaced a file), for
+ * removal when the run fails or is killed: a list pushed with CAS and read
+ * by a signal handler. */
+typedef struct wave_file {
+  struct wave_file *next;
+  char path[];
+} wave_file;
+static _Atomic(wave_file *) waves_created;
+
+int rf_out_wave_write(const rf_image *img, int frame, const char *path) {
+  char e[1024];
+  struct stat st;
+  int existed = lstat(path, &st) == 0;
+  wave_file *node = existed ? NULL : malloc(sizeof *node + strlen(path) + 1);
+  if (node) { /* listed before it exists: a signal during the write finds it */
+    strcpy(node->path, path);
+    node->next = atomic_load(&waves_created);
+    while (!atomic_compare_exchange_weak(&waves_created, &node->next, node)) {}
+  }
+  if (rf_image_write_png(img, frame, path, e, sizeof e) != RF_OK) return rf_out_fail("--wave: %s", e);
+  return 0;
+}
+
+void rf_out_wave_cleanup(void) {
+  for (wave_file *w = atomic_load(&waves_created); w; w = w->next) (void)unlink(w->path);
+}
+
 /* Every local worker meets here after each layer; between the first two
  * barriers the writer saves the partial image while the others wait, so it
  * reads a frame nobody writes. Every call waits at all three barriers, so the
@@ -109,17 +321,34 @@ static int on_layer(void *user, int worker, int phase, int first_frame, int laye
   if (layer < 0) atomic_store(&h->wave_failed, 1);
   pthread_barrier_wait(&h->barrier);
   if (worker == h->wave_writer && !atomic_load(&h->wave_failed)) {
-    char path[PATH_LEN], e[1024];
+    char path[PATH_LEN];
     snprintf(path, sizeof path, h->o->wave, h->wave_serial++);
-    if (rf_image_write_png(h->img, first_frame, path, e, sizeof e) != RF_OK) {
-      rf_out_fail("--wave: %s", e);
-      atomic_store(&h->wave_failed, 1);
-    }
+    if (rf_out_wave_write(h->img, first_frame, path) != 0) atomic_store(&h->wave_failed, 1);
   }
   pthread_barrier_wait(&h->barrier);
   int failed = atomic_load(&h->wave_failed);
   pthread_barrier_wait(&h->barrier);
   return failed ? 1 : 0;
+}
+
+/* ---- frames, phase by phase ---- */
+
+/* Every worker has finished the phase: write its frames, then free them. */
+static int on_phase(void *user, int phase, int first_frame, int frames) {
+  rf_out_hooks *h = user;
+  char path[PATH_LEN], e[1024];
+  (void)phase;
+  for (int f = first_frame; f < first_frame + frames; f++) {
+    frame_path(h->o, f, path);
+    if (rf_image_write_png(h->img, f, path, e, sizeof e) != RF_OK) {
+      rf_out_fail("--output: %s", e);
+      atomic_store(&h->frames_failed, 1);
+      return 1;
+    }
+    h->frames_written++;
+  }
+  rf_image_release_frames(h->img, first_frame, frames);
+  return 0;
 }
 
 int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settings *s,
@@ -130,7 +359,9 @@ int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settin
   h->drawn = -1;
   h->wave_writer = wave_writer;
   atomic_init(&h->wave_failed, 0);
+  atomic_init(&h->frames_failed, 0);
   s->user = h;
+  if (o->output && wave_writer >= 0) s->on_phase = on_phase; /* threads: frames per phase */
   if (o->progress) {
     h->workers = s->workers;
     h->done = calloc((size_t)s->workers, sizeof *h->done);
@@ -160,7 +391,7 @@ int rf_out_hooks_finish(rf_out_hooks *h) {
   free((void *)h->total);
   h->done = h->total = NULL;
   h->have_lock = h->have_barrier = 0;
-  return atomic_load(&h->wave_failed) ? 1 : 0;
+  return atomic_load(&h->wave_failed) || atomic_load(&h->frames_failed) ? 1 : 0;
 }
 
 /* ---- results ---- */
@@ -170,7 +401,9 @@ int rf_out_render_threads(const rf_render_opts *o, rf_render_settings *s, const 
                           rf_worker_stats *stats, rf_status *status) {
   char e[1024] = "";
   rf_out_hooks hooks;
-  rf_status st = rf_image_create(img, s->width, s->height, s->frames);
+  /* Frames are written as their phase completes and freed (on_phase). */
+  rf_status st = o->output ? rf_image_create_streamed(img, s->width, s->height, s->frames)
+                           : rf_image_create(img, s->width, s->height, s->frames);
   if (st != RF_OK)
     return rf_out_fail("image %dx%d x %d frames: %s", s->width, s->height, s->frames,
                        rf_strerror(st));
@@ -179,6 +412,8 @@ int rf_out_render_threads(const rf_render_opts *o, rf_render_settings *s, const 
   if (st != RF_OK) return rf_out_fail("%s", e[0] ? e : rf_strerror(st));
   if (rf_out_hooks_init(&hooks, o, s, *img, workers, 0) != 0) return 1;
   st = rf_render_threads(s, provs, *img, stats);
+  if (st == RF_OK && o->output && hooks.frames_written != s->frames)
+    st = RF_EABORT; /* cannot happen: every phase reaches the hook */
   int reported = rf_out_hooks_finish(&hooks);
   *status = st;
   return st == RF_OK ? 0 : reported ? 1 : -1;
@@ -201,14 +436,6 @@ void rf_out_run_info(rf_run_info *run, const rf_render_opts *o, const rf_grid *g
 static void frame_path(const rf_render_opts *o, int f, char *path) {
   /* The pattern was validated by args.c: at most one %d-style conversion. */
   snprintf(path, PATH_LEN, o->output, f);
-}
-
-static void remove_frames(const rf_render_opts *o, int n) {
-  char path[PATH_LEN];
-  for (int f = 0; f < n; f++) {
-    frame_path(o, f, path);
-    unlink(path);
-  }
 }
 
 static int write_frames(const rf_render_opts *o, const rf_image *img, int *written) {
@@ -236,21 +463,18 @@ static void summary(const rf_render_opts *o, const rf_worker_stats *pw, int work
 }
 
 int rf_out_results(const rf_render_opts *o, const rf_image *img, const rf_run_info *run,
-                   const rf_worker_stats *per_worker, int workers, double t0) {
+                   const rf_worker_stats *per_worker, int workers, double t0, int frames_written) {
   char e[1024];
   int written = 0;
-  if (o->output && write_frames(o, img, &written) != 0) goto fail;
+  /* A failure keeps the frames already complete: they replaced nothing but
+   * their own earlier versions, and removing them would delete those too. */
+  if (o->output && !frames_written && write_frames(o, img, &written) != 0) return 1;
   if (o->stats) {
     rf_run_info r = *run;
     r.wall_s = rf_out_now() - t0;
-    if (rf_stats_write_json(o->stats, &r, per_worker, workers, e, sizeof e) != RF_OK) {
-      rf_out_fail("--stats: %s", e);
-      goto fail;
-    }
+    if (rf_stats_write_json(o->stats, &r, per_worker, workers, e, sizeof e) != RF_OK)
+      return rf_out_fail("--stats: %s", e);
   }
   if (!o->quiet) summary(o, per_worker, workers);
   return 0;
-fail:
-  if (o->output) remove_frames(o, written);
-  return 1;
 }

@@ -28,6 +28,7 @@ typedef struct rf_render_opts {
   int progress;              /* stderr is a terminal and not quiet */
   int drop_cache;            /* --drop-cache: posix_fadvise the store away (disk) */
   int io_threads;            /* --io-threads=N (disk) */
+  uint64_t memory;           /* --memory=SIZE in bytes; 0: the default (half the RAM) */
   double latency_ms;         /* --latency=MS added per remote fetch (mpi) */
   double bandwidth_mbs;      /* --bandwidth=MB/s cap per remote fetch (mpi), 0 = none */
 } rf_render_opts;

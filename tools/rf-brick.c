@@ -16,6 +16,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "paths.h"
+#include "rayfront/output.h"
 #include "rayfront/store.h"
 
 #define USAGE                                                                           \
@@ -25,10 +27,16 @@
   "       rf-brick verify STORE\n"
 
 static int usage_error(const char *fmt, const char *arg) {
-  fprintf(stderr, "rf-brick: ");
-  fprintf(stderr, fmt, arg);
-  fprintf(stderr, "\n%s", USAGE);
+  char line[2048];
+  snprintf(line, sizeof line, fmt, arg);
+  rf_tool_print(stderr, "rf-brick", line);
+  fprintf(stderr, "%s", USAGE);
   return 2;
+}
+
+static int fail_line(const char *line) {
+  rf_tool_print(stderr, "rf-brick", line);
+  return 1;
 }
 
 static int parse_int(const char *s, long lo, long hi, int *out) {
@@ -144,11 +152,15 @@ static int cmd_build(int argc, char **argv) {
   }
   if (!b.input) return usage_error("%s", "build needs an INPUT volume");
   if (!b.output) return usage_error("%s", "build needs -o OUT.rfb");
-  rf_status st = build_store(&b, err, sizeof err);
-  if (st != RF_OK) {
-    fprintf(stderr, "rf-brick: %s\n", err[0] ? err : rf_strerror(st));
-    return 1;
+  /* Before the input is read: the store must be writable, and not the input. */
+  if (rf_output_check(b.output, err, sizeof err) != RF_OK) return fail_line(err);
+  if (rf_tool_same_file(b.input, b.output)) {
+    snprintf(err, sizeof err, "%s: is the input %s; not written over", b.output, b.input);
+    return fail_line(err);
   }
+  rf_tool_cleanup_on_signals(NULL); /* Ctrl-C leaves no temporary */
+  rf_status st = build_store(&b, err, sizeof err);
+  if (st != RF_OK) return fail_line(err[0] ? err : rf_strerror(st));
   return 0;
 }
 
@@ -156,8 +168,7 @@ static int open_store(const char *path, rf_store **d) {
   char err[1024] = "";
   rf_status st = rf_store_open(d, path, NULL, err, sizeof err);
   if (st == RF_OK) return 0;
-  fprintf(stderr, "rf-brick: %s\n", err[0] ? err : rf_strerror(st));
-  return 1;
+  return fail_line(err[0] ? err : rf_strerror(st));
 }
 
 static void print_info(const char *path, const rf_store_info *in) {
@@ -193,7 +204,9 @@ static int cmd_info(int argc, char **argv) {
 static void report_bad(void *user, int64_t cell, rf_status s, const char *line) {
   (void)user;
   (void)cell;
-  fprintf(stderr, "rf-brick: %s [%s]\n", line, rf_status_name(s));
+  char buf[1200];
+  snprintf(buf, sizeof buf, "%s [%s]", line, rf_status_name(s));
+  rf_tool_print(stderr, "rf-brick", buf);
 }
 
 static int cmd_verify(int argc, char **argv) {
@@ -205,11 +218,14 @@ static int cmd_verify(int argc, char **argv) {
   int64_t total = rf_store_grid(d)->cells_total;
   if (st == RF_OK)
     printf("%s: header, index and %lld cells: all checksums hold\n", argv[2], (long long)total);
-  else if (bad == 0)
-    fprintf(stderr, "rf-brick: %s: verify failed: %s\n", argv[2], rf_strerror(st));
-  else
-    fprintf(stderr, "rf-brick: %s: %lld of %lld cells are bad\n", argv[2], (long long)bad,
-            (long long)total);
+  else {
+    char line[1200];
+    if (bad == 0) snprintf(line, sizeof line, "%s: verify failed: %s", argv[2], rf_strerror(st));
+    else
+      snprintf(line, sizeof line, "%s: %lld of %lld cells are bad", argv[2], (long long)bad,
+               (long long)total);
+    rf_tool_print(stderr, "rf-brick", line);
+  }
   rf_store_close(&d);
   return st == RF_OK ? 0 : 1;
 }

@@ -9,6 +9,7 @@
 
 #include "rayfront/store.h"
 #include "rayfront/rayfront.h"
+#include "paths.h"
 
 #define MAX_SIZE 4096
 
@@ -23,7 +24,9 @@ typedef struct gen_args {
 typedef int (*opt_fn)(gen_args *a, const char *val);
 
 static int fail(const char *msg, const char *what) {
-  fprintf(stderr, "rf-gen: %s%s%s\n", msg, what ? " " : "", what ? what : "");
+  char line[1024];
+  snprintf(line, sizeof line, "%s%s%s", msg, what ? " " : "", what ? what : "");
+  rf_tool_print(stderr, "rf-gen", line);
   return -1;
 }
 
@@ -159,7 +162,7 @@ static int generate(const gen_args *a, rf_dataset d) {
   s = rf_volume_write_nrrd(v, a->out, err, sizeof err);
   rf_volume_close(&v);
   if (s != RF_OK) {
-    fprintf(stderr, "rf-gen: %s\n", err);
+    rf_tool_print(stderr, "rf-gen", err);
     return 1;
   }
   return 0;
@@ -172,7 +175,7 @@ static int generate_store(const gen_args *a, rf_dataset d) {
   rf_store_writer_settings_default(&ws);
   ws.cell = a->cell;
   if (rf_store_write_dataset(a->out, d, a->dims, &ws, err, sizeof err) == RF_OK) return 0;
-  fprintf(stderr, "rf-gen: %s\n", err);
+  rf_tool_print(stderr, "rf-gen", err);
   return 1;
 }
 
@@ -194,6 +197,12 @@ int main(int argc, char **argv) {
     return 2;
   }
   if (!a.out) return fail("missing -o OUT", NULL), 2;
+  rf_tool_cleanup_on_signals(NULL); /* Ctrl-C leaves no temporary */
+  char err[1024];
+  if (rf_output_check(a.out, err, sizeof err) != RF_OK) { /* before the volume is made */
+    rf_tool_print(stderr, "rf-gen", err);
+    return 1;
+  }
   if (ends_with(a.out, ".rfb")) return generate_store(&a, d);
   return generate(&a, d);
 }

@@ -4,12 +4,15 @@
  * Exit codes: 0 done, 1 an error while running (one line on stderr, no
  * partial output file), 2 a bad command line.
  */
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "args.h"
 #include "output.h"
+#include "paths.h"
 
 static int run(const rf_render_opts *o) {
   const rf_provider_entry *e = rf_provider_find(o->provider);
@@ -18,13 +21,31 @@ static int run(const rf_render_opts *o) {
   return rf_tool_run_threads(o, e);
 }
 
-/* Under a launcher (mpirun sets one of these), only the first rank reports a
- * bad command line: every rank parses the same argv, and one line is enough. */
-static int quiet_rank(void) {
-  static const char *const vars[] = {"OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"};
-  for (size_t i = 0; i < sizeof vars / sizeof vars[0]; i++) {
-    const char *v = getenv(vars[i]);
-    if (v && *v) return strcmp(v, "0") != 0;
+/* A non-negative integer from the environment, else -1. */
+static long env_int(const char *name) {
+  const char *v = getenv(name);
+  char *end;
+  if (!v || !*v) return -1;
+  long n = strtol(v, &end, 10);
+  return *end || n < 0 ? -1 : n;
+}
+
+/* Launched by mpirun for --provider=mpi, every rank parses the same argv
+ * and one line is enough: only the first rank reports. That needs the
+ * launcher's rank and size (OpenMPI, PMIx, PMI), a job of more than one
+ * rank and the MPI provider on the command line; a rank variable left in
+ * the environment alone silences nothing. */
+static int quiet_rank(int argc, char **argv) {
+  static const char *const vars[][2] = {{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"},
+                                        {"PMIX_RANK", "PMIX_SIZE"},
+                                        {"PMI_RANK", "PMI_SIZE"}};
+  int mpi = 0;
+  for (int i = 1; i < argc; i++)
+    mpi |= strcmp(argv[i], "--provider=mpi") == 0 ||
+           (strcmp(argv[i], "--provider") == 0 && i + 1 < argc && strcmp(argv[i + 1], "mpi") == 0);
+  for (size_t i = 0; mpi && i < sizeof vars / sizeof vars[0]; i++) {
+    long rank = env_int(vars[i][0]), size = env_int(vars[i][1]);
+    if (rank >= 0 && size > 1 && rank < size) return rank != 0;
   }
   return 0;
 }
@@ -35,9 +56,23 @@ int main(int argc, char **argv) {
   rf_render_settings_default(&engine);
   rf_args_defaults(&o, &engine);
   FILE *err = stderr, *devnull = NULL;
-  if (quiet_rank() && (devnull = fopen("/dev/null", "w")) != NULL) err = devnull;
+  int quiet = quiet_rank(argc, argv);
+  if (quiet && (devnull = fopen("/dev/null", "w")) != NULL) err = devnull;
   int rc = rf_args_parse(&o, argc, argv, devnull ? devnull : stdout, err);
   if (devnull) fclose(devnull);
   if (rc != RF_ARGS_RUN) return rc;
-  return run(&o);
+  /* Ctrl-C or a kill: no temporary and no wave image of this run is left. */
+  rf_tool_cleanup_on_signals(rf_out_wave_cleanup);
+  int saved = -1;
+  if (quiet) { /* every rank checks; the first one speaks */
+    fflush(stderr);
+    saved = dup(2);
+    int null = open("/dev/null", O_WRONLY);
+    if (null >= 0) dup2(null, 2), close(null);
+  }
+  rc = rf_out_check_outputs(&o);
+  if (saved >= 0) dup2(saved, 2), close(saved);
+  if (rc == 0) rc = run(&o);
+  if (rc != 0) rf_out_wave_cleanup();
+  return rc;
 }

@@ -63,7 +63,7 @@ static int build_tf(mpi_run *r, const rf_render_opts *o) {
     int null = open("/dev/null", O_WRONLY);
     if (null >= 0) dup2(null, 2), close(null);
   }
-  rc = rf_out_tf(o, lo, hi, &r->tf);
+  rc = rf_out_tf(o, rf_mpi_grid(r->m), lo, hi, &r->tf);
   if (saved >= 0) dup2(saved, 2), close(saved);
   int mine = rc ? r->rank : r->size, first = r->size;
   if (MPI_Allreduce(&mine, &first, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD) != MPI_SUCCESS)
@@ -86,7 +86,7 @@ static int wave_layer(void *user, int worker, int phase, int first_frame, int la
                       int layers) {
   wave_hook *h = user;
   rf_mpi *m = h->r->m;
-  char path[4096], e[1024];
+  char path[4096];
   MPI_Request req;
   int stop = 1, bad = 1;
   (void)worker, (void)phase, (void)layers;
@@ -96,9 +96,7 @@ static int wave_layer(void *user, int worker, int phase, int first_frame, int la
     snprintf(path, sizeof path, h->o->wave, h->serial);
     if (st != RF_OK)
       rf_out_fail("--wave: cannot gather the partial image: %s", rf_strerror(st));
-    else if (rf_image_write_png(h->r->img, first_frame, path, e, sizeof e) != RF_OK)
-      rf_out_fail("--wave: %s", e);
-    else
+    else if (rf_out_wave_write(h->r->img, first_frame, path) == 0)
       bad = 0;
   }
   h->serial++;
@@ -137,6 +135,28 @@ static int load(mpi_run *r, const rf_render_opts *o) {
   return build_tf(r, o);
 }
 
+/* --memory under MPI: every rank holds its slots, its rays and every frame
+ * (rank 0 gathers them). The ranks take the smallest limit among them, so
+ * they all plan the same phases; the plan is then the same everywhere and
+ * only rank 0 reports. */
+static int plan_memory(mpi_run *r, const rf_render_opts *o, rf_render_settings *s) {
+  unsigned long long mine = o->memory ? o->memory : rf_out_default_memory(), lim = mine;
+  int saved = -1;
+  if (MPI_Allreduce(&mine, &lim, 1, MPI_UNSIGNED_LONG_LONG, MPI_MIN, MPI_COMM_WORLD) !=
+      MPI_SUCCESS)
+    return agreed_fail(r, RF_EPEER, "");
+  s->workers = r->size;
+  if (r->rank != 0) {
+    fflush(stderr);
+    saved = dup(2);
+    int null = open("/dev/null", O_WRONLY);
+    if (null >= 0) dup2(null, 2), close(null);
+  }
+  int rc = rf_out_plan_memory(o, s, rf_mpi_grid(r->m), 1, 0, (uint64_t)lim);
+  if (saved >= 0) dup2(saved, 2), close(saved);
+  return rc;
+}
+
 static int render(mpi_run *r, const rf_render_opts *o, rf_render_settings *s) {
   char e[1024];
   rf_out_hooks hooks = {0};
@@ -167,7 +187,7 @@ static int results(mpi_run *r, const rf_render_opts *o, double t0) {
     rf_run_info run;
     rf_out_run_info(&run, o, rf_mpi_grid(r->m));
     run.workers = r->size;
-    rc = rf_out_results(o, r->img, &run, r->stats, r->size, t0);
+    rc = rf_out_results(o, r->img, &run, r->stats, r->size, t0, 0);
   }
   if (MPI_Bcast(&rc, 1, MPI_INT, 0, MPI_COMM_WORLD) != MPI_SUCCESS)
     return agreed_fail(r, RF_EPEER, "");
@@ -185,6 +205,7 @@ int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e) {
   MPI_Comm_size(MPI_COMM_WORLD, &r.size);
   rf_render_settings s = o->settings;
   int rc = load(&r, o);
+  if (rc == 0) rc = plan_memory(&r, o, &s);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) rc = results(&r, o, t0);
   rf_mpi_close(&r.m);

@@ -61,7 +61,7 @@ static int open_providers(thread_run *r, const rf_render_opts *o) {
     if (st != RF_OK && st != RF_ENOTSUP)
       return rf_out_fail("%s: cannot drop the store from the page cache", o->volume);
   }
-  return rf_out_tf(o, r->src.lo, r->src.hi, &r->tf);
+  return rf_out_tf(o, &r->src.grid, r->src.lo, r->src.hi, &r->tf);
 }
 
 /* A failed load names its cell and offset through the provider's last error. */
@@ -88,11 +88,14 @@ int rf_tool_run_threads(const rf_render_opts *o, const rf_provider_entry *e) {
   r.e = e;
   r.workers = s.workers;
   int rc = load(&r, o);
+  if (rc == 0)
+    rc = rf_out_plan_memory(o, &s, &r.src.grid, r.workers, o->output != NULL,
+                            o->memory ? o->memory : rf_out_default_memory());
   if (rc == 0) rc = open_providers(&r, o);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) {
     rf_out_run_info(&run, o, &r.src.grid);
-    rc = rf_out_results(o, r.img, &run, r.stats, r.workers, t0);
+    rc = rf_out_results(o, r.img, &run, r.stats, r.workers, t0, 1);
   }
   run_free(&r);
   return rc;

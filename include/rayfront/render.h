@@ -125,6 +125,12 @@ RF_API rf_status rf_render_reference(const rf_render_settings *s, const rf_volum
  * room for s->height) and returns their count. */
 RF_API int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
 
+/* Bytes of engine state per ray of a ray-front phase (the ray, its marking
+ * cursor, list link and batch entries): a phase of K frames holds K times the
+ * worker's rows times the width of them. For memory budgets (rf-render
+ * --memory). */
+RF_API uint64_t rf_render_ray_bytes(void);
+
 /* Frame groups: phase_of[f] for f < s->frames given the volume's grid;
  * returns the number of phases. Exposed for tests and tools. */
 RF_API int rf_render_phases(const rf_render_settings *s, const rf_grid *g, int *phase_of);
