@@ -4,6 +4,8 @@
  * own functions). Error lines and the clock are in base.c. */
 #include <errno.h>
 #include <fcntl.h>
+#include <pthread.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <stdio.h>
@@ -66,6 +68,19 @@ static struct {
   char path[4096];
 } tmp_slots[TMP_SLOTS];
 
+void rf__signals_block(sigset_t *old) {
+  sigset_t all;
+  sigfillset(&all);
+  pthread_sigmask(SIG_BLOCK, &all, old);
+}
+
+void rf__signals_restore(const sigset_t *old) { pthread_sigmask(SIG_SETMASK, old, NULL); }
+
+/* Set (first) by rf_output_remove_temporaries: a temporary registered
+ * after its sweep removes itself (each side writes, then reads, the other's
+ * flag, sequentially consistent, so one of them sees the other). */
+static atomic_int tmp_dying;
+
 int rf__tmp_register(const char *tmp) {
   if (strlen(tmp) >= sizeof tmp_slots[0].path) return -1;
   for (int i = 0; i < TMP_SLOTS; i++) {
@@ -73,6 +88,7 @@ int rf__tmp_register(const char *tmp) {
     if (atomic_compare_exchange_strong(&tmp_slots[i].state, &expect, SLOT_BUSY)) {
       memcpy(tmp_slots[i].path, tmp, strlen(tmp) + 1);
       atomic_store(&tmp_slots[i].state, SLOT_SET);
+      if (atomic_load(&tmp_dying)) (void)unlink(tmp);
       return i;
     }
   }
@@ -84,6 +100,7 @@ void rf__tmp_unregister(int slot) {
 }
 
 void rf_output_remove_temporaries(void) {
+  atomic_store(&tmp_dying, 1);
   for (int i = 0; i < TMP_SLOTS; i++)
     if (atomic_load(&tmp_slots[i].state) == SLOT_SET) (void)unlink(tmp_slots[i].path);
 }
@@ -203,7 +220,11 @@ rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen
       e = ENAMETOOLONG;
       break;
     }
+    sigset_t old; /* a signal between creating and registering it would leave it */
+    rf__signals_block(&old);
     o->f = sys.fopen(o->tmp, "wbx");
+    if (o->f) o->slot = rf__tmp_register(o->tmp);
+    rf__signals_restore(&old);
     if (o->f) break;
     e = errno;
     if (e != EEXIST) break;
@@ -212,7 +233,6 @@ rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen
     out_reset(o);
     return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(e));
   }
-  o->slot = rf__tmp_register(o->tmp);
   if (kind == RF__OUT_REPLACE && fileno(o->f) >= 0) (void)fchmod(fileno(o->f), (mode_t)mode);
   return RF_OK;
 }

@@ -70,6 +70,7 @@ test_defs += [['stats', ['unit'], files('test_stats.c')]]
 test_defs += [['args', ['unit'], files('test_args.c', '../tools/args.c')]]
 # End to end through the built rf-render (RF_TOOLS_DIR); needs the engine.
 test_defs += [['rf-render-cli', ['unit'], files('test_cli.c')]]
+test_defs += [['outputs', ['unit'], files('test_outputs.c'), 300]]
 
 # --- disk provider ---
 test_defs += [

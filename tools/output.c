@@ -56,7 +56,8 @@ static int id_cmp(const void *pa, const void *pb) {
   const out_id *a = pa, *b = pb;
   if (a->id.dev != b->id.dev) return a->id.dev < b->id.dev ? -1 : 1;
   if (a->id.ino != b->id.ino) return a->id.ino < b->id.ino ? -1 : 1;
-  if (!a->id.name || !b->id.name) return (a->id.name != NULL) - (b->id.name != NULL);
+  if (a->id.known != b->id.known) return a->id.known - b->id.known;
+  if (!a->id.named || !b->id.named) return a->id.named - b->id.named;
   int c = strcmp(a->id.name, b->id.name);
   return c ? c : a->frame - b->frame;
 }
@@ -76,7 +77,7 @@ int rf_out_check_outputs(const rf_render_opts *o) {
   rf_tool_id vol;
   int frames = o->output ? o->settings.frames : 0, rc = 0;
   rf_tool_path_id(o->volume, &vol);
-  if (vol.name) vol.known = 0; /* no volume there: the reader will say so */
+  if (vol.named) vol.known = 0; /* no volume there: the reader will say so */
   out_id *ids = calloc((size_t)frames + 1, sizeof *ids);
   if (!ids) return rf_out_fail("out of memory");
   int n = 0;
@@ -288,6 +289,7 @@ typedef struct wave_file {
   char path[];
 } wave_file;
 static _Atomic(wave_file *) waves_created;
+static atomic_int waves_dying; /* set first by rf_out_wave_cleanup */
 
 int rf_out_wave_write(const rf_image *img, int frame, const char *path) {
   char e[1024];
@@ -300,10 +302,13 @@ int rf_out_wave_write(const rf_image *img, int frame, const char *path) {
     while (!atomic_compare_exchange_weak(&waves_created, &node->next, node)) {}
   }
   if (rf_image_write_png(img, frame, path, e, sizeof e) != RF_OK) return rf_out_fail("--wave: %s", e);
+  /* Renamed into place after a signal's clean-up looked: remove it here. */
+  if (node && atomic_load(&waves_dying)) (void)unlink(path);
   return 0;
 }
 
 void rf_out_wave_cleanup(void) {
+  atomic_store(&waves_dying, 1);
   for (wave_file *w = atomic_load(&waves_created); w; w = w->next) (void)unlink(w->path);
 }
 

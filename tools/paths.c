@@ -45,13 +45,16 @@ void rf_tool_path_id(const char *path, rf_tool_id *id) {
   memcpy(dir, slash ? path : ".", n);
   dir[n] = '\0';
   if (stat(dir, &st) != 0) return;
+  const char *base = slash ? slash + 1 : path;
+  if (strlen(base) >= sizeof id->name) return; /* longer than any legal name */
   id->dev = st.st_dev, id->ino = st.st_ino, id->known = 1;
-  id->name = slash ? slash + 1 : path;
+  id->named = 1;
+  strcpy(id->name, base);
 }
 
 int rf_tool_same_id(const rf_tool_id *a, const rf_tool_id *b) {
   if (!a->known || !b->known || a->dev != b->dev || a->ino != b->ino) return 0;
-  if (!a->name || !b->name) return !a->name && !b->name;
+  if (!a->named || !b->named) return !a->named && !b->named;
   return strcmp(a->name, b->name) == 0;
 }
 

@@ -17,7 +17,8 @@ void rf_tool_print(FILE *f, const char *prog, const char *line);
 typedef struct rf_tool_id {
   dev_t dev;
   ino_t ino;
-  const char *name; /* NULL when the file exists; else its last component */
+  int named;        /* the file does not exist: name is its last component */
+  char name[256];
   int known;        /* 0: neither it nor its directory could be looked at, or it
                      * is a device or FIFO (written in place: never the same) */
 } rf_tool_id;

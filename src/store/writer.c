@@ -114,9 +114,12 @@ static rf_status open_tmp(rf_store_writer *w) {
       e = ENAMETOOLONG;
       break;
     }
+    sigset_t old; /* a signal between creating and registering it would leave it */
+    rf__signals_block(&old);
     w->fd = w->io.open(w->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    if (w->fd >= 0) w->tmp_slot = rf__tmp_register(w->tmp);
+    rf__signals_restore(&old);
     if (w->fd >= 0) {
-      w->tmp_slot = rf__tmp_register(w->tmp);
       if (kind == RF__OUT_REPLACE) (void)fchmod(w->fd, (mode_t)mode);
       return RF_OK;
     }
