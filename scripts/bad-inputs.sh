@@ -23,6 +23,7 @@ row() { # WHAT COMMAND...
   cmd=${cmd//$build\/tools\//}
   cmd=${cmd//$d\//}
   cmd=${cmd//|/\\|}
+  cmd=${cmd//$'\n'/\\n}
   printf '| %s | `%s` | %s | %s |\n' "$what" "$cmd" "$rc" "${out:-(nothing)}"
 }
 
@@ -136,3 +137,25 @@ R "output is a directory" good.nrrd --output=adir
 R "stats into a missing directory" good.nrrd --stats=no/such/s.json
 row "store into a missing directory" "$brick" build good.nrrd -o no/such/x.rfb
 row "rf-gen into a missing directory" "$gen" head --size=8 -o no/such/x.nrrd
+# --- outputs that would destroy something (nodes made here, never the system's) ---
+R "output is the input volume" good.nrrd --output=good.nrrd
+R "stats is the input volume" good.nrrd --stats=good.nrrd
+R "stats is the output" good.nrrd --output=same.png --stats=same.png
+ln -s good.nrrd alias.png && R "output is a symlink to the input" good.nrrd --output=alias.png
+ln good.nrrd f-1.png && R "one frame of a pattern is the input (a hard link)" good.nrrd --frames=3 --output=f-%d.png
+row "store built over its input" "$brick" build good.nrrd -o good.nrrd
+mknod blk b 7 200 && R "output is a block device" good.nrrd --output=blk
+row "store onto a block device" "$brick" build good.nrrd -o blk
+row "rf-gen onto a block device" "$gen" head --size=8 -o blk
+mkfifo fifo && R "output is a FIFO nobody reads" good.nrrd --output=fifo
+echo OLD > k-000.png && mkdir k-002.png && R "a frame path is a directory (k-000.png is kept)" good.nrrd --frames=3 --output=k-%03d.png
+R "frames into a directory that does not exist, checked first" good.nrrd --frames=200 --output=nodir/f-%03d.png
+R "memory limit too small" good.nrrd --size=512 --memory=1M
+# --- messages ---
+R "newline in a file name" $'a\nrf-render: forged.nrrd'
+row "rank variable without mpirun" env OMPI_COMM_WORLD_RANK=1 "$render" --volme=good.nrrd
+R "step too small for the volume" good.nrrd --step=1e-9
+R "opacity threshold that is 0 as a float" good.nrrd --opacity-threshold=1e-300
+R "too many I/O threads" good.nrrd --io-threads=256
+R "wave images with a baseline" good.nrrd --traversal=scanline --wave=w%d.png
+row "memory size without a number" "$render" --volume=good.nrrd --memory=G

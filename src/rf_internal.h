@@ -91,10 +91,12 @@ int rf__tmp_name(const char *dest, unsigned n, char *buf, size_t len);
 /* Record a temporary for rf_output_remove_temporaries; returns the slot to
  * unregister (-1: not recorded). Async-signal-safe to read. */
 int rf__tmp_register(const char *tmp);
-/* Block every signal around creating a temporary and registering it. */
+/* Around creating a temporary and registering it: every signal blocked,
+ * and rf_output_remove_temporaries waits for the section to end. -1 (errno
+ * EINTR, nothing to undo) once a fatal signal's clean-up has begun. */
 #include <signal.h>
-void rf__signals_block(sigset_t *old);
-void rf__signals_restore(const sigset_t *old);
+int rf__tmp_begin(sigset_t *old);
+void rf__tmp_end(const sigset_t *old);
 void rf__tmp_unregister(int slot);
 /* The three together: path written crash-safely by put, which writes f and
  * on failure fills errbuf and returns the status. The other failures say

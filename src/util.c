@@ -68,18 +68,29 @@ static struct {
   char path[4096];
 } tmp_slots[TMP_SLOTS];
 
-void rf__signals_block(sigset_t *old) {
+/* Set first by rf_output_remove_temporaries, which then waits until no
+ * thread is between creating a temporary and registering it, then sweeps:
+ * a thread that is killed with the process right after creating one would
+ * otherwise leave it. Each side writes its flag, then reads the other's
+ * (sequentially consistent), so one of them sees the other. */
+static atomic_int tmp_dying, tmp_creating;
+
+int rf__tmp_begin(sigset_t *old) {
   sigset_t all;
   sigfillset(&all);
-  pthread_sigmask(SIG_BLOCK, &all, old);
+  pthread_sigmask(SIG_BLOCK, &all, old); /* the handler never waits for its own thread */
+  atomic_fetch_add(&tmp_creating, 1);
+  if (!atomic_load(&tmp_dying)) return 0;
+  atomic_fetch_sub(&tmp_creating, 1);
+  pthread_sigmask(SIG_SETMASK, old, NULL);
+  errno = EINTR;
+  return -1;
 }
 
-void rf__signals_restore(const sigset_t *old) { pthread_sigmask(SIG_SETMASK, old, NULL); }
-
-/* Set (first) by rf_output_remove_temporaries: a temporary registered
- * after its sweep removes itself (each side writes, then reads, the other's
- * flag, sequentially consistent, so one of them sees the other). */
-static atomic_int tmp_dying;
+void rf__tmp_end(const sigset_t *old) {
+  atomic_fetch_sub(&tmp_creating, 1);
+  pthread_sigmask(SIG_SETMASK, old, NULL);
+}
 
 int rf__tmp_register(const char *tmp) {
   if (strlen(tmp) >= sizeof tmp_slots[0].path) return -1;
@@ -88,7 +99,6 @@ int rf__tmp_register(const char *tmp) {
     if (atomic_compare_exchange_strong(&tmp_slots[i].state, &expect, SLOT_BUSY)) {
       memcpy(tmp_slots[i].path, tmp, strlen(tmp) + 1);
       atomic_store(&tmp_slots[i].state, SLOT_SET);
-      if (atomic_load(&tmp_dying)) (void)unlink(tmp);
       return i;
     }
   }
@@ -101,6 +111,7 @@ void rf__tmp_unregister(int slot) {
 
 void rf_output_remove_temporaries(void) {
   atomic_store(&tmp_dying, 1);
+  while (atomic_load(&tmp_creating) > 0) {} /* a few instructions: open and register */
   for (int i = 0; i < TMP_SLOTS; i++)
     if (atomic_load(&tmp_slots[i].state) == SLOT_SET) (void)unlink(tmp_slots[i].path);
 }
@@ -221,10 +232,15 @@ rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen
       break;
     }
     sigset_t old; /* a signal between creating and registering it would leave it */
-    rf__signals_block(&old);
+    if (rf__tmp_begin(&old) != 0) {
+      e = EINTR;
+      break;
+    }
     o->f = sys.fopen(o->tmp, "wbx");
+    e = errno;
     if (o->f) o->slot = rf__tmp_register(o->tmp);
-    rf__signals_restore(&old);
+    rf__tmp_end(&old);
+    errno = e;
     if (o->f) break;
     e = errno;
     if (e != EEXIST) break;

@@ -14,6 +14,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -289,26 +290,37 @@ typedef struct wave_file {
   char path[];
 } wave_file;
 static _Atomic(wave_file *) waves_created;
-static atomic_int waves_dying; /* set first by rf_out_wave_cleanup */
+/* rf_out_wave_cleanup sets dying first, then waits until no wave image is
+ * being written (its writer blocks signals meanwhile, so the handler never
+ * waits for its own thread), then removes the listed ones. */
+static atomic_int waves_dying, waves_writing;
 
 int rf_out_wave_write(const rf_image *img, int frame, const char *path) {
   char e[1024];
-  struct stat st;
-  int existed = lstat(path, &st) == 0;
+  struct stat sb;
+  int existed = lstat(path, &sb) == 0;
   wave_file *node = existed ? NULL : malloc(sizeof *node + strlen(path) + 1);
   if (node) { /* listed before it exists: a signal during the write finds it */
     strcpy(node->path, path);
     node->next = atomic_load(&waves_created);
     while (!atomic_compare_exchange_weak(&waves_created, &node->next, node)) {}
   }
-  if (rf_image_write_png(img, frame, path, e, sizeof e) != RF_OK) return rf_out_fail("--wave: %s", e);
-  /* Renamed into place after a signal's clean-up looked: remove it here. */
-  if (node && atomic_load(&waves_dying)) (void)unlink(path);
+  sigset_t all, old;
+  sigfillset(&all);
+  pthread_sigmask(SIG_BLOCK, &all, &old);
+  atomic_fetch_add(&waves_writing, 1);
+  rf_status st = atomic_load(&waves_dying) ? RF_EABORT
+                                            : rf_image_write_png(img, frame, path, e, sizeof e);
+  atomic_fetch_sub(&waves_writing, 1);
+  pthread_sigmask(SIG_SETMASK, &old, NULL);
+  if (st == RF_EABORT) return 1; /* the process is ending */
+  if (st != RF_OK) return rf_out_fail("--wave: %s", e);
   return 0;
 }
 
 void rf_out_wave_cleanup(void) {
   atomic_store(&waves_dying, 1);
+  while (atomic_load(&waves_writing) > 0) {}
   for (wave_file *w = atomic_load(&waves_created); w; w = w->next) (void)unlink(w->path);
 }
 

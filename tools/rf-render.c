@@ -4,11 +4,9 @@
  * Exit codes: 0 done, 1 an error while running (one line on stderr, no
  * partial output file), 2 a bad command line.
  */
-#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "args.h"
 #include "output.h"
@@ -17,8 +15,12 @@
 static int run(const rf_render_opts *o) {
   const rf_provider_entry *e = rf_provider_find(o->provider);
   if (!e) return rf_out_fail("--provider=%s: unknown provider", o->provider);
+  /* Ranks check the outputs once MPI is up, so that they all exit together
+   * (a rank that left before MPI_Init would have mpirun kill the others
+   * before the first could say why). */
   if (e->one_worker_per_process) return rf_tool_run_ranks(o, e);
-  return rf_tool_run_threads(o, e);
+  int rc = rf_out_check_outputs(o);
+  return rc ? rc : rf_tool_run_threads(o, e);
 }
 
 /* A non-negative integer from the environment, else -1. */
@@ -63,16 +65,7 @@ int main(int argc, char **argv) {
   if (rc != RF_ARGS_RUN) return rc;
   /* Ctrl-C or a kill: no temporary and no wave image of this run is left. */
   rf_tool_cleanup_on_signals(rf_out_wave_cleanup);
-  int saved = -1;
-  if (quiet) { /* every rank checks; the first one speaks */
-    fflush(stderr);
-    saved = dup(2);
-    int null = open("/dev/null", O_WRONLY);
-    if (null >= 0) dup2(null, 2), close(null);
-  }
-  rc = rf_out_check_outputs(&o);
-  if (saved >= 0) dup2(saved, 2), close(saved);
-  if (rc == 0) rc = run(&o);
+  rc = run(&o);
   if (rc != 0) rf_out_wave_cleanup();
   return rc;
 }

@@ -204,7 +204,14 @@ int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e) {
   MPI_Comm_rank(MPI_COMM_WORLD, &r.rank);
   MPI_Comm_size(MPI_COMM_WORLD, &r.size);
   rf_render_settings s = o->settings;
-  int rc = load(&r, o);
+  /* Rank 0 writes the outputs: it checks them, and everyone learns. */
+  int rc = r.rank == 0 ? rf_out_check_outputs(o) : 0;
+  if (MPI_Bcast(&rc, 1, MPI_INT, 0, MPI_COMM_WORLD) != MPI_SUCCESS) rc = 1;
+  if (rc != 0) {
+    MPI_Finalize();
+    return rc;
+  }
+  rc = load(&r, o);
   if (rc == 0) rc = plan_memory(&r, o, &s);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) rc = results(&r, o, t0);

@@ -115,15 +115,18 @@ static rf_status open_tmp(rf_store_writer *w) {
       break;
     }
     sigset_t old; /* a signal between creating and registering it would leave it */
-    rf__signals_block(&old);
+    if (rf__tmp_begin(&old) != 0) {
+      e = EINTR;
+      break;
+    }
     w->fd = w->io.open(w->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+    e = errno;
     if (w->fd >= 0) w->tmp_slot = rf__tmp_register(w->tmp);
-    rf__signals_restore(&old);
+    rf__tmp_end(&old);
     if (w->fd >= 0) {
       if (kind == RF__OUT_REPLACE) (void)fchmod(w->fd, (mode_t)mode);
       return RF_OK;
     }
-    e = errno;
     if (e != EEXIST) break;
   }
   snprintf(w->err, sizeof w->err, "%s: cannot create: %s", w->path, strerror(e));
