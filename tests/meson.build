@@ -12,6 +12,7 @@ test_defs += [
   ['engine', ['unit'], files('test_engine.c')],
   ['renderer', ['unit'], files('test_renderer.c')],
   ['coherence', ['image'], files('test_coherence.c'), 300],
+  ['phases', ['unit'], files('test_phases.c')],
   ['kernel', ['unit'], files('test_kernel.c')],
   ['invariants', ['image'], files('test_invariants.c'), 300],
   ['faces', ['image'], files('test_faces.c'), 300],
@@ -24,7 +25,7 @@ endif
 
 # Every public header compiles on its own (a rule of the public API, after dav1d).
 foreach h : ['rayfront.h', 'export.h', 'status.h', 'volume.h', 'grid.h', 'tf.h', 'view.h',
-             'image.h', 'stats.h', 'provider.h', 'render.h', 'gen.h', 'store.h', 'renderer.h']
+             'image.h', 'output.h', 'stats.h', 'provider.h', 'render.h', 'gen.h', 'store.h', 'renderer.h']
   src = configure_file(input: 'header_alone.c.in', output: 'header_' + h.replace('.', '_') + '.c',
     configuration: {'HEADER': h})
   test('header_' + h.replace('.h', ''), executable('header_' + h.replace('.', '_'), src,
@@ -76,6 +77,7 @@ test_defs += [['stats', ['unit'], files('test_stats.c')]]
 test_defs += [['args', ['unit'], files('test_args.c', '../tools/args.c')]]
 # End to end through the built rf-render (RF_TOOLS_DIR); needs the engine.
 test_defs += [['rf-render-cli', ['unit'], files('test_cli.c')]]
+test_defs += [['outputs', ['unit'], files('test_outputs.c'), 300]]
 
 # --- disk provider ---
 test_defs += [

@@ -10,6 +10,7 @@
 
 #include "args.h"
 #include "output.h"
+#include "paths.h"
 
 /* Ranks the launcher started this process among (1 without one). */
 static int launched_ranks(void) {
@@ -24,20 +25,42 @@ static int launched_ranks(void) {
 static int run(const rf_render_opts *o) {
   const rf_provider_entry *e = rf_provider_find(o->provider);
   if (!e) return rf_out_fail("--provider=%s: unknown provider", o->provider);
+  /* Ranks check the outputs once MPI is up, so that they all exit together
+   * (a rank that left before MPI_Init would have mpirun kill the others
+   * before the first could say why). */
   if (e->one_worker_per_process) return rf_tool_run_ranks(o, e);
   /* A threads provider under mpirun beside ranks on --provider=mpi: take
    * part in their start-up check, so that all stop instead of hanging. */
   if (launched_ranks() > 1 && rf_tool_ranks_check(o) != 0) return 1;
-  return rf_tool_run_threads(o, e);
+  int rc = rf_out_check_outputs(o);
+  return rc ? rc : rf_tool_run_threads(o, e);
 }
 
-/* Under a launcher (mpirun sets one of these), only the first rank reports a
- * bad command line: every rank parses the same argv, and one line is enough. */
-static int quiet_rank(void) {
-  static const char *const vars[] = {"OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"};
-  for (size_t i = 0; i < sizeof vars / sizeof vars[0]; i++) {
-    const char *v = getenv(vars[i]);
-    if (v && *v) return strcmp(v, "0") != 0;
+/* A non-negative integer from the environment, else -1. */
+static long env_int(const char *name) {
+  const char *v = getenv(name);
+  char *end;
+  if (!v || !*v) return -1;
+  long n = strtol(v, &end, 10);
+  return *end || n < 0 ? -1 : n;
+}
+
+/* Launched by mpirun for --provider=mpi, every rank parses the same argv
+ * and one line is enough: only the first rank reports. That needs the
+ * launcher's rank and size (OpenMPI, PMIx, PMI), a job of more than one
+ * rank and the MPI provider on the command line; a rank variable left in
+ * the environment alone silences nothing. */
+static int quiet_rank(int argc, char **argv) {
+  static const char *const vars[][2] = {{"OMPI_COMM_WORLD_RANK", "OMPI_COMM_WORLD_SIZE"},
+                                        {"PMIX_RANK", "PMIX_SIZE"},
+                                        {"PMI_RANK", "PMI_SIZE"}};
+  int mpi = 0;
+  for (int i = 1; i < argc; i++)
+    mpi |= strcmp(argv[i], "--provider=mpi") == 0 ||
+           (strcmp(argv[i], "--provider") == 0 && i + 1 < argc && strcmp(argv[i + 1], "mpi") == 0);
+  for (size_t i = 0; mpi && i < sizeof vars / sizeof vars[0]; i++) {
+    long rank = env_int(vars[i][0]), size = env_int(vars[i][1]);
+    if (rank >= 0 && size > 1 && rank < size) return rank != 0;
   }
   return 0;
 }
@@ -48,9 +71,14 @@ int main(int argc, char **argv) {
   rf_render_settings_default(&engine);
   rf_args_defaults(&o, &engine);
   FILE *err = stderr, *devnull = NULL;
-  if (quiet_rank() && (devnull = fopen("/dev/null", "w")) != NULL) err = devnull;
+  int quiet = quiet_rank(argc, argv);
+  if (quiet && (devnull = fopen("/dev/null", "w")) != NULL) err = devnull;
   int rc = rf_args_parse(&o, argc, argv, devnull ? devnull : stdout, err);
   if (devnull) fclose(devnull);
   if (rc != RF_ARGS_RUN) return rc;
-  return run(&o);
+  /* Ctrl-C or a kill: no temporary and no wave image of this run is left. */
+  rf_tool_cleanup_on_signals(rf_out_wave_cleanup);
+  rc = run(&o);
+  if (rc != 0) rf_out_wave_cleanup();
+  return rc;
 }

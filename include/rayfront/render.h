@@ -52,6 +52,17 @@ RF_API rf_status rf_traversal_parse(const char *name, rf_traversal *out);
 typedef int (*rf_layer_hook)(void *user, int worker, int phase, int first_frame,
                              int layer, int layers);
 
+/* Called by rf_render_threads once per phase, after every worker has
+ * finished it: frames [first_frame, first_frame + frames) of the image are
+ * complete and no worker writes them again, so the hook may write them out
+ * and release them (rf_image_release_frames). Calls come one at a time,
+ * phases in order, from a worker thread; a worker starts a phase only once
+ * the hook has had the phase two before it, so a streamed image
+ * (rf_image_create_streamed) holds at most two phases' frames. Return
+ * non-zero to abort the render (RF_EABORT). rf_worker_render alone never
+ * calls it. */
+typedef int (*rf_phase_hook)(void *user, int phase, int first_frame, int frames);
+
 /* Progress: work done so far out of total, per worker. */
 typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t total);
 
@@ -83,6 +94,7 @@ typedef struct rf_render_settings {
    * viewer drops a stale frame this way. Threads only: under MPI every rank
    * must be cancelled alike. */
   const volatile int *cancel;
+  rf_phase_hook on_phase;   /* optional */
   /* A directional light (docs/design.md, "Light and shadows"): with light
    * set, it replaces the headlight. light_azimuth / light_elevation give the
    * direction towards the light in degrees, as the camera's azimuth and
@@ -94,7 +106,7 @@ typedef struct rf_render_settings {
   int light;
   int shadows;
   int shadow_res;
-  char reserved[28];
+  char reserved[20];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);
@@ -154,6 +166,12 @@ RF_API int rf_render_stripe_height(const rf_render_settings *s);
  * the workers in turn. Writes them in ascending order to rows (if not NULL;
  * room for s->height) and returns their count. */
 RF_API int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
+
+/* Bytes of engine state per ray of a ray-front phase (the ray, its marking
+ * cursor, list link and batch entries): a phase of K frames holds K times the
+ * worker's rows times the width of them. For memory budgets (rf-render
+ * --memory). */
+RF_API uint64_t rf_render_ray_bytes(void);
 
 /* Frame groups: phase_of[f] for f < s->frames given the volume's grid;
  * returns the number of phases. Exposed for tests and tools. */
