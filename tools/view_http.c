@@ -467,7 +467,7 @@ static enum MHD_Result serve_render(view_server *sv, struct MHD_Connection *c) {
   double lo, hi;
   rf_tf *tf = NULL;
   rf_renderer_value_range(sv->cfg.renderer, &lo, &hi);
-  if (rf_out_tf(&o, lo, hi, &tf) != 0) {
+  if (rf_out_tf(&o, rf_renderer_grid(sv->cfg.renderer), lo, hi, &tf) != 0) {
     count(sv, &sv->bad_requests);
     return reply_text(c, MHD_HTTP_BAD_REQUEST, "--tf: '%s' does not fit the volume's values",
                       o.tf_spec);
