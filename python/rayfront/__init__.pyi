@@ -2,31 +2,12 @@
 
 import os
 from collections.abc import Callable
-from typing import Any, Literal, overload
+from typing import Any, Literal, TypedDict, Unpack, overload
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
-__all__ = [
-    "render",
-    "Renderer",
-    "Store",
-    "presets",
-    "dataset",
-    "read_volume",
-    "Error",
-    "ArgumentError",
-    "NotFoundError",
-    "FormatError",
-    "CorruptError",
-    "InputOutputError",
-    "OutOfMemoryError",
-    "NotSupportedError",
-    "ProviderError",
-    "Cancelled",
-    "DTYPES",
-]
 DTYPES: tuple[str, ...]
 
 class Error(Exception):
@@ -55,40 +36,43 @@ _Traversal = Literal["rayfront", "scanline", "spiral", "hilbert"]
 _Dtype = Literal["uint8", "uint16", "int16", "float32"]
 _Triple = tuple[float, float, float]
 
+class _ViewOptions(TypedDict, total=False):
+    """The view options (Renderer.render's; defaults in its docstring)."""
+
+    size: int | tuple[int, int]
+    azimuth: float
+    elevation: float
+    zoom: float
+    projection: _Projection
+    fov: float
+    step: float
+    tf: str | os.PathLike[str]
+    range: tuple[float, float] | None
+    shading: bool
+    frames: int
+    rotate: float
+    frames_per_phase: int | Literal["auto"]
+    cache: int
+    stripe: int
+    traversal: _Traversal
+    skip: bool
+    opacity_threshold: float
+    progress: _Progress | None
+
+class _Options(_ViewOptions, total=False):
+    """The view options and those fixed for a Renderer's life."""
+
+    provider: _Provider | None
+    cell: int | None
+    workers: int | None
+    seed: int
+    io_threads: int | None
+    spacing: _Triple | None
+    dims: tuple[int, int, int] | None
+    dtype: _Dtype | None
+
 class Renderer:
-    def __init__(
-        self,
-        volume: _Volume,
-        *,
-        provider: _Provider | None = None,
-        cell: int | None = None,
-        workers: int | None = None,
-        seed: int = 1,
-        io_threads: int | None = None,
-        spacing: _Triple | None = None,
-        dims: tuple[int, int, int] | None = None,
-        dtype: _Dtype | None = None,
-        size: int | tuple[int, int] = 256,
-        azimuth: float = 30.0,
-        elevation: float = 20.0,
-        zoom: float = 1.0,
-        projection: _Projection = "parallel",
-        fov: float = 30.0,
-        step: float = 0.5,
-        tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
-        range: tuple[float, float] | None = None,
-        shading: bool = False,
-        frames: int = 1,
-        rotate: float = 1.0,
-        frames_per_phase: int | Literal["auto"] = "auto",
-        cache: int = 64,
-        stripe: int = 8,
-        traversal: _Traversal = "rayfront",
-        skip: bool = True,
-        opacity_threshold: float = 0.99,
-        stats: bool = False,
-        progress: _Progress | None = None,
-    ) -> None: ...
+    def __init__(self, volume: _Volume, *, stats: bool = False, **options: Unpack[_Options]) -> None: ...
     @property
     def shape(self) -> tuple[int, int, int]: ...
     @property
@@ -101,126 +85,18 @@ class Renderer:
     def workers(self) -> int: ...
     def info(self) -> dict[str, Any]: ...
     @overload
-    def render(
-        self,
-        *,
-        stats: Literal[False] = False,
-        size: int | tuple[int, int] = ...,
-        azimuth: float = ...,
-        elevation: float = ...,
-        zoom: float = ...,
-        projection: _Projection = ...,
-        fov: float = ...,
-        step: float = ...,
-        tf: str | os.PathLike[str] = ...,
-        range: tuple[float, float] | None = ...,
-        shading: bool = ...,
-        frames: int = ...,
-        rotate: float = ...,
-        frames_per_phase: int | Literal["auto"] = ...,
-        cache: int = ...,
-        stripe: int = ...,
-        traversal: _Traversal = ...,
-        skip: bool = ...,
-        opacity_threshold: float = ...,
-        progress: _Progress | None = ...,
-    ) -> _Image: ...
+    def render(self, *, stats: Literal[False] = False, **options: Unpack[_ViewOptions]) -> _Image: ...
     @overload
-    def render(
-        self,
-        *,
-        stats: Literal[True],
-        size: int | tuple[int, int] = ...,
-        azimuth: float = ...,
-        elevation: float = ...,
-        zoom: float = ...,
-        projection: _Projection = ...,
-        fov: float = ...,
-        step: float = ...,
-        tf: str | os.PathLike[str] = ...,
-        range: tuple[float, float] | None = ...,
-        shading: bool = ...,
-        frames: int = ...,
-        rotate: float = ...,
-        frames_per_phase: int | Literal["auto"] = ...,
-        cache: int = ...,
-        stripe: int = ...,
-        traversal: _Traversal = ...,
-        skip: bool = ...,
-        opacity_threshold: float = ...,
-        progress: _Progress | None = ...,
-    ) -> tuple[_Image, _Stats]: ...
+    def render(self, *, stats: Literal[True], **options: Unpack[_ViewOptions]) -> tuple[_Image, _Stats]: ...
     def cancel(self) -> None: ...
     def close(self) -> None: ...
     def __enter__(self) -> Renderer: ...
     def __exit__(self, *exc: object) -> Literal[False]: ...
 
 @overload
-def render(
-    volume: _Volume,
-    *,
-    stats: Literal[False] = False,
-    size: int | tuple[int, int] = 256,
-    azimuth: float = 30.0,
-    elevation: float = 20.0,
-    zoom: float = 1.0,
-    projection: _Projection = "parallel",
-    fov: float = 30.0,
-    step: float = 0.5,
-    tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
-    range: tuple[float, float] | None = None,
-    shading: bool = False,
-    frames: int = 1,
-    rotate: float = 1.0,
-    frames_per_phase: int | Literal["auto"] = "auto",
-    workers: int | None = None,
-    cache: int = 64,
-    cell: int | None = None,
-    stripe: int = 8,
-    seed: int = 1,
-    traversal: _Traversal = "rayfront",
-    skip: bool = True,
-    opacity_threshold: float = 0.99,
-    spacing: _Triple | None = None,
-    provider: _Provider | None = None,
-    io_threads: int | None = None,
-    dims: tuple[int, int, int] | None = None,
-    dtype: _Dtype | None = None,
-    progress: _Progress | None = None,
-) -> _Image: ...
+def render(volume: _Volume, *, stats: Literal[False] = False, **options: Unpack[_Options]) -> _Image: ...
 @overload
-def render(
-    volume: _Volume,
-    *,
-    stats: Literal[True],
-    size: int | tuple[int, int] = 256,
-    azimuth: float = 30.0,
-    elevation: float = 20.0,
-    zoom: float = 1.0,
-    projection: _Projection = "parallel",
-    fov: float = 30.0,
-    step: float = 0.5,
-    tf: str | os.PathLike[str] = "ramp:0.1,0.9,1",
-    range: tuple[float, float] | None = None,
-    shading: bool = False,
-    frames: int = 1,
-    rotate: float = 1.0,
-    frames_per_phase: int | Literal["auto"] = "auto",
-    workers: int | None = None,
-    cache: int = 64,
-    cell: int | None = None,
-    stripe: int = 8,
-    seed: int = 1,
-    traversal: _Traversal = "rayfront",
-    skip: bool = True,
-    opacity_threshold: float = 0.99,
-    spacing: _Triple | None = None,
-    provider: _Provider | None = None,
-    io_threads: int | None = None,
-    dims: tuple[int, int, int] | None = None,
-    dtype: _Dtype | None = None,
-    progress: _Progress | None = None,
-) -> tuple[_Image, _Stats]: ...
+def render(volume: _Volume, *, stats: Literal[True], **options: Unpack[_Options]) -> tuple[_Image, _Stats]: ...
 
 class Store:
     path: str

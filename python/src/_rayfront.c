@@ -100,20 +100,30 @@ static int online_cores(void) {
   return n < 1 ? 1 : n > 4096 ? 4096 : (int)n;
 }
 
-/* A (a, b, c) sequence of three numbers, or None (*have = 0). */
-static int triple_d(PyObject *o, double out[3], int *have) {
+/* A (a, b, c) sequence of three numbers, or None (*have = 0): doubles into
+ * dout, or with dout NULL integers into iout. */
+static int triple(PyObject *o, double *dout, int64_t *iout, int *have) {
   *have = 0;
   if (o == Py_None) return 0;
   PyObject *t = PySequence_Tuple(o);
   if (!t) return -1;
   if (PyTuple_Size(t) != 3) {
     Py_DECREF(t);
-    raise_einval("expected three numbers");
+    raise_einval(dout ? "expected three numbers" : "expected three integers");
     return -1;
   }
   for (Py_ssize_t i = 0; i < 3; i++) {
-    out[i] = PyFloat_AsDouble(PyTuple_GetItem(t, i));
-    if (out[i] == -1.0 && PyErr_Occurred()) {
+    PyObject *item = PyTuple_GetItem(t, i);
+    int failed;
+    if (dout) {
+      dout[i] = PyFloat_AsDouble(item);
+      failed = dout[i] == -1.0 && PyErr_Occurred();
+    } else {
+      long long v = PyLong_AsLongLong(item);
+      failed = v == -1 && PyErr_Occurred();
+      if (!failed) iout[i] = (int64_t)v;
+    }
+    if (failed) {
       Py_DECREF(t);
       return -1;
     }
@@ -123,28 +133,9 @@ static int triple_d(PyObject *o, double out[3], int *have) {
   return 0;
 }
 
-static int triple_i64(PyObject *o, int64_t out[3], int *have) {
-  *have = 0;
-  if (o == Py_None) return 0;
-  PyObject *t = PySequence_Tuple(o);
-  if (!t) return -1;
-  if (PyTuple_Size(t) != 3) {
-    Py_DECREF(t);
-    raise_einval("expected three integers");
-    return -1;
-  }
-  for (Py_ssize_t i = 0; i < 3; i++) {
-    long long v = PyLong_AsLongLong(PyTuple_GetItem(t, i));
-    if (v == -1 && PyErr_Occurred()) {
-      Py_DECREF(t);
-      return -1;
-    }
-    out[i] = (int64_t)v;
-  }
-  Py_DECREF(t);
-  *have = 1;
-  return 0;
-}
+static int triple_d(PyObject *o, double out[3], int *have) { return triple(o, out, NULL, have); }
+
+static int triple_i64(PyObject *o, int64_t out[3], int *have) { return triple(o, NULL, out, have); }
 
 /* Read hints for a path: dims (X, Y, Z), dtype name, spacing (SX, SY, SZ);
  * each may be None. */
@@ -253,6 +244,14 @@ static int get_volume_buffer(PyObject *o, Py_buffer *v, rf_volume_info *info,
     return -1;
   }
   return 0;
+}
+
+/* get_volume_buffer with the spacing (sx, sy, sz) or None (1, 1, 1). */
+static int get_spaced_buffer(PyObject *o, PyObject *spacing, Py_buffer *v, rf_volume_info *info) {
+  double sp[3] = {1, 1, 1};
+  int have_sp;
+  if (triple_d(spacing, sp, &have_sp) != 0) return -1;
+  return get_volume_buffer(o, v, info, sp);
 }
 
 /* Copy planes [z0, z0 + nz) of a strided buffer into dst, x fastest. */
@@ -444,11 +443,8 @@ static PyObject *renderer_new(PyTypeObject *tp, PyObject *args, PyObject *kw) {
   Py_buffer view;
   int have_view = 0;
   if (is_buffer(source)) {
-    double sp[3] = {1, 1, 1};
-    int have_sp;
-    if (triple_d(spacing, sp, &have_sp) != 0) return NULL;
     rf_volume_info info;
-    if (get_volume_buffer(source, &view, &info, sp) != 0) return NULL;
+    if (get_spaced_buffer(source, spacing, &view, &info) != 0) return NULL;
     have_view = 1;
     rf_status st = rf_volume_create(&vol, &info);
     if (st != RF_OK) {
@@ -898,32 +894,33 @@ static PyObject *read_volume(PyObject *self, PyObject *args) {
                        info.spacing[1], info.spacing[2]);
 }
 
-static PyObject *open_store(PyObject *src, rf_store **d) {
+/* Opens the store named by the one argument, (path); 0, or -1 with the
+ * error raised. */
+static int open_store(PyObject *args, rf_store **d) {
+  PyObject *src;
+  if (!PyArg_ParseTuple(args, "O", &src)) return -1;
   PyObject *path = fs_path(src);
-  if (!path) return NULL;
+  if (!path) return -1;
   char err[ERRLEN] = "";
   rf_status st;
   Py_BEGIN_ALLOW_THREADS
   st = rf_store_open(d, PyBytes_AsString(path), NULL, err, sizeof err);
   Py_END_ALLOW_THREADS
+  Py_DECREF(path);
   if (st != RF_OK) {
-    Py_DECREF(path);
-    return raise_status(st, err);
+    raise_status(st, err);
+    return -1;
   }
-  return path;
+  return 0;
 }
 
 static PyObject *store_info(PyObject *self, PyObject *args) {
-  PyObject *src;
   (void)self;
-  if (!PyArg_ParseTuple(args, "O", &src)) return NULL;
   rf_store *d = NULL;
-  PyObject *path = open_store(src, &d);
-  if (!path) return NULL;
+  if (open_store(args, &d) != 0) return NULL;
   rf_store_info in;
   rf_store_get_info(d, &in);
   rf_store_close(&d);
-  Py_DECREF(path);
   const rf_volume_info *v = &in.volume;
   return Py_BuildValue(
       "{s:i,s:(LLL),s:(ddd),s:s,s:i,s:i,s:i,s:L,s:(iii),s:K,s:K,s:K,s:K,s:L,s:L,s:(dd)}",
@@ -961,13 +958,9 @@ static void on_bad(void *user, int64_t cell, rf_status st, const char *line) {
 
 /* store_verify(path) -> (status, cells_total, bad, [(cell, status_name, line)], first_line) */
 static PyObject *store_verify(PyObject *self, PyObject *args) {
-  PyObject *src;
   (void)self;
-  if (!PyArg_ParseTuple(args, "O", &src)) return NULL;
   rf_store *d = NULL;
-  PyObject *path = open_store(src, &d);
-  if (!path) return NULL;
-  Py_DECREF(path);
+  if (open_store(args, &d) != 0) return NULL;
   verify_acc acc = {calloc(VERIFY_KEEP, sizeof(bad_cell)), 0};
   if (!acc.cells) {
     rf_store_close(&d);
@@ -1003,23 +996,21 @@ static PyObject *store_build(PyObject *self, PyObject *args) {
   if (!PyArg_ParseTuple(args, "OOiiiOOO", &dst_o, &src, &cell, &level, &threads, &dims, &dtype,
                         &spacing))
     return NULL;
+  PyObject *dst = fs_path(dst_o);
+  if (!dst) return NULL;
   rf_store_writer_settings ws;
   rf_store_writer_settings_default(&ws);
   ws.cell = cell;
   ws.level = level;
   ws.threads = threads;
-  PyObject *dst = fs_path(dst_o);
-  if (!dst) return NULL;
   const char *out_path = PyBytes_AsString(dst);
   char err[ERRLEN] = "";
   rf_status st = RF_OK;
   rf_store_writer *w = NULL;
   if (is_buffer(src)) {
-    double sp[3] = {1, 1, 1};
-    int have_sp;
     Py_buffer view;
     rf_volume_info info;
-    if (triple_d(spacing, sp, &have_sp) != 0 || get_volume_buffer(src, &view, &info, sp) != 0) {
+    if (get_spaced_buffer(src, spacing, &view, &info) != 0) {
       Py_DECREF(dst);
       return NULL;
     }
