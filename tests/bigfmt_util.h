@@ -68,4 +68,57 @@ static inline void bf_refused(const char *path, const rf_read_hints *h, rf_statu
   sc_check(path, h, NULL, want);
 }
 
+/* Hints with the reference spacing (1, 1.25, 1). */
+static inline rf_read_hints bf_hints(void) {
+  rf_read_hints h;
+  rf_read_hints_default(&h);
+  h.have_spacing = 1;
+  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
+  return h;
+}
+
+/* path reads (with hh, or bf_hints if NULL) as exactly ref. */
+static inline void bf_same(const char *path, const rf_volume *ref, const rf_read_hints *hh) {
+  rf_read_hints h = hh ? *hh : bf_hints();
+  rf_volume *got = rft_read_ok(path, &h);
+  fu_same_volume(got, ref);
+  rf_volume_close(&got);
+}
+
+/* The first cut bytes of b (n bytes), cut = first, first + step, ... < n,
+ * written to name in the scratch directory: each read fails cleanly with
+ * one line containing sub. */
+static inline void bf_cuts_refused(const char *name, const uint8_t *b, size_t n, size_t first,
+                                   size_t step, const char *sub) {
+  for (size_t cut = first; cut < n; cut += step) {
+    rft_write(rft_path(name), b, cut, NULL, 0);
+    rf_volume *g = NULL;
+    char err[512] = "";
+    rf_status s = rf_volume_read(rft_path(name), NULL, &g, err, sizeof err);
+    assert_true(s < 0);
+    assert_null(g);
+    assert_non_null(strstr(err, sub));
+    assert_null(strchr(err, '\n'));
+    sc_check(rft_path(name), NULL, NULL, s);
+  }
+}
+
+/* name holding text is refused with RF_EFORMAT and a line containing sub. */
+static inline void bf_not_format(const char *name, const char *text, const char *sub) {
+  rft_write_text(name, text);
+  rf_volume *g = NULL;
+  char err[512];
+  assert_int_equal(rf_volume_read(rft_path(name), NULL, &g, err, sizeof err), RF_EFORMAT);
+  assert_non_null(strstr(err, sub));
+}
+
+/* A build without the format's library: name holding magic is refused with
+ * RF_EFORMAT and the line "<path>" rest. */
+static inline void bf_no_reader(const char *name, const char *magic, const char *rest) {
+  char want[1200];
+  rft_write_text(name, magic);
+  snprintf(want, sizeof want, "%s%s", rft_path(name), rest);
+  bf_refused(rft_path(name), NULL, RF_EFORMAT, want);
+}
+
 #endif

@@ -66,21 +66,6 @@ static void write_vol(const char *path, const char *name, const rf_volume *v, in
   H5Fclose(f);
 }
 
-static rf_read_hints sp_hints(void) {
-  rf_read_hints h;
-  rf_read_hints_default(&h);
-  h.have_spacing = 1;
-  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
-  return h;
-}
-
-static void check_same(const char *path, const rf_volume *ref) {
-  rf_read_hints h = sp_hints();
-  rf_volume *got = rft_read_ok(path, &h);
-  fu_same_volume(got, ref);
-  rf_volume_close(&got);
-}
-
 static void test_types_layouts(void **state) {
   (void)state;
   static const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
@@ -89,11 +74,11 @@ static void test_types_layouts(void **state) {
     rf_volume *v = bf_volume(NX, NY, NZ, types[a]);
     for (int layout = 0; layout < 3; layout++) {
       write_vol(rft_path("v.h5"), "/scan/raw/vol", v, layout);
-      check_same(rft_path("v.h5"), v); /* the one 3-D dataset */
+      bf_same(rft_path("v.h5"), v, NULL); /* the one 3-D dataset */
       snprintf(p, sizeof p, "%s:/scan/raw/vol", rft_path("v.h5"));
-      check_same(p, v);
+      bf_same(p, v, NULL);
       snprintf(p, sizeof p, "%s:scan/raw/vol", rft_path("v.h5"));
-      check_same(p, v);
+      bf_same(p, v, NULL);
     }
     rf_volume_close(&v);
   }
@@ -129,7 +114,7 @@ static void test_colon_dirs_and_render(void **state) {
   write_vol(rft_path("a:b/v.h5"), "/vol", v, 2);
   char p[1200];
   snprintf(p, sizeof p, "%s:/vol", rft_path("a:b/v.h5"));
-  check_same(p, v);
+  bf_same(p, v, NULL);
   bf_render_same("a:b/v.h5:/vol", "--spacing=1,1.25,1", v);
   bf_render_same("a:b/v.h5", "--spacing=1,1.25,1", v);
   rft_remove_all(rft_path("a:b"));
@@ -178,22 +163,10 @@ static void test_refusals(void **state) {
   snprintf(want, sizeof want, "%s:/s: unsupported type: 4-byte string", rft_path("str.h5"));
   bf_refused(rft_path("str.h5"), NULL, RF_EDTYPE, want);
   /* not HDF5, truncated */
-  rft_write_text("fake.h5", "plain text");
-  rf_volume *g = NULL;
-  char err[512];
-  assert_int_equal(rf_volume_read(rft_path("fake.h5"), NULL, &g, err, sizeof err), RF_EFORMAT);
-  assert_non_null(strstr(err, "fake.h5: not a readable HDF5 file: "));
+  bf_not_format("fake.h5", "plain text", "fake.h5: not a readable HDF5 file: ");
   size_t n = 0;
   uint8_t *b = rft_read_file(rft_path("flat.h5"), &n);
-  for (size_t cut = 0; cut < n; cut += n / 9 + 1) {
-    rft_write(rft_path("cut.h5"), b, cut, NULL, 0);
-    rf_status s = rf_volume_read(rft_path("cut.h5"), NULL, &g, err, sizeof err);
-    assert_true(s < 0);
-    assert_null(g);
-    assert_non_null(strstr(err, "cut.h5"));
-    assert_null(strchr(err, '\n'));
-    sc_check(rft_path("cut.h5"), NULL, NULL, s);
-  }
+  bf_cuts_refused("cut.h5", b, n, 0, n / 9 + 1, "cut.h5");
   free(b);
   rf_volume_close(&v);
 }
@@ -211,11 +184,8 @@ int main(void) {
 #else
 static void test_no_hdf5(void **state) {
   (void)state;
-  char want[1200];
-  rft_write_text("x.h5", "\x89HDF\r\n\x1a\n");
-  snprintf(want, sizeof want, "%s: HDF5: this build of RayFront has no HDF5 reader (built without libhdf5)",
-           rft_path("x.h5"));
-  bf_refused(rft_path("x.h5"), NULL, RF_EFORMAT, want);
+  bf_no_reader("x.h5", "\x89HDF\r\n\x1a\n",
+               ": HDF5: this build of RayFront has no HDF5 reader (built without libhdf5)");
 }
 
 int main(void) {

@@ -101,21 +101,6 @@ static void write_slices(const char *dir, const char *stem, const rf_volume *v, 
   }
 }
 
-static rf_read_hints sp_hints(void) {
-  rf_read_hints h;
-  rf_read_hints_default(&h);
-  h.have_spacing = 1;
-  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
-  return h;
-}
-
-static void check_same(const char *path, const rf_volume *ref) {
-  rf_read_hints h = sp_hints();
-  rf_volume *got = rft_read_ok(path, &h);
-  fu_same_volume(got, ref);
-  rf_volume_close(&got);
-}
-
 static void test_types_layouts_codecs(void **state) {
   (void)state;
   static const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
@@ -127,7 +112,7 @@ static void test_types_layouts_codecs(void **state) {
       for (size_t c = 0; c < sizeof comps / sizeof comps[0]; c++) {
         if (!TIFFIsCODECConfigured(comps[c])) continue;
         write_multi(rft_path("m.tif"), v, tiled, comps[c]);
-        check_same(rft_path("m.tif"), v);
+        bf_same(rft_path("m.tif"), v, NULL);
       }
     rf_volume_close(&v);
   }
@@ -140,10 +125,10 @@ static void test_directory_and_glob(void **state) {
   snprintf(dir, sizeof dir, "%s", rft_path("stack"));
   write_slices(dir, "s", v, 0, COMPRESSION_LZW);
   rft_write_text("stack/notes.txt", "not a slice");
-  check_same(dir, v);
+  bf_same(dir, v, NULL);
   char pat[1200];
   snprintf(pat, sizeof pat, "%s/s*.tif", dir);
-  check_same(pat, v);
+  bf_same(pat, v, NULL);
   bf_render_same("stack/s*.tif", "--spacing=1,1.25,1", v);
   bf_render_same("stack", "--spacing=1,1.25,1", v);
   rft_remove_all(dir);
@@ -228,26 +213,12 @@ static void test_refusals(void **state) {
   /* libtiff writes the data before each directory: keep page 0's header by
    * cutting only the first strip's bytes to zero length is not possible,
    * so cut the file in the middle and expect one clean line. */
-  for (size_t cut = 8; cut < n; cut += n / 13) {
-    rft_write(rft_path("cut.tif"), b, cut, NULL, 0);
-    rf_volume *g = NULL;
-    char err[512] = "";
-    rf_status s = rf_volume_read(rft_path("cut.tif"), NULL, &g, err, sizeof err);
-    assert_true(s < 0);
-    assert_null(g);
-    assert_non_null(strstr(err, "cut.tif: "));
-    assert_null(strchr(err, '\n'));
-    sc_check(rft_path("cut.tif"), NULL, NULL, s);
-  }
+  bf_cuts_refused("cut.tif", b, n, 8, n / 13, "cut.tif: ");
   free(b);
   /* no match, not TIFF, an empty directory, a FIFO */
   snprintf(want, sizeof want, "%s: no file matches", rft_path("none*.tif"));
   bf_refused(rft_path("none*.tif"), NULL, RF_ENOENT, want);
-  rft_write_text("fake.tif", "just text, not a TIFF header");
-  rf_volume *g = NULL;
-  char err[512];
-  assert_int_equal(rf_volume_read(rft_path("fake.tif"), NULL, &g, err, sizeof err), RF_EFORMAT);
-  assert_non_null(strstr(err, "fake.tif: not a readable TIFF file: "));
+  bf_not_format("fake.tif", "just text, not a TIFF header", "fake.tif: not a readable TIFF file: ");
   mkdir(rft_path("empty"), 0700);
   snprintf(want, sizeof want, "%s: not a regular file, nor a volume directory: 0 entries, no zarr.json, .zarray or .zattrs, no *.tif slices, no DICOM files",
            rft_path("empty"));
@@ -292,11 +263,8 @@ int main(void) {
 /* A build without libtiff refuses TIFF in one line. */
 static void test_no_tiff(void **state) {
   (void)state;
-  char want[1200];
-  rft_write_text("x.tif", "II*\0");
-  snprintf(want, sizeof want, "%s: TIFF: this build of RayFront has no TIFF reader (built without libtiff)",
-           rft_path("x.tif"));
-  bf_refused(rft_path("x.tif"), NULL, RF_EFORMAT, want);
+  bf_no_reader("x.tif", "II*\0",
+               ": TIFF: this build of RayFront has no TIFF reader (built without libtiff)");
 }
 
 int main(void) {

@@ -169,21 +169,6 @@ static void write_zarr(const char *dir, const rf_volume *v, const zspec *s) {
   free(raw);
 }
 
-static rf_read_hints sp_hints(void) {
-  rf_read_hints h;
-  rf_read_hints_default(&h);
-  h.have_spacing = 1;
-  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
-  return h;
-}
-
-static void check_same(const char *path, const rf_volume *ref, const rf_read_hints *hh) {
-  rf_read_hints h = hh ? *hh : sp_hints();
-  rf_volume *got = rft_read_ok(path, &h);
-  fu_same_volume(got, ref);
-  rf_volume_close(&got);
-}
-
 #define NX 23
 #define NY 18
 #define NZ 13
@@ -205,7 +190,7 @@ static void test_v2_v3_codecs(void **state) {
         char d[64];
         snprintf(d, sizeof d, "a%zu_%d_%d.zarr", t, v3, c);
         write_zarr(rft_path(d), v, &s);
-        check_same(rft_path(d), v, NULL);
+        bf_same(rft_path(d), v, NULL);
         rft_remove_all(rft_path(d));
       }
     rf_volume_close(&v);
@@ -227,7 +212,7 @@ static void test_fill_and_render(void **state) {
         int64_t c = ((k / 4) * nc[1] + j / 8) * nc[2] + i / 8;
         if (c % 3 == 1) wd[(k * NY + j) * NX + i] = 7;
       }
-  check_same(rft_path("f.zarr"), want, NULL);
+  bf_same(rft_path("f.zarr"), want, NULL);
   bf_render_same("f.zarr", "--spacing=1,1.25,1", want);
   rf_volume_close(&want);
   /* the same volume as v2, complete, renders like its NRRD */
@@ -271,9 +256,9 @@ static void test_ome(void **state) {
     rf_read_hints h;
     rf_read_hints_default(&h);
     h.channel = 1;
-    check_same(rft_path(g), l0, &h);
+    bf_same(rft_path(g), l0, &h);
     h.level = 1;
-    check_same(rft_path(g), l1, &h);
+    bf_same(rft_path(g), l1, &h);
     h.level = 2;
     char want[1400];
     snprintf(want, sizeof want, "%s: --level=2, but the multiscales have 2 levels (0..1)", rft_path(g));
