@@ -21,13 +21,7 @@
 
 #ifndef RF_HAVE_HDF5
 
-rf_status rf__hdf5_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
-                        char *errbuf, size_t errlen) {
-  (void)hints, (void)src;
-  return rf__errf(errbuf, errlen, RF_EFORMAT,
-                  "%s: HDF5: this build of RayFront has no HDF5 reader (built without libhdf5)",
-                  path);
-}
+RF__NO_READER(rf__hdf5_open, "HDF5", "libhdf5")
 
 #else
 

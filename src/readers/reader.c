@@ -68,6 +68,13 @@ long long rf__bytes_left(FILE *f) {
   return (long long)st.st_size > pos ? (long long)st.st_size - pos : 0;
 }
 
+rf_status rf__no_reader(const char *path, const char *format, const char *lib, char *errbuf,
+                        size_t errlen) {
+  return rf__errf(errbuf, errlen, RF_EFORMAT,
+                  "%s: %s: this build of RayFront has no %s reader (built without %s)", path,
+                  format, format, lib);
+}
+
 rf_status rf__read_exact(FILE *f, void *buf, size_t n, size_t *got) {
   size_t r = fread(buf, 1, n, f);
   if (got) *got = r;

@@ -205,6 +205,17 @@ rf_status rf__hdf5_open(const char *path, const rf_read_hints *hints, rf__slabsr
                         char *errbuf, size_t errlen);
 rf_status rf__zarr_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
                         char *errbuf, size_t errlen);
+/* In a build without a format's library: PATH: FORMAT: this build of
+ * RayFront has no FORMAT reader (built without LIB), as RF_EFORMAT.
+ * RF__NO_READER(fn, FORMAT, LIB) defines such a path opener fn. */
+rf_status rf__no_reader(const char *path, const char *format, const char *lib, char *errbuf,
+                        size_t errlen);
+#define RF__NO_READER(fn, format, lib)                                                     \
+  rf_status fn(const char *path, const rf_read_hints *hints, rf__slabsrc *src, char *errbuf, \
+               size_t errlen) {                                                            \
+    (void)hints, (void)src;                                                                \
+    return rf__no_reader(path, format, lib, errbuf, errlen);                               \
+  }
 /* rf__open_regular for a descriptor: opened without blocking (a FIFO is
  * refused before anything waits on it), then made blocking; same messages. */
 rf_status rf__open_fd_regular(const char *path, int *fd, char *errbuf, size_t errlen);

@@ -23,13 +23,7 @@
 
 #ifndef RF_HAVE_TIFF
 
-rf_status rf__tiff_open(const char *path, const rf_read_hints *hints, rf__slabsrc *src,
-                        char *errbuf, size_t errlen) {
-  (void)hints, (void)src;
-  return rf__errf(errbuf, errlen, RF_EFORMAT,
-                  "%s: TIFF: this build of RayFront has no TIFF reader (built without libtiff)",
-                  path);
-}
+RF__NO_READER(rf__tiff_open, "TIFF", "libtiff")
 
 #else
 
