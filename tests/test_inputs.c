@@ -31,6 +31,21 @@
 /* Seconds a whole case may take before SIGALRM ends the test program. */
 #define CASE_SECONDS 20
 
+/* A zeroed 348-byte NIfTI-1 header into h: a 2x2x2 uint8 volume, unit
+ * voxels, the data at offset off, the magic "ni1" or "n+1". */
+static void nifti_2cube(unsigned char *h, float off, const char *magic) {
+  memset(h, 0, 348);
+  int32_t sz = 348;
+  int16_t dim[8] = {3, 2, 2, 2, 1, 1, 1, 1}, dt[2] = {2, 8};
+  float pix[4] = {1, 1, 1, 1};
+  memcpy(h, &sz, 4);
+  memcpy(h + 40, dim, sizeof dim);
+  memcpy(h + 70, dt, sizeof dt);
+  memcpy(h + 76, pix, sizeof pix);
+  memcpy(h + 108, &off, 4);
+  memcpy(h + 344, magic, 4);
+}
+
 static double now_s(void) {
   struct timespec t;
   clock_gettime(CLOCK_MONOTONIC, &t);
@@ -119,16 +134,7 @@ static void test_fifo_data_files(void **state) {
 
   /* NIfTI-1 pair: the .img beside the .hdr */
   unsigned char h[348];
-  memset(h, 0, sizeof h);
-  int32_t sz = 348;
-  int16_t dim[8] = {3, 2, 2, 2, 1, 1, 1, 1}, dt[2] = {2, 8};
-  float pix[4] = {1, 1, 1, 1}, off = 0;
-  memcpy(h, &sz, 4);
-  memcpy(h + 40, dim, sizeof dim);
-  memcpy(h + 70, dt, sizeof dt);
-  memcpy(h + 76, pix, sizeof pix);
-  memcpy(h + 108, &off, 4);
-  memcpy(h + 344, "ni1", 4);
+  nifti_2cube(h, 0, "ni1");
   hdr = rft_path("pair.hdr");
   rft_write(hdr, h, sizeof h, NULL, 0);
   data = fifo("pair.img");
@@ -284,15 +290,7 @@ static void test_gzip_past_the_voxels(void **state) {
    * extension flag, then the voxels. */
   unsigned char nii[352 + 8];
   memset(nii, 0, sizeof nii);
-  int32_t sz = 348;
-  int16_t dim[8] = {3, 2, 2, 2, 1, 1, 1, 1}, dt[2] = {2, 8};
-  float pix[4] = {1, 1, 1, 1}, off = 352;
-  memcpy(nii, &sz, 4);
-  memcpy(nii + 40, dim, sizeof dim);
-  memcpy(nii + 70, dt, sizeof dt);
-  memcpy(nii + 76, pix, sizeof pix);
-  memcpy(nii + 108, &off, 4);
-  memcpy(nii + 344, "n+1", 4);
+  nifti_2cube(nii, 352, "n+1");
   memcpy(nii + 352, vox, 8);
   p = rft_path("bomb.nii.gz");
   write_compressed(p, NULL, 0, 16, nii, sizeof nii, HIDDEN);

@@ -293,6 +293,24 @@ static void test_ome(void **state) {
   rf_volume_close(&l1);
 }
 
+/* The head of a v3 zarr.json for an 8x8x8 uint16 array, up to its codecs. */
+#define V3_HEAD                                                                                    \
+  "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","   \
+  " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"         \
+  " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0, \"codecs\": "
+
+/* The array dir (made if need be) with metadata file name holding meta is
+ * refused with st and the line "DIR/NAME: tail". */
+static void meta_refused(const char *dir, const char *name, const char *meta, rf_status st,
+                         const char *tail) {
+  char file[1200], want[2600];
+  mkdir(rft_path(dir), 0700);
+  snprintf(file, sizeof file, "%s/%s", rft_path(dir), name);
+  rft_write(file, meta, strlen(meta), NULL, 0);
+  snprintf(want, sizeof want, "%s/%s: %s", rft_path(dir), name, tail);
+  bf_refused(rft_path(dir), NULL, st, want);
+}
+
 static void test_refusals(void **state) {
   (void)state;
   rf_volume *v = bf_volume(8, 8, 8, RF_DTYPE_UINT16);
@@ -313,40 +331,24 @@ static void test_refusals(void **state) {
   snprintf(want, sizeof want, "%s: chunk c/1/0/1: bad zstd data (want 128 bytes)", rft_path("c.zarr"));
   bf_refused(rft_path("c.zarr"), NULL, RF_ECORRUPT, want);
   /* codecs we do not support are named */
-  const char *meta =
-      "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","
-      " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"
-      " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0,"
-      " \"codecs\": [{\"name\": \"bytes\", \"configuration\": {\"endian\": \"little\"}}, {\"name\": \"crc32c\"}]}";
-  mkdir(rft_path("crc.zarr"), 0700);
-  rft_write(rft_path("crc.zarr/zarr.json"), meta, strlen(meta), NULL, 0);
-  snprintf(want, sizeof want, "%s/zarr.json: unsupported codec 'crc32c'", rft_path("crc.zarr"));
-  bf_refused(rft_path("crc.zarr"), NULL, RF_EFORMAT, want);
-  const char *shard =
-      "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","
-      " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"
-      " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0,"
-      " \"codecs\": [{\"name\": \"sharding_indexed\", \"configuration\": {\"chunk_shape\": [4, 4, 4]}}]}";
-  mkdir(rft_path("sh.zarr"), 0700);
-  rft_write(rft_path("sh.zarr/zarr.json"), shard, strlen(shard), NULL, 0);
-  snprintf(want, sizeof want, "%s/zarr.json: unsupported codec 'sharding_indexed'", rft_path("sh.zarr"));
-  bf_refused(rft_path("sh.zarr"), NULL, RF_EFORMAT, want);
-  const char *v2 = "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<u2\","
-                   " \"compressor\": {\"id\": \"lzma\"}, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  mkdir(rft_path("lz.zarr"), 0700);
-  rft_write(rft_path("lz.zarr/.zarray"), v2, strlen(v2), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: unsupported compressor 'lzma'", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EFORMAT, want);
-  const char *c16 = "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<c16\","
-                    " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  rft_write(rft_path("lz.zarr/.zarray"), c16, strlen(c16), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: unsupported dtype '<c16'", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EDTYPE, want);
-  const char *d2 = "{\"zarr_format\": 2, \"shape\": [8, 8], \"chunks\": [8, 8], \"dtype\": \"<u2\","
-                   " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  rft_write(rft_path("lz.zarr/.zarray"), d2, strlen(d2), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: shape must list 3 to 5 sizes (z, y, x last)", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EFORMAT, want);
+  meta_refused("crc.zarr", "zarr.json",
+               V3_HEAD "[{\"name\": \"bytes\", \"configuration\": {\"endian\": \"little\"}}, {\"name\": \"crc32c\"}]}",
+               RF_EFORMAT, "unsupported codec 'crc32c'");
+  meta_refused("sh.zarr", "zarr.json",
+               V3_HEAD "[{\"name\": \"sharding_indexed\", \"configuration\": {\"chunk_shape\": [4, 4, 4]}}]}",
+               RF_EFORMAT, "unsupported codec 'sharding_indexed'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<u2\","
+               " \"compressor\": {\"id\": \"lzma\"}, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EFORMAT, "unsupported compressor 'lzma'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<c16\","
+               " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EDTYPE, "unsupported dtype '<c16'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8], \"chunks\": [8, 8], \"dtype\": \"<u2\","
+               " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EFORMAT, "shape must list 3 to 5 sizes (z, y, x last)");
   rft_write(rft_path("lz.zarr/.zarray"), "{\"zarr_format\": ", 16, NULL, 0);
   rf_volume *g = NULL;
   char err[1024];
