@@ -160,36 +160,36 @@ static void test_int32_to_float(void **state) {
   rf_volume_close(&got);
 }
 
+/* name in the scratch directory: one zero row of a width-pixel image with
+ * spp samples per pixel (0: the tag left out), bps bits each. */
+static void write_one_row(const char *name, int width, int spp, int bps, int photometric) {
+  TIFF *t = open_w(rft_path(name));
+  unsigned char row[3 * 4] = {0};
+  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, width);
+  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
+  if (spp) TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, spp);
+  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, bps);
+  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, photometric);
+  TIFFWriteScanline(t, row, 0, 0);
+  TIFFClose(t);
+}
+
 static void test_refusals(void **state) {
   (void)state;
   char want[2048];
   rf_volume *v = bf_volume(NX, NY, 3, RF_DTYPE_UINT8);
   /* RGB */
-  TIFF *t = open_w(rft_path("rgb.tif"));
-  unsigned char row[3 * 4] = {0};
-  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 4);
-  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
-  TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 3);
-  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 8);
-  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_RGB);
-  TIFFWriteScanline(t, row, 0, 0);
-  TIFFClose(t);
+  write_one_row("rgb.tif", 4, 3, 8, PHOTOMETRIC_RGB);
   snprintf(want, sizeof want, "%s: page 0: 3 samples per pixel (only single-channel grey images are read)",
            rft_path("rgb.tif"));
   bf_refused(rft_path("rgb.tif"), NULL, RF_EDTYPE, want);
   /* 1-bit */
-  t = open_w(rft_path("bits.tif"));
-  TIFFSetField(t, TIFFTAG_IMAGEWIDTH, 8);
-  TIFFSetField(t, TIFFTAG_IMAGELENGTH, 1);
-  TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 1);
-  TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
-  TIFFWriteScanline(t, row, 0, 0);
-  TIFFClose(t);
+  write_one_row("bits.tif", 8, 0, 1, PHOTOMETRIC_MINISBLACK);
   snprintf(want, sizeof want, "%s: page 0: unsupported sample type: 1-bit unsigned", rft_path("bits.tif"));
   bf_refused(rft_path("bits.tif"), NULL, RF_EDTYPE, want);
   /* pages of different sizes */
   rf_volume *small = bf_volume(NX - 1, NY, 1, RF_DTYPE_UINT8);
-  t = open_w(rft_path("mixed.tif"));
+  TIFF *t = open_w(rft_path("mixed.tif"));
   put_pages(t, v, 0, 2, 0, COMPRESSION_NONE);
   put_pages(t, small, 0, 1, 0, COMPRESSION_NONE);
   TIFFClose(t);
