@@ -255,6 +255,26 @@ static inline int rft_teardown(void **state) {
   return 0;
 }
 
+/* Group fixtures around a test volume and transfer function:
+ * rft_volume(nx, ny, nz, dt, 1) and the tf spec over the data's range
+ * (by_data) or [0, 255], prepared for step 0.5; then rft_setup. */
+static inline int rft_setup_vol_tf(void **state, rf_volume **vol, rf_tf **tf, int nx, int ny,
+                                   int nz, rf_dtype dt, const char *spec, int by_data) {
+  *vol = rft_volume(nx, ny, nz, dt, 1.0);
+  if (!*vol || rf_tf_parse(spec, tf, NULL, 0) != RF_OK) return -1;
+  double lo = 0, hi = 255;
+  if (by_data) rf_volume_minmax(*vol, &lo, &hi);
+  rf_tf_set_range(*tf, lo, hi);
+  rf_tf_prepare(*tf, 0.5);
+  return rft_setup(state);
+}
+
+static inline int rft_teardown_vol_tf(void **state, rf_volume **vol, rf_tf **tf) {
+  rf_volume_close(vol);
+  rf_tf_close(tf);
+  return rft_teardown(state);
+}
+
 /* Teardown that fails the group unless the tests left the directory empty. */
 static inline int rft_teardown_empty(void **state) {
   (void)state;

@@ -17,20 +17,10 @@ static rf_volume *vol;
 static rf_tf *tf;
 
 static int setup(void **state) {
-  vol = rft_volume(30, 26, 22, RF_DTYPE_UINT16, 1.0);
-  if (!vol || rf_tf_parse("ramp:0.1,0.8,0.6", &tf, NULL, 0) != RF_OK) return -1;
-  double lo, hi;
-  rf_volume_minmax(vol, &lo, &hi);
-  rf_tf_set_range(tf, lo, hi);
-  rf_tf_prepare(tf, 0.5);
-  return rft_setup(state);
+  return rft_setup_vol_tf(state, &vol, &tf, 30, 26, 22, RF_DTYPE_UINT16, "ramp:0.1,0.8,0.6", 1);
 }
 
-static int teardown(void **state) {
-  rf_volume_close(&vol);
-  rf_tf_close(&tf);
-  return rft_teardown(state);
-}
+static int teardown(void **state) { return rft_teardown_vol_tf(state, &vol, &tf); }
 
 static void view(rf_render_settings *s, double az, double el) {
   rf_render_settings_default(s);

@@ -21,18 +21,10 @@ static rf_volume *vol;
 static rf_tf *tf;
 
 static int setup(void **state) {
-  vol = rft_volume(30, 26, 34, RF_DTYPE_UINT8, 1.0);
-  if (!vol || rf_tf_parse("ramp:0.15,0.9,0.8", &tf, NULL, 0) != RF_OK) return -1;
-  rf_tf_set_range(tf, 0, 255);
-  rf_tf_prepare(tf, 0.5);
-  return rft_setup(state);
+  return rft_setup_vol_tf(state, &vol, &tf, 30, 26, 34, RF_DTYPE_UINT8, "ramp:0.15,0.9,0.8", 0);
 }
 
-static int teardown(void **state) {
-  rf_volume_close(&vol);
-  rf_tf_close(&tf);
-  return rft_teardown(state);
-}
+static int teardown(void **state) { return rft_teardown_vol_tf(state, &vol, &tf); }
 
 static void base(rf_render_settings *s) {
   rf_render_settings_default(s);
