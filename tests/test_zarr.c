@@ -169,21 +169,6 @@ static void write_zarr(const char *dir, const rf_volume *v, const zspec *s) {
   free(raw);
 }
 
-static rf_read_hints sp_hints(void) {
-  rf_read_hints h;
-  rf_read_hints_default(&h);
-  h.have_spacing = 1;
-  h.spacing[0] = 1, h.spacing[1] = 1.25, h.spacing[2] = 1;
-  return h;
-}
-
-static void check_same(const char *path, const rf_volume *ref, const rf_read_hints *hh) {
-  rf_read_hints h = hh ? *hh : sp_hints();
-  rf_volume *got = rft_read_ok(path, &h);
-  fu_same_volume(got, ref);
-  rf_volume_close(&got);
-}
-
 #define NX 23
 #define NY 18
 #define NZ 13
@@ -205,7 +190,7 @@ static void test_v2_v3_codecs(void **state) {
         char d[64];
         snprintf(d, sizeof d, "a%zu_%d_%d.zarr", t, v3, c);
         write_zarr(rft_path(d), v, &s);
-        check_same(rft_path(d), v, NULL);
+        bf_same(rft_path(d), v, NULL);
         rft_remove_all(rft_path(d));
       }
     rf_volume_close(&v);
@@ -227,7 +212,7 @@ static void test_fill_and_render(void **state) {
         int64_t c = ((k / 4) * nc[1] + j / 8) * nc[2] + i / 8;
         if (c % 3 == 1) wd[(k * NY + j) * NX + i] = 7;
       }
-  check_same(rft_path("f.zarr"), want, NULL);
+  bf_same(rft_path("f.zarr"), want, NULL);
   bf_render_same("f.zarr", "--spacing=1,1.25,1", want);
   rf_volume_close(&want);
   /* the same volume as v2, complete, renders like its NRRD */
@@ -271,9 +256,9 @@ static void test_ome(void **state) {
     rf_read_hints h;
     rf_read_hints_default(&h);
     h.channel = 1;
-    check_same(rft_path(g), l0, &h);
+    bf_same(rft_path(g), l0, &h);
     h.level = 1;
-    check_same(rft_path(g), l1, &h);
+    bf_same(rft_path(g), l1, &h);
     h.level = 2;
     char want[1400];
     snprintf(want, sizeof want, "%s: --level=2, but the multiscales have 2 levels (0..1)", rft_path(g));
@@ -308,6 +293,24 @@ static void test_ome(void **state) {
   rf_volume_close(&l1);
 }
 
+/* The head of a v3 zarr.json for an 8x8x8 uint16 array, up to its codecs. */
+#define V3_HEAD                                                                                    \
+  "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","   \
+  " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"         \
+  " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0, \"codecs\": "
+
+/* The array dir (made if need be) with metadata file name holding meta is
+ * refused with st and the line "DIR/NAME: tail". */
+static void meta_refused(const char *dir, const char *name, const char *meta, rf_status st,
+                         const char *tail) {
+  char file[1200], want[2600];
+  mkdir(rft_path(dir), 0700);
+  snprintf(file, sizeof file, "%s/%s", rft_path(dir), name);
+  rft_write(file, meta, strlen(meta), NULL, 0);
+  snprintf(want, sizeof want, "%s/%s: %s", rft_path(dir), name, tail);
+  bf_refused(rft_path(dir), NULL, st, want);
+}
+
 static void test_refusals(void **state) {
   (void)state;
   rf_volume *v = bf_volume(8, 8, 8, RF_DTYPE_UINT16);
@@ -328,40 +331,24 @@ static void test_refusals(void **state) {
   snprintf(want, sizeof want, "%s: chunk c/1/0/1: bad zstd data (want 128 bytes)", rft_path("c.zarr"));
   bf_refused(rft_path("c.zarr"), NULL, RF_ECORRUPT, want);
   /* codecs we do not support are named */
-  const char *meta =
-      "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","
-      " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"
-      " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0,"
-      " \"codecs\": [{\"name\": \"bytes\", \"configuration\": {\"endian\": \"little\"}}, {\"name\": \"crc32c\"}]}";
-  mkdir(rft_path("crc.zarr"), 0700);
-  rft_write(rft_path("crc.zarr/zarr.json"), meta, strlen(meta), NULL, 0);
-  snprintf(want, sizeof want, "%s/zarr.json: unsupported codec 'crc32c'", rft_path("crc.zarr"));
-  bf_refused(rft_path("crc.zarr"), NULL, RF_EFORMAT, want);
-  const char *shard =
-      "{\"zarr_format\": 3, \"node_type\": \"array\", \"shape\": [8, 8, 8], \"data_type\": \"uint16\","
-      " \"chunk_grid\": {\"name\": \"regular\", \"configuration\": {\"chunk_shape\": [8, 8, 8]}},"
-      " \"chunk_key_encoding\": {\"name\": \"default\"}, \"fill_value\": 0,"
-      " \"codecs\": [{\"name\": \"sharding_indexed\", \"configuration\": {\"chunk_shape\": [4, 4, 4]}}]}";
-  mkdir(rft_path("sh.zarr"), 0700);
-  rft_write(rft_path("sh.zarr/zarr.json"), shard, strlen(shard), NULL, 0);
-  snprintf(want, sizeof want, "%s/zarr.json: unsupported codec 'sharding_indexed'", rft_path("sh.zarr"));
-  bf_refused(rft_path("sh.zarr"), NULL, RF_EFORMAT, want);
-  const char *v2 = "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<u2\","
-                   " \"compressor\": {\"id\": \"lzma\"}, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  mkdir(rft_path("lz.zarr"), 0700);
-  rft_write(rft_path("lz.zarr/.zarray"), v2, strlen(v2), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: unsupported compressor 'lzma'", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EFORMAT, want);
-  const char *c16 = "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<c16\","
-                    " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  rft_write(rft_path("lz.zarr/.zarray"), c16, strlen(c16), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: unsupported dtype '<c16'", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EDTYPE, want);
-  const char *d2 = "{\"zarr_format\": 2, \"shape\": [8, 8], \"chunks\": [8, 8], \"dtype\": \"<u2\","
-                   " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}";
-  rft_write(rft_path("lz.zarr/.zarray"), d2, strlen(d2), NULL, 0);
-  snprintf(want, sizeof want, "%s/.zarray: shape must list 3 to 5 sizes (z, y, x last)", rft_path("lz.zarr"));
-  bf_refused(rft_path("lz.zarr"), NULL, RF_EFORMAT, want);
+  meta_refused("crc.zarr", "zarr.json",
+               V3_HEAD "[{\"name\": \"bytes\", \"configuration\": {\"endian\": \"little\"}}, {\"name\": \"crc32c\"}]}",
+               RF_EFORMAT, "unsupported codec 'crc32c'");
+  meta_refused("sh.zarr", "zarr.json",
+               V3_HEAD "[{\"name\": \"sharding_indexed\", \"configuration\": {\"chunk_shape\": [4, 4, 4]}}]}",
+               RF_EFORMAT, "unsupported codec 'sharding_indexed'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<u2\","
+               " \"compressor\": {\"id\": \"lzma\"}, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EFORMAT, "unsupported compressor 'lzma'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8, 8], \"chunks\": [8, 8, 8], \"dtype\": \"<c16\","
+               " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EDTYPE, "unsupported dtype '<c16'");
+  meta_refused("lz.zarr", ".zarray",
+               "{\"zarr_format\": 2, \"shape\": [8, 8], \"chunks\": [8, 8], \"dtype\": \"<u2\","
+               " \"compressor\": null, \"fill_value\": 0, \"order\": \"C\", \"filters\": null}",
+               RF_EFORMAT, "shape must list 3 to 5 sizes (z, y, x last)");
   rft_write(rft_path("lz.zarr/.zarray"), "{\"zarr_format\": ", 16, NULL, 0);
   rf_volume *g = NULL;
   char err[1024];
