@@ -122,17 +122,22 @@ typedef struct png_job {
 } png_job;
 
 /* Write the 8-bit pixels to f through the simplified API (an rf__put_fn). */
+/* libpng's simplified description of a width x height RGBA8 image. */
+static void rgba_image(png_image *pi, int width, int height) {
+  memset(pi, 0, sizeof *pi);
+  pi->version = PNG_IMAGE_VERSION;
+  pi->width = (png_uint_32)width;
+  pi->height = (png_uint_32)height;
+  pi->format = PNG_FORMAT_RGBA;
+}
+
 static rf_status png_put(FILE *f, void *ctx, char *errbuf, size_t errlen) {
   const png_job *j = ctx;
   const png_byte *px = j->px;
   int width = j->width, height = j->height;
   const char *path = j->path;
   png_image pi;
-  memset(&pi, 0, sizeof pi);
-  pi.version = PNG_IMAGE_VERSION;
-  pi.width = (png_uint_32)width;
-  pi.height = (png_uint_32)height;
-  pi.format = PNG_FORMAT_RGBA;
+  rgba_image(&pi, width, height);
   int ok = png_image_write_to_stdio(&pi, f, 0, px, (png_int_32)width * 4, NULL);
   rf_status st = RF_OK;
   if (!ok) {
@@ -185,11 +190,7 @@ rf_status rf_rgba_encode_png(const float *rgba, int width, int height, unsigned 
     return rf__errf(errbuf, errlen, RF_EOVERFLOW, "PNG encode: image %dx%d is too large",
                     width, height);
   png_image pi;
-  memset(&pi, 0, sizeof pi);
-  pi.version = PNG_IMAGE_VERSION;
-  pi.width = (png_uint_32)width;
-  pi.height = (png_uint_32)height;
-  pi.format = PNG_FORMAT_RGBA;
+  rgba_image(&pi, width, height);
   /* The worst case of the encoder: one pass, no second guess at the size. */
   cap = PNG_IMAGE_PNG_SIZE_MAX(pi);
   if (cap == 0 || cap < n)

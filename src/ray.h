@@ -45,6 +45,8 @@ void rf__view_setup(rf__view *v, const rf_camera *cam, const rf_grid *g, int wid
 void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]);
 void rf__frame_camera(const rf_render_settings *s, int frame, rf_camera *out);
 void rf__view_keyfn(const rf__view *v, const rf_grid *g, rf__keyfn *kf);
+/* The key function of frame `frame` of a render (its camera, its view). */
+void rf__frame_keyfn(const rf_render_settings *s, const rf_grid *g, int frame, rf__keyfn *kf);
 int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b);
 
 /* ---- rays and the cell walk (view.c) ---- */

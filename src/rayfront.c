@@ -383,14 +383,10 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
 static rf_status rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
   sweep sw = {0};
   rf__keyfn kf;
-  rf__view v;
-  rf_camera cam;
   int64_t kmin, layers, next_layer = 0;
   rf_status s = sweep_alloc(&sw, w);
   if (s == RF_OK) s = setup_rays(&sw, f0, nf);
-  rf__frame_camera(w->x.s, f0, &cam);
-  rf__view_setup(&v, &cam, &w->x.g, w->x.s->width, w->x.s->height);
-  rf__view_keyfn(&v, &w->x.g, &kf);
+  rf__frame_keyfn(w->x.s, &w->x.g, f0, &kf);
   rf__key_range(&kf, &w->x.g, &kmin, &layers);
   if (s == RF_OK) s = rf__ftbl_build(&sw.ftbl, &w->x.g, &kf, sw.mark);
   for (int64_t a = 0; s == RF_OK && a < sw.ftbl.n; a++) {
@@ -417,13 +413,9 @@ static uint64_t layer_calls_due(const rf__worker *w, const int *phase_of) {
   uint64_t n = 0;
   for (int f = 0; f < s->frames; f++) {
     if (f > 0 && phase_of[f] == phase_of[f - 1]) continue;
-    rf_camera cam;
-    rf__view v;
     rf__keyfn kf;
     int64_t kmin, layers;
-    rf__frame_camera(s, f, &cam);
-    rf__view_setup(&v, &cam, &w->x.g, s->width, s->height);
-    rf__view_keyfn(&v, &w->x.g, &kf);
+    rf__frame_keyfn(s, &w->x.g, f, &kf);
     rf__key_range(&kf, &w->x.g, &kmin, &layers);
     n += (uint64_t)layers;
   }

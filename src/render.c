@@ -113,12 +113,8 @@ int rf_render_phases(const rf_render_settings *s, const rf_grid *g, int *phase_o
   int K = max_frames_per_phase(s), phase = -1, in_phase = 0;
   rf__keyfn prev = {0};
   for (int f = 0; f < s->frames; f++) {
-    rf_camera cam;
-    rf__view v;
     rf__keyfn kf;
-    rf__frame_camera(s, f, &cam);
-    rf__view_setup(&v, &cam, g, s->width, s->height);
-    rf__view_keyfn(&v, g, &kf);
+    rf__frame_keyfn(s, g, f, &kf);
     if (f == 0 || in_phase == K || !rf__keyfn_equal(&kf, &prev)) {
       phase++;
       in_phase = 0;

@@ -116,6 +116,14 @@ void rf__view_keyfn(const rf__view *v, const rf_grid *g, rf__keyfn *kf) {
   }
 }
 
+void rf__frame_keyfn(const rf_render_settings *s, const rf_grid *g, int frame, rf__keyfn *kf) {
+  rf_camera cam;
+  rf__view v;
+  rf__frame_camera(s, frame, &cam);
+  rf__view_setup(&v, &cam, g, s->width, s->height);
+  rf__view_keyfn(&v, g, kf);
+}
+
 int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b) {
   if (a->perspective != b->perspective) return 0;
   for (int i = 0; i < 3; i++)

@@ -147,13 +147,13 @@ if mpi_dep.found()
   # The installed header on its own, as C and (if there is a C++ compiler) C++.
   mpi_hdr_inc = include_directories('../include', '../transports/mpi')
   test('header_rf_mpi', executable('header_rf_mpi', 'header_mpi.c',
-      include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi.get_shared_lib()],
+      include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi_shared],
       dependencies: mpi_dep), suite: ['unit', 'headers', 'mpi'])
   if add_languages('cpp', required: false, native: false)
     # (MPI's own deprecated C++ bindings are left out: they do not compile warning-free.)
     mpi_hdr_cpp = configure_file(input: 'header_mpi.c', output: 'header_mpi.cpp', copy: true)
     test('header_rf_mpi_cxx', executable('header_rf_mpi_cxx', mpi_hdr_cpp,
-        include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi.get_shared_lib()],
+        include_directories: mpi_hdr_inc, link_with: [librayfront.get_shared_lib(), librayfront_mpi_shared],
         dependencies: mpi_dep, override_options: ['cpp_std=c++11'],
         cpp_args: ['-pedantic', '-DOMPI_SKIP_MPICXX', '-DMPICH_SKIP_MPICXX']),
       suite: ['unit', 'headers', 'mpi'])

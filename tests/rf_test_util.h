@@ -236,6 +236,18 @@ static inline const char *rft_path(const char *name) {
   return buf[which];
 }
 
+/* A lasting renderer with two workers: on resident (shm) if it is not NULL,
+ * else on the store at path (disk); NULL if it cannot be opened. */
+static inline rf_renderer *rft_renderer(const rf_volume *resident, const char *path, int cell) {
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  rf_renderer_settings_default(&rs);
+  if (resident) rs.resident = resident;
+  else rs.provider = "disk", rs.volume = path;
+  rs.cell = cell, rs.workers = 2;
+  return rf_renderer_open(&r, &rs, NULL, 0) == RF_OK ? r : NULL;
+}
+
 /* ---- with CMocka ------------------------------------------------------ */
 #ifdef CMOCKA_H_
 

@@ -62,9 +62,7 @@ static void keys_rise_along_rays(const rf_render_settings *s, const rf_grid *g, 
   rf_camera cam;
   rf__view v;
   rf__keyfn kf;
-  rf__frame_camera(s, f0, &cam);
-  rf__view_setup(&v, &cam, g, s->width, s->height);
-  rf__view_keyfn(&v, g, &kf);
+  rf__frame_keyfn(s, g, f0, &kf);
   int64_t steps = 0;
   for (int f = f0; f < f0 + nf; f++) {
     rf__frame_camera(s, f, &cam);
@@ -183,11 +181,8 @@ static void test_renderer_keeps_cells(void **state) {
   (void)state;
   const char *path = rft_path("head.rfb");
   assert_int_equal(rft_store(path, head, 8, 2), RF_OK);
-  rf_renderer_settings rs;
-  rf_renderer *r = NULL;
-  rf_renderer_settings_default(&rs);
-  rs.provider = "disk", rs.volume = path, rs.workers = 2;
-  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  rf_renderer *r = rft_renderer(NULL, path, 16);
+  assert_non_null(r);
   rf_render_settings s;
   animation(&s, 1, RF_PROJECTION_PARALLEL);
   s.cache_cells = 4096;

@@ -60,13 +60,8 @@ static void renders_many_views(rf_renderer *r) {
 
 /* A renderer on the volume in memory, two workers. */
 static rf_renderer *open_resident(int cell) {
-  rf_renderer_settings rs;
-  rf_renderer *r = NULL;
-  rf_renderer_settings_default(&rs);
-  rs.resident = vol;
-  rs.cell = cell;
-  rs.workers = 2;
-  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+  rf_renderer *r = rft_renderer(vol, NULL, cell);
+  assert_non_null(r);
   return r;
 }
 
@@ -89,15 +84,15 @@ static void test_store(void **state) {
   (void)state;
   const char *path = rft_path("v.rfb");
   assert_int_equal(rft_store(path, vol, 8, 2), RF_OK);
+  rf_renderer *r = rft_renderer(NULL, path, 16);
+  assert_non_null(r);
+  renders_many_views(r);
+  rf_renderer_close(&r);
   rf_renderer_settings rs;
-  rf_renderer *r = NULL;
   rf_renderer_settings_default(&rs);
   rs.provider = "disk";
   rs.volume = path;
   rs.workers = 2;
-  assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
-  renders_many_views(r);
-  rf_renderer_close(&r);
   /* An explicit cell the store does not have. */
   char e[512];
   rs.cell = 16;
