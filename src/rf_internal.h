@@ -99,6 +99,13 @@ int rf__tmp_register(const char *tmp);
 int rf__tmp_begin(sigset_t *old);
 void rf__tmp_end(const sigset_t *old);
 void rf__tmp_unregister(int slot);
+/* Create a fresh temporary for dest: names rf__tmp_name(dest, n) for n the
+ * next of *counter (or 0, 1, ... if counter is NULL), up to tries of them,
+ * until create(ctx, name) returns 0 or fails other than with EEXIST. The
+ * one created is registered (its slot in *slot) inside rf__tmp_begin/end.
+ * Returns 0, or the errno of the last failure. */
+int rf__tmp_create(const char *dest, unsigned tries, unsigned *counter, char *tmp, size_t len,
+                   int (*create)(void *ctx, const char *tmp), void *ctx, int *slot);
 /* The three together: path written crash-safely by put, which writes f and
  * on failure fills errbuf and returns the status. The other failures say
  * "PATH: out of memory", "PATH: cannot create: ERRNO" or "PATH: cannot

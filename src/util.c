@@ -187,9 +187,34 @@ static void out_reset(rf__out *o) {
   o->slot = -1;
 }
 
+int rf__tmp_create(const char *dest, unsigned tries, unsigned *counter, char *tmp, size_t len,
+                   int (*create)(void *ctx, const char *tmp), void *ctx, int *slot) {
+  int e = EEXIST;
+  for (unsigned i = 0; i < tries; i++) {
+    unsigned n = counter ? __atomic_fetch_add(counter, 1u, __ATOMIC_RELAXED) : i;
+    if (rf__tmp_name(dest, n, tmp, len) != 0) return ENAMETOOLONG;
+    sigset_t old; /* a signal between creating and registering it would leave it */
+    if (rf__tmp_begin(&old) != 0) return EINTR;
+    int made = create(ctx, tmp) == 0;
+    e = errno;
+    if (made) *slot = rf__tmp_register(tmp);
+    rf__tmp_end(&old);
+    if (made) return 0;
+    if (e != EEXIST) return e;
+  }
+  return e;
+}
+
 /* The temporary is created exclusively ("x": O_EXCL), so a stale file or a
  * planted symlink of the same name is never written through; a name that
  * exists is skipped for the next. */
+/* rf__tmp_create's step for a stdio output: a new file, never an old one. */
+static int create_stdio(void *ctx, const char *tmp) {
+  rf__out *o = ctx;
+  o->f = sys.fopen(tmp, "wbx");
+  return o->f ? 0 : -1;
+}
+
 rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen) {
   static unsigned counter;
   rf__out_kind_t kind;
@@ -224,28 +249,8 @@ rf_status rf__out_open(rf__out *o, const char *path, char *errbuf, size_t errlen
     out_reset(o);
     return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   }
-  int e = EIO;
-  for (int tries = 0; tries < 100; tries++) {
-    unsigned n = __atomic_fetch_add(&counter, 1u, __ATOMIC_RELAXED);
-    if (rf__tmp_name(o->path, n, o->tmp, len) != 0) {
-      e = ENAMETOOLONG;
-      break;
-    }
-    sigset_t old; /* a signal between creating and registering it would leave it */
-    if (rf__tmp_begin(&old) != 0) {
-      e = EINTR;
-      break;
-    }
-    o->f = sys.fopen(o->tmp, "wbx");
-    e = errno;
-    if (o->f) o->slot = rf__tmp_register(o->tmp);
-    rf__tmp_end(&old);
-    errno = e;
-    if (o->f) break;
-    e = errno;
-    if (e != EEXIST) break;
-  }
-  if (!o->f) {
+  int e = rf__tmp_create(o->path, 100, &counter, o->tmp, len, create_stdio, o, &o->slot);
+  if (e != 0 || !o->f) {
     out_reset(o);
     return rf__errf(errbuf, errlen, RF_EWRITE, "%s: cannot create: %s", path, strerror(e));
   }

@@ -85,6 +85,13 @@ static rf_status check_settings(const rf_store_writer_settings *s, char *errbuf,
   return RF_OK;
 }
 
+/* rf__tmp_create's step for the store: a new file through the I/O seam. */
+static int create_tmp(void *ctx, const char *tmp) {
+  rf_store_writer *w = ctx;
+  w->fd = w->io.open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
+  return w->fd >= 0 ? 0 : -1;
+}
+
 /* The temporary: beside the destination, so the rename is atomic; for a
  * device or a FIFO (written in place, sequentially, once complete) in
  * TMPDIR. A replaced file's mode is kept. */
@@ -108,26 +115,11 @@ static rf_status open_tmp(rf_store_writer *w) {
   if (!w->tmp) return RF_ENOMEM;
   char base[4200];
   snprintf(base, sizeof base, "%s/rf-store", tdir);
-  int e = EIO;
-  for (unsigned n = 0; n < 1000; n++) {
-    if (rf__tmp_name(w->in_place ? base : w->dest, n, w->tmp, len) != 0) {
-      e = ENAMETOOLONG;
-      break;
-    }
-    sigset_t old; /* a signal between creating and registering it would leave it */
-    if (rf__tmp_begin(&old) != 0) {
-      e = EINTR;
-      break;
-    }
-    w->fd = w->io.open(w->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-    e = errno;
-    if (w->fd >= 0) w->tmp_slot = rf__tmp_register(w->tmp);
-    rf__tmp_end(&old);
-    if (w->fd >= 0) {
-      if (kind == RF__OUT_REPLACE) (void)fchmod(w->fd, (mode_t)mode);
-      return RF_OK;
-    }
-    if (e != EEXIST) break;
+  int e = rf__tmp_create(w->in_place ? base : w->dest, 1000, NULL, w->tmp, len, create_tmp, w,
+                         &w->tmp_slot);
+  if (e == 0 && w->fd >= 0) {
+    if (kind == RF__OUT_REPLACE) (void)fchmod(w->fd, (mode_t)mode);
+    return RF_OK;
   }
   snprintf(w->err, sizeof w->err, "%s: cannot create: %s", w->path, strerror(e));
   free(w->tmp);
