@@ -25,10 +25,12 @@
 #include "disk/rf_disk.h"
 #include "rf_test_util.h"
 #include "fake_provider.h"
+
 /* A failed check ends the case (CMocka); the MPI build counts it instead. */
 #define CHECK(cond) assert_true(cond)
 #endif
 
+#define WORKERS 2 /* provider instances of the threaded back-ends */
 #define NX 29
 #define NY 23
 #define NZ 19
@@ -57,7 +59,7 @@ typedef struct backend {
   rf_shm *shm;
   rf_store *store;
   void *mpi;                  /* rf_mpi in the MPI build */
-  int violations, max_held;   /* the fake provider's protocol record */
+  int violations[WORKERS], max_held[WORKERS]; /* the fake's protocol record, per worker */
 } backend;
 
 static rf_volume *vol;
@@ -229,7 +231,8 @@ static void run_cases(backend *b) {
   case_describe(b);
   for (int w = 0; w < b->nprov; w++) case_cells(b, w);
   case_images(b);
-  if (b->k == FAKE) assert_int_equal(b->violations, 0); /* the engine kept the protocol */
+  for (int w = 0; b->k == FAKE && w < WORKERS; w++)
+    assert_int_equal(b->violations[w], 0); /* the engine kept the protocol */
   for (int w = 0; w < b->nprov; w++) case_errors(b, w);
 }
 #endif
@@ -256,7 +259,6 @@ static rf_status fixture(void) {
 
 #ifndef RFT_CONFORMANCE_MPI
 
-#define WORKERS 2
 
 static void open_backend(backend *b, kind k) {
   memset(b, 0, sizeof *b);
@@ -268,7 +270,7 @@ static void open_backend(backend *b, kind k) {
       rf_shm_config c = {b->shm, w};
       assert_int_equal(rf_provider_open(&b->prov[w], &rf_shm_methods, &c), RF_OK);
     } else if (k == FAKE) {
-      fake_config c = {b->shm, 17 + (uint64_t)w, 3, 0, &b->violations, &b->max_held, NULL};
+      fake_config c = {b->shm, 17 + (uint64_t)w, 3, 0, &b->violations[w], &b->max_held[w], NULL};
       assert_int_equal(rf_provider_open(&b->prov[w], &fake_methods, &c), RF_OK);
     } else {
       if (!b->store) {

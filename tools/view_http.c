@@ -45,6 +45,7 @@ struct view_server {
   view_config cfg;
   struct MHD_Daemon *d;
   int port;
+  int ready; /* port and cookie_name are set (release/acquire) */
   char token[2 * TOKEN_BYTES + 1];
   char cookie_name[40];
   double diag;
@@ -535,6 +536,8 @@ static enum MHD_Result handler(void *cls, struct MHD_Connection *c, const char *
   enum MHD_Result res;
   int from_query = 0;
   (void)version, (void)upload_data, (void)upload_data_size, (void)con_cls;
+  if (!__atomic_load_n(&sv->ready, __ATOMIC_ACQUIRE)) /* before the line is printed */
+    return reply_text(c, MHD_HTTP_SERVICE_UNAVAILABLE, "rf-view is starting");
   if (strcmp(method, MHD_HTTP_METHOD_GET) != 0)
     return reply_text(c, MHD_HTTP_METHOD_NOT_ALLOWED, "method %.32s: only GET is served",
                       method);
@@ -606,6 +609,7 @@ int view_server_start(view_server **out, const view_config *cfg, char *err, size
   const union MHD_DaemonInfo *info = MHD_get_daemon_info(sv->d, MHD_DAEMON_INFO_BIND_PORT);
   sv->port = info ? (int)info->port : 0;
   snprintf(sv->cookie_name, sizeof sv->cookie_name, "rf_view_token_%d", sv->port);
+  __atomic_store_n(&sv->ready, 1, __ATOMIC_RELEASE);
   *out = sv;
   return 0;
 }
