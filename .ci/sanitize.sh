@@ -103,8 +103,11 @@ tsan_probe() {
 pass_tsan() {
   tsan_probe
   setup build-ci-tsan -Db_sanitize=thread -Db_lundef=false -Dmpi=disabled
+  # browser: headless Chromium drives rf-view at 384^2 frames; under TSan a
+  # frame takes seconds and the page's waits run out. rf-view's threads are
+  # still run under TSan by the HTTP tests (bytes, cancel, 20 clients).
   "${tsan_wrap[@]}" meson test -C build-ci-tsan --print-errorlogs --num-processes "$jobs" \
-    --no-suite slow --no-suite mpi --no-suite packaging
+    --no-suite slow --no-suite mpi --no-suite packaging --no-suite browser
 }
 
 fuzz_one() { # TARGET SECONDS

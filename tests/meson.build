@@ -135,7 +135,7 @@ if is_variable('rf_view') and microhttpd_dep.found()
     test('viewer_browser', sys_python3,
       args: [files('viewer_browser.py'), rf_view.full_path(), rf_render.full_path(),
              rf_gen.full_path(), meson.current_build_dir() / 'viewer-scratch'],
-      depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer'], timeout: 240,
+      depends: [rf_view, rf_render, rf_gen], suite: ['unit', 'viewer', 'browser'], timeout: 240,
       is_parallel: false)
   endif
 endif
