@@ -173,6 +173,9 @@ static rf_status convert(tsrc *s, const unsigned char *src, size_t n, void *dst,
 
 static rf_status need_buf(tsrc *s, tmsize_t n, char *errbuf, size_t errlen) {
   if (n <= 0) return rf__errf(errbuf, errlen, RF_EFORMAT, "%s: bad strip or tile size", s->files[s->cur]);
+  if ((uint64_t)n > (1ull << 30)) /* a header's claim, before any allocation */
+    return rf__errf(errbuf, errlen, RF_EFORMAT, "%s: a strip or tile of %lld bytes is over 1 GiB",
+                    s->files[s->cur], (long long)n);
   if ((size_t)n > s->bufcap) {
     unsigned char *b = realloc(s->buf, (size_t)n);
     if (!b) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory for a strip or tile", s->files[s->cur]);
