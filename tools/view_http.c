@@ -432,11 +432,10 @@ static void job_leave(view_server *sv, job *j, rf_status st) {
 
 /* The frame's counters as the page shows them (one JSON line). */
 static char *stats_line(view_server *sv, const rf_render_opts *o, const rf_worker_stats *pw,
-                        double wall_s) {
+                        int64_t held, double wall_s) {
   const rf_grid *g = rf_renderer_grid(sv->cfg.renderer);
   rf_worker_stats t;
   memset(&t, 0, sizeof t);
-  int64_t held = rf_renderer_cells_held(sv->cfg.renderer);
   for (int w = 0; w < o->workers; w++) rf_worker_stats_add(&t, &pw[w]);
   json_t *j = json_pack(
       "{s:f, s:f, s:i, s:i, s:i, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:s}", "ms",
@@ -485,12 +484,14 @@ static enum MHD_Result serve_render(view_server *sv, struct MHD_Connection *c) {
   }
   job *j = job_enter(sv, p.client);
   char err[ERRLEN] = "";
+  int64_t held = 0; /* cells held after this render, read before the next can start */
   if (j) {
     o.settings.cancel = &j->cancel;
     pthread_mutex_lock(&sv->render_lock);
     st = __atomic_load_n(&j->cancel, __ATOMIC_RELAXED)
              ? RF_EABORT
              : rf_renderer_render(sv->cfg.renderer, &o.settings, img, pw, err, sizeof err);
+    held = rf_renderer_cells_held(sv->cfg.renderer);
     pthread_mutex_unlock(&sv->render_lock);
     job_leave(sv, j, st);
   }
@@ -506,7 +507,7 @@ static enum MHD_Result serve_render(view_server *sv, struct MHD_Connection *c) {
     char perr[ERRLEN];
     rf_status ps = rf_rgba_encode_png(rf_image_cframe(img, 0), o.settings.width,
                                       o.settings.height, &png, &len, perr, sizeof perr);
-    char *stats = ps == RF_OK ? stats_line(sv, &o, pw, now_s() - t0) : NULL;
+    char *stats = ps == RF_OK ? stats_line(sv, &o, pw, held, now_s() - t0) : NULL;
     if (ps != RF_OK) res = reply_text(c, MHD_HTTP_INTERNAL_SERVER_ERROR, "%s", perr);
     else if (!stats) res = reply_text(c, MHD_HTTP_INTERNAL_SERVER_ERROR, "out of memory");
     else res = reply(c, MHD_HTTP_OK, "image/png", png, len, 1, "X-RF-Stats", stats);
