@@ -52,6 +52,19 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   x->lres_inv = 1.0f / (float)x->lres;
   for (int a = 0; a < 3; a++)
     x->ln[a] = (x->g.dims[a] - 1 + x->lres - 1) / x->lres + 1;
+  /* The segments run along the axis whose next node plane the light ray
+   * reaches first (ties to the lower axis). */
+  double best = -1.0;
+  for (int a = 0; a < 3; a++) {
+    double rate = fabs(p[a]) / ((double)x->lres * x->g.spacing[a]);
+    if (rate > best) {
+      best = rate;
+      x->laxis = a;
+    }
+  }
+  x->lstep = p[x->laxis] > 0 ? 1 : -1;
+  x->ltq = 1.0 / best;
+  for (int a = 0; a < 3; a++) x->lslope[a] = x->ltq * p[a] / x->g.spacing[a];
   if (!x->lit || s->camera.projection != RF_PROJECTION_PARALLEL) return RF_OK;
   /* a parallel frame's rays share one direction, so one half vector */
   x->half = malloc((size_t)s->frames * 3 * sizeof *x->half);
@@ -66,18 +79,85 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   return RF_OK;
 }
 
+int rf__light_upstream(const rf__ctx *x, const int64_t node[3], double v[3]) {
+  const int a = x->laxis;
+  const int64_t pa = node[a] + x->lstep;
+  if (pa < 0 || pa >= x->ln[a]) return 0;
+  for (int b = 0; b < 3; b++) {
+    v[b] = b == a ? (double)(pa * x->lres) : (double)(node[b] * x->lres) + x->lslope[b];
+    if (!(v[b] >= -0.5 && v[b] < (double)x->g.dims[b] - 0.5)) return 0;
+  }
+  return 1;
+}
+
+int32_t rf__light_seg_samples(const rf__ctx *x, const int64_t node[3]) {
+  const int a = x->laxis;
+  const int64_t m = x->lstep > 0 ? x->ln[a] - 1 - node[a] : node[a];
+  const double h = x->ltq / x->dt;
+  return (int32_t)(floor((double)(m + 1) * h) - floor((double)m * h));
+}
+
 int rf__light_start(const rf__ctx *x, const rf__raydir *rd, const int64_t node[3], rf__ray *r) {
-  double o[3];
+  double o[3], v[3];
   for (int a = 0; a < 3; a++) o[a] = ((double)(node[a] * x->lres) + 0.5) * x->g.spacing[a];
   int hit = rf__ray_start_dir(x, r, o, rd);
   r->rgba[0] = 1.0f;
   if (!hit) return 0;
+  if (rf__light_upstream(x, node, v)) {
+    /* The segment: samples k = 1 .. rf__light_seg_samples (the last one
+     * about where the ray meets the next plane). */
+    double tcap = ((double)rf__light_seg_samples(x, node) + 0.5) * x->dt;
+    if (tcap < r->texit) {
+      r->texit = tcap;
+      int32_t kc = rf__kb(x, tcap);
+      if (r->kend > kc) r->kend = kc;
+    }
+  }
+  int32_t kfirst = r->k < 1 ? 1 : r->k;
+  if (rf__kb(x, r->texit) <= kfirst) return 0;
   if (r->k < 1) { /* the node's own sample is not its shadow */
     while (r->kend <= 1)
       if (!rf__ray_step(x, r)) return 0;
     if (r->k < 1) r->k = 1;
   }
   return 1;
+}
+
+void rf__light_combine(const rf__ctx *x, float *T, uint16_t *grid) {
+  const int a = x->laxis, b = a == 0 ? 1 : 0, c = a == 2 ? 1 : 2;
+  const int64_t ln[3] = {x->ln[0], x->ln[1], x->ln[2]};
+  const int64_t st[3] = {1, ln[0], ln[0] * ln[1]};
+  for (int64_t i = 0; i < ln[a]; i++) {
+    int64_t node[3];
+    node[a] = x->lstep > 0 ? ln[a] - 1 - i : i; /* from the light's side */
+    for (node[c] = 0; node[c] < ln[c]; node[c]++)
+      for (node[b] = 0; node[b] < ln[b]; node[b]++) {
+        double v[3];
+        if (!rf__light_upstream(x, node, v)) continue;
+        int64_t j[2][2];
+        float f[2];
+        const int ax[2] = {b, c};
+        for (int e = 0; e < 2; e++) {
+          const int64_t n = ln[ax[e]];
+          double u = v[ax[e]] / (double)x->lres;
+          u = u < 0.0 ? 0.0 : u > (double)(n - 1) ? (double)(n - 1) : u;
+          int64_t i0 = (int64_t)u;
+          if (i0 > n - 2) i0 = n > 1 ? n - 2 : 0;
+          f[e] = n > 1 ? (float)(u - (double)i0) : 0.0f;
+          j[e][0] = i0;
+          j[e][1] = n > 1 ? i0 + 1 : i0;
+        }
+        const int64_t pa = (node[a] + x->lstep) * st[a];
+        const float *P = T + pa;
+#define RF__UP(p, q) P[j[0][p] * st[b] + j[1][q] * st[c]]
+        float up = (1.0f - f[1]) * ((1.0f - f[0]) * RF__UP(0, 0) + f[0] * RF__UP(1, 0)) +
+                   f[1] * ((1.0f - f[0]) * RF__UP(0, 1) + f[0] * RF__UP(1, 1));
+#undef RF__UP
+        T[node[0] + st[1] * node[1] + st[2] * node[2]] *= up;
+      }
+  }
+  const int64_t nn = ln[0] * ln[1] * ln[2];
+  for (int64_t n = 0; n < nn; n++) grid[n] = rf__light_quant(T[n]);
 }
 
 static inline __attribute__((always_inline)) uint32_t
@@ -131,6 +211,32 @@ uint64_t rf__light_rays_one(const rf__ctx *x, const rf_cell_ref *cell, rf__ray *
 
 /* ---- the light sweep ---- */
 
+/* Whether node's segment (it has an upstream) lies in skipped cells only:
+ * every cell the box around its samples, widened by a hundredth of a voxel,
+ * touches is empty. Then its ray would find no cell to sample and its T is
+ * 1, so no ray is started. */
+static int seg_in_empty(const rf__ctx *x, const int64_t node[3]) {
+  if (!x->empty) return 0;
+  const double t1 = ((double)rf__light_seg_samples(x, node) + 0.5) * x->dt;
+  int64_t lo[3], hi[3];
+  for (int a = 0; a < 3; a++) {
+    const double sp = x->g.spacing[a];
+    const double p0 = ((double)(node[a] * x->lres) + 0.5) * sp, p1 = p0 + t1 * x->light_dir[a];
+    const double a0 = (p0 < p1 ? p0 : p1) - 0.01 * sp, a1 = (p0 < p1 ? p1 : p0) + 0.01 * sp;
+    lo[a] = (int64_t)floor(a0 / x->cw[a]);
+    hi[a] = (int64_t)floor(a1 / x->cw[a]);
+    if (lo[a] < 0) lo[a] = 0;
+    if (hi[a] > x->g.ncells[a] - 1) hi[a] = x->g.ncells[a] - 1;
+    if (lo[a] > hi[a]) return 0;
+  }
+  int32_t c[3];
+  for (c[2] = (int32_t)lo[2]; c[2] <= hi[2]; c[2]++)
+    for (c[1] = (int32_t)lo[1]; c[1] <= hi[1]; c[1]++)
+      for (c[0] = (int32_t)lo[0]; c[0] <= hi[0]; c[0]++)
+        if (!x->empty[rf__cell_id(x, c)]) return 0;
+  return 1;
+}
+
 static rf_status await(rf__worker *w, int slot, int *arrived) {
   rf_status s = RF_OK;
   rf__held *h = w->held;
@@ -181,6 +287,7 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
   const int64_t cells = x->g.cells_total, nn = x->ln[0] * x->ln[1] * x->ln[2];
   if (nn >= INT32_MAX) return RF_ERANGE;
   uint16_t *grid = malloc((size_t)nn * sizeof *grid);
+  float *seg = malloc((size_t)nn * sizeof *seg); /* each node's segment's T */
   rf__ray *rays = malloc((size_t)nn * sizeof *rays);
   rf__ray **batch = malloc((size_t)nn * sizeof *batch); /* the active cell's rays */
   int *bdone = malloc((size_t)nn * sizeof *bdone);
@@ -191,7 +298,7 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
   uint8_t *nopin = calloc((size_t)C, 1);
   int *arrived = calloc((size_t)C, sizeof *arrived);
   rf__ftbl ft = {0};
-  rf_status s = grid && rays && batch && bdone && first && next && mark && loads && nopin && arrived ? RF_OK
+  rf_status s = grid && seg && rays && batch && bdone && first && next && mark && loads && nopin && arrived ? RF_OK
                                                                                    : RF_ENOMEM;
   if (s == RF_OK) s = rf__held_bind(w->held, w->prov, &x->g, C, w->ct);
   if (s == RF_OK) {
@@ -212,13 +319,16 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
       for (node[1] = 0; node[1] < x->ln[1]; node[1]++)
         for (node[0] = 0; node[0] < x->ln[0]; node[0]++, id++) {
           rf__ray *r = &rays[id];
+          double v[3];
           st->light_rays++;
-          if (rf__light_start(x, &rd, node, r) && rf__ray_seek_fast(x, r)) {
+          if (rf__light_upstream(x, node, v) && seg_in_empty(x, node)) {
+            seg[id] = 1.0f;
+          } else if (rf__light_start(x, &rd, node, r) && rf__ray_seek_fast(x, r)) {
             int64_t c = rf__ray_cell(x, r);
             next[id] = first[c];
             first[c] = (int32_t)id;
           } else {
-            grid[id] = rf__light_quant(1.0f);
+            seg[id] = 1.0f;
           }
         }
     s = rf__ftbl_build(&ft, &x->g, &kf, mark);
@@ -254,7 +364,7 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
         next[idr] = first[cn];
         first[cn] = idr;
       } else {
-        grid[idr] = rf__light_quant(r->rgba[0]);
+        seg[idr] = r->rgba[0];
       }
     }
     if (slot >= 0) {
@@ -269,6 +379,8 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
     }
   }
   if (s != RF_OK && w->held->C) rf__held_flush(w->held);
+  if (s == RF_OK) rf__light_combine(x, seg, grid);
+  free(seg);
   rf__ftbl_free(&ft);
   free(rays);
   free(batch);

@@ -99,6 +99,12 @@ typedef struct rf__ctx {
   int lres;
   float lres_inv;
   int64_t ln[3];
+  /* The light segments (light.c): a node's light ray is sampled only up to
+   * the next node plane towards the light along laxis (lstep = +1 or -1),
+   * which it reaches at t = ltq, where it is offset lslope[b] voxels on the
+   * other axes; the rest of its transmittance comes from that plane. */
+  int laxis, lstep;
+  double ltq, lslope[3];
   const uint16_t *lgrid;
   const struct rf__kernel *kern; /* the batch kernel's variant (kernel.h) */
 } rf__ctx;
@@ -135,8 +141,26 @@ void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
 /* Light ray of light-grid node node[3] (rd: the direction towards the
  * light): started like any ray from the node, its first sample k >= 1, its
- * transmittance 1 in rgba[0]. 0 if it takes no sample. (light.c) */
+ * transmittance 1 in rgba[0], and its end the node's segment (texit capped
+ * where rf__light_upstream holds). 0 if it takes no sample. (light.c) */
 int rf__light_start(const rf__ctx *x, const rf__raydir *rd, const int64_t node[3], rf__ray *r);
+/* Whether node[3]'s segment ends inside the volume box, so that the rest of
+ * its transmittance is read from the next node plane towards the light;
+ * then v[3] is the voxel coordinate where its ray meets that plane. */
+int rf__light_upstream(const rf__ctx *x, const int64_t node[3], double v[3]);
+/* The samples of node[3]'s segment when it has an upstream: with h = ltq /
+ * dt samples per plane and m the node's plane counted from the light's side,
+ * floor((m + 1) h) - floor(m h), so that a chain of segments from the
+ * light's side to plane m takes floor((m + 1) h) in all, the full march's
+ * count to within one sample, and exactly h for an axis-aligned light whose
+ * planes are a whole number of steps apart. */
+int32_t rf__light_seg_samples(const rf__ctx *x, const int64_t node[3]);
+/* The light grid from the segments' transmittance T[] (one per node, x
+ * fastest; 1 for a node without samples), in place: plane by plane from the
+ * light's side, T *= the next plane's T (bilinear where the ray meets it)
+ * where rf__light_upstream holds; then stored in grid[] as 16-bit
+ * fractions. The engine and the reference both finish with it. */
+void rf__light_combine(const rf__ctx *x, float *T, uint16_t *grid);
 /* Move to the next cell; 0 when the ray has left the volume. */
 int rf__ray_step(const rf__ctx *x, rf__ray *r);
 /* Move to the first cell at or after the current one that owns at least one

@@ -37,14 +37,19 @@ static void cast(const rf__ctx *x, const refvol *rv, rf__ray *r) {
 #undef RF__REF_AT
 }
 
-/* The light grid by plain marching: each node's light ray straight
- * through the volume with clamped reads, the light sweep's operations in
- * its order (rf__light_start, the corner gather, rf__tf_alpha, T *= 1 - a,
- * the same stop). */
+/* The light grid by plain marching: each node's segment straight through
+ * the volume with clamped reads, the light sweep's operations in its order
+ * (rf__light_start, the corner gather, rf__tf_alpha, T *= 1 - a, the same
+ * stop), then the planes combined (rf__light_combine). */
 static rf_status light_grid(const rf__ctx *x, const refvol *rv, uint16_t **out) {
   const int64_t nn = x->ln[0] * x->ln[1] * x->ln[2];
   uint16_t *grid = malloc((size_t)nn * sizeof *grid);
-  if (!grid) return RF_ENOMEM;
+  float *seg = malloc((size_t)nn * sizeof *seg);
+  if (!grid || !seg) {
+    free(grid);
+    free(seg);
+    return RF_ENOMEM;
+  }
   rf__raydir rd;
   rf__ray_dir(x, x->light_dir, &rd);
   int64_t id = 0, node[3];
@@ -65,9 +70,11 @@ static rf_status light_grid(const rf__ctx *x, const refvol *rv, uint16_t **out) 
             if (T < RF__LIGHT_ZERO) break;
           }
         }
-        grid[id] = rf__light_quant(T);
+        seg[id] = T;
       }
 #undef RF__REF_AT
+  rf__light_combine(x, seg, grid);
+  free(seg);
   *out = grid;
   return RF_OK;
 }

@@ -109,6 +109,7 @@ test_defs += [['conformance', ['unit'], files('test_conformance.c')]]
 
 # --- light and shadows ---
 test_defs += [['shadows', ['image'], files('test_shadows.c'), 300]]
+test_defs += [['light_grid', ['unit'], files('test_light_grid.c')]]
 
 # --- end of sections ---
 
