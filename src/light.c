@@ -278,6 +278,68 @@ static rf_status cell_data(rf__worker *w, int64_t c, const rf__ftbl *ft, int64_t
   return st;
 }
 
+/* The light rays alive: a pool of ray slots, grown on demand, with the node
+ * each one serves, the cell lists' links and a free list. */
+typedef struct lpool {
+  rf__ray *rays;
+  int32_t *node, *next, *free;
+  rf__ray **batch;
+  int *done;
+  int32_t cap, nfree, used;
+} lpool;
+
+static int32_t lpool_get(lpool *p) {
+  if (p->nfree) return p->free[--p->nfree];
+  if (p->used == p->cap) {
+    int32_t cap = p->cap ? 2 * p->cap : 4096;
+    rf__ray *r = realloc(p->rays, (size_t)cap * sizeof *r);
+    if (r) p->rays = r;
+    int32_t *n = realloc(p->node, (size_t)cap * sizeof *n);
+    if (n) p->node = n;
+    int32_t *nx = realloc(p->next, (size_t)cap * sizeof *nx);
+    if (nx) p->next = nx;
+    int32_t *f = realloc(p->free, (size_t)cap * sizeof *f);
+    if (f) p->free = f;
+    rf__ray **b = realloc(p->batch, (size_t)cap * sizeof *b);
+    if (b) p->batch = b;
+    int *d = realloc(p->done, (size_t)cap * sizeof *d);
+    if (d) p->done = d;
+    if (!r || !n || !nx || !f || !b || !d) return -1;
+    p->cap = cap;
+  }
+  return p->used++;
+}
+
+static void lpool_free(lpool *p) {
+  free(p->rays);
+  free(p->node);
+  free(p->next);
+  free(p->free);
+  free(p->batch);
+  free(p->done);
+}
+
+/* Per axis, the nodes whose position lies in each cell layer: layer c holds
+ * nodes [lo[c], lo[c + 1]) (positions outside the box go to the end
+ * layers). */
+static int64_t *node_layers(const rf__ctx *x, int a) {
+  const int64_t nc = x->g.ncells[a];
+  int64_t *lo = malloc((size_t)(nc + 1) * sizeof *lo);
+  if (!lo) return NULL;
+  int64_t i = 0;
+  for (int64_t c = 0; c < nc; c++) {
+    lo[c] = i;
+    while (i < x->ln[a]) {
+      int64_t cc =
+          (int64_t)floor(((double)(i * x->lres) + 0.5) * x->g.spacing[a] / x->cw[a]);
+      if (cc > c && c < nc - 1) break;
+      i++;
+    }
+  }
+  lo[nc] = x->ln[a];
+  return lo;
+}
+
 rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
   rf__ctx *x = &w->x;
   rf_worker_stats *st = w->st;
@@ -288,55 +350,74 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
   if (nn >= INT32_MAX) return RF_ERANGE;
   uint16_t *grid = malloc((size_t)nn * sizeof *grid);
   float *seg = malloc((size_t)nn * sizeof *seg); /* each node's segment's T */
-  rf__ray *rays = malloc((size_t)nn * sizeof *rays);
-  rf__ray **batch = malloc((size_t)nn * sizeof *batch); /* the active cell's rays */
-  int *bdone = malloc((size_t)nn * sizeof *bdone);
   int32_t *first = malloc((size_t)cells * sizeof *first);
-  int32_t *next = malloc((size_t)nn * sizeof *next);
   uint8_t *mark = malloc((size_t)cells), *loads = calloc((size_t)cells, 1);
+  int64_t *layer[3] = {node_layers(x, 0), node_layers(x, 1), node_layers(x, 2)};
   int C = x->s->cache_cells;
   uint8_t *nopin = calloc((size_t)C, 1);
   int *arrived = calloc((size_t)C, sizeof *arrived);
   rf__ftbl ft = {0};
-  rf_status s = grid && seg && rays && batch && bdone && first && next && mark && loads && nopin && arrived ? RF_OK
-                                                                                   : RF_ENOMEM;
+  lpool pool = {0};
+  rf__raydir rd;
+  rf__ray_dir(x, x->light_dir, &rd);
+  rf_status s = grid && seg && first && mark && loads && layer[0] && layer[1] && layer[2] &&
+                        nopin && arrived
+                    ? RF_OK
+                    : RF_ENOMEM;
   if (s == RF_OK) s = rf__held_bind(w->held, w->prov, &x->g, C, w->ct);
   if (s == RF_OK) {
     w->slots_in_use = (uint64_t)rf__held_count(w->held);
     if (w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
-    rf__raydir rd;
-    rf__ray_dir(x, x->light_dir, &rd);
     rf__keyfn kf;
     memset(&kf, 0, sizeof kf);
     for (int a = 0; a < 3; a++) kf.sign[a] = rd.d[a] < 0 ? -1 : 1;
+    /* Every cell has a place in the order: a node's ray starts when the
+     * node's cell comes, skipped or not. */
     for (int64_t c = 0; c < cells; c++) {
       first[c] = -1;
-      mark[c] = !(x->empty && x->empty[c]);
+      mark[c] = 1;
     }
-    /* Light rays linked to the first cell they sample. */
-    int64_t id = 0, node[3];
-    for (node[2] = 0; node[2] < x->ln[2]; node[2]++)
-      for (node[1] = 0; node[1] < x->ln[1]; node[1]++)
-        for (node[0] = 0; node[0] < x->ln[0]; node[0]++, id++) {
-          rf__ray *r = &rays[id];
-          double v[3];
-          st->light_rays++;
-          if (rf__light_upstream(x, node, v) && seg_in_empty(x, node)) {
-            seg[id] = 1.0f;
-          } else if (rf__light_start(x, &rd, node, r) && rf__ray_seek_fast(x, r)) {
-            int64_t c = rf__ray_cell(x, r);
-            next[id] = first[c];
-            first[c] = (int32_t)id;
-          } else {
-            seg[id] = 1.0f;
-          }
-        }
     s = rf__ftbl_build(&ft, &x->g, &kf, mark);
   }
-  /* One active cell at a time, in the light's FTBL order. */
+  /* One active cell at a time, in the light's FTBL order. A node's ray is
+   * started when the node's cell comes: its first sample is in that cell or
+   * one later in the order (the ray only moves on, and a cell of a node
+   * outside the box is the one its ray enters by). Only the rays between
+   * their start and their end are alive. */
   for (int64_t a = 0; s == RF_OK && a < ft.n; a++) {
     int64_t c = ft.cells[a];
-    if (first[c] < 0) continue;
+    const int32_t cc[3] = {(int32_t)(c % x->g.ncells[0]),
+                           (int32_t)((c / x->g.ncells[0]) % x->g.ncells[1]),
+                           (int32_t)(c / (x->g.ncells[0] * x->g.ncells[1]))};
+    int64_t node[3];
+    for (node[2] = layer[2][cc[2]]; s == RF_OK && node[2] < layer[2][cc[2] + 1]; node[2]++)
+      for (node[1] = layer[1][cc[1]]; s == RF_OK && node[1] < layer[1][cc[1] + 1]; node[1]++)
+        for (node[0] = layer[0][cc[0]]; node[0] < layer[0][cc[0] + 1]; node[0]++) {
+          const int64_t id = node[0] + x->ln[0] * (node[1] + x->ln[1] * node[2]);
+          double v[3];
+          st->light_rays++;
+          seg[id] = 1.0f;
+          if (rf__light_upstream(x, node, v) && seg_in_empty(x, node)) continue;
+          int32_t ir = lpool_get(&pool);
+          if (ir < 0) {
+            s = RF_ENOMEM;
+            break;
+          }
+          rf__ray *r = &pool.rays[ir];
+          if (rf__light_start(x, &rd, node, r) && rf__ray_seek_fast(x, r)) {
+            int64_t cn = rf__ray_cell(x, r);
+            if (ft.pos[cn] < a) {
+              s = RF_EPROVIDER; /* FTBL broken */
+              break;
+            }
+            pool.node[ir] = (int32_t)id;
+            pool.next[ir] = first[cn];
+            first[cn] = ir;
+          } else {
+            pool.free[pool.nfree++] = ir;
+          }
+        }
+    if (s != RF_OK || first[c] < 0) continue;
     if (rf__cancelled(w)) {
       s = RF_EABORT;
       break;
@@ -347,24 +428,26 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
     if (s == RF_OK && !w->home[c]) st->light_cells_needed++;
     /* The cell's light rays through the kernel's light batch, then each
      * relinked in list order. */
+    rf__ray **batch = pool.batch;
     int64_t nb = 0;
-    for (int32_t idr = first[c]; idr >= 0; idr = next[idr]) batch[nb++] = &rays[idr];
+    for (int32_t idr = first[c]; idr >= 0; idr = pool.next[idr]) batch[nb++] = &pool.rays[idr];
     first[c] = -1;
-    if (s == RF_OK) st->light_samples += rf__light_rays(x, &data, batch, nb, bdone);
+    if (s == RF_OK) st->light_samples += rf__light_rays(x, &data, batch, nb, pool.done);
     for (int64_t b = 0; s == RF_OK && b < nb; b++) {
       rf__ray *r = batch[b];
-      const int32_t idr = (int32_t)(r - rays);
-      const int done = bdone[b];
+      const int32_t idr = (int32_t)(r - pool.rays);
+      const int done = pool.done[b];
       if (!done && rf__ray_advance(x, r)) {
         int64_t cn = rf__ray_cell(x, r);
         if (ft.pos[cn] <= a) {
           s = RF_EPROVIDER; /* FTBL broken */
           break;
         }
-        next[idr] = first[cn];
+        pool.next[idr] = first[cn];
         first[cn] = idr;
       } else {
-        seg[idr] = r->rgba[0];
+        seg[pool.node[idr]] = r->rgba[0];
+        pool.free[pool.nfree++] = idr;
       }
     }
     if (slot >= 0) {
@@ -382,11 +465,9 @@ rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
   if (s == RF_OK) rf__light_combine(x, seg, grid);
   free(seg);
   rf__ftbl_free(&ft);
-  free(rays);
-  free(batch);
-  free(bdone);
+  lpool_free(&pool);
+  for (int a = 0; a < 3; a++) free(layer[a]);
   free(first);
-  free(next);
   free(mark);
   free(loads);
   free(nopin);
