@@ -291,6 +291,7 @@ typedef struct lpool {
 static int32_t lpool_get(lpool *p) {
   if (p->nfree) return p->free[--p->nfree];
   if (p->used == p->cap) {
+    if (p->cap > INT32_MAX / 2) return -1;
     int32_t cap = p->cap ? 2 * p->cap : 4096;
     rf__ray *r = realloc(p->rays, (size_t)cap * sizeof *r);
     if (r) p->rays = r;
