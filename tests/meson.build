@@ -98,6 +98,7 @@ test_defs += [
   ['disk_image', ['image'], files('test_disk_image.c')],
   ['disk_cli', ['unit'], files('test_disk_cli.c')],
   ['levels', ['unit', 'image'], files('test_levels.c'), 300],
+  ['store_bytes', ['unit'], files('test_store_bytes.c')],
 ]
 
 # --- reliability: fault injection through the rf__sys seam ---

@@ -54,6 +54,10 @@ uint32_t rf__store_crc(const void *p, size_t n) {
   return (uint32_t)crc;
 }
 
+uint32_t rf__store_crc_combine(uint32_t crc_a, uint32_t crc_b, uint64_t len_b) {
+  return (uint32_t)crc32_combine(crc_a, crc_b, (z_off_t)len_b);
+}
+
 void rf__store_header_encode(const rf__store_header *h, uint8_t out[RF__STORE_HEADER_SIZE]) {
   memset(out, 0, RF__STORE_HEADER_SIZE);
   memcpy(out, RF__STORE_MAGIC, RF__STORE_MAGIC_LEN);

@@ -57,6 +57,9 @@ void rf__store_header_decode(const uint8_t in[RF__STORE_HEADER_SIZE], rf__store_
 void rf__store_entry_encode(const rf__store_entry *e, uint8_t out[RF__STORE_ENTRY_SIZE]);
 void rf__store_entry_decode(const uint8_t in[RF__STORE_ENTRY_SIZE], rf__store_entry *e);
 uint32_t rf__store_crc(const void *p, size_t n);
+/* The CRC of A followed by B, from A's CRC, B's CRC and B's length (so the
+ * index's CRC can be made from its layers' as they are written). */
+uint32_t rf__store_crc_combine(uint32_t crc_a, uint32_t crc_b, uint64_t len_b);
 /* Native little-endian values <-> floats (exact for every rf_dtype). */
 void rf__store_to_native(rf_dtype t, const float *src, size_t n, uint8_t *dst);
 void rf__store_from_native(rf_dtype t, const uint8_t *src, size_t n, float *dst);

@@ -8,10 +8,14 @@
  * a cascade, plane by plane, so the bytes of the file depend only on the
  * planes, never on how they are fed. Each level's frames are in its cell
  * order; the levels' frames interleave in the order their layers complete.
+ * A layer's index entries are written with its frames, to their place in
+ * the index (which precedes the frames); the index's CRC is combined from
+ * the layers' CRCs at the end, so the index is never held whole.
  * Memory: per level the plane buffer, one pending plane and one layer of
- * compressed frames (about 1.33 x level 0's, all levels together), plus T
- * cells of scratch, whatever the volume's depth. The file is a temporary
- * until finish renames it.
+ * compressed frames and of entries (about 1.33 x level 0's, all levels
+ * together), plus T cells of scratch, whatever the volume's depth: nothing
+ * grows with the number of cells. The file is a temporary until finish
+ * renames it.
  */
 #include <errno.h>
 #include <fcntl.h>
@@ -41,9 +45,11 @@ typedef struct wlevel {
   int64_t layer_cells;
   int64_t first;                /* its first entry in the index */
   uint8_t **frames;             /* one layer's compressed frames */
+  rf__store_entry *ents;        /* and their index entries */
+  uint32_t *layer_crc;          /* the CRC of each written layer's encoded entries */
   uint8_t *pend;                /* the plane waiting for its pair (levels below follow) */
   int have_pend;
-  uint8_t *in;                  /* the plane made for this level from the one above */
+  uint8_t *in;                  /* the plane made for this level from the one above (l > 0) */
 } wlevel;
 
 struct rf_store_writer {
@@ -59,7 +65,7 @@ struct rf_store_writer {
   wlevel lv[RF_STORE_MAX_LEVELS];
   size_t vsize, rsize, bound;
   int64_t cells_total;          /* all levels */
-  rf__store_entry *index;
+  uint8_t *ebuf;                /* one layer of level 0's entries, encoded */
   uint64_t data_offset, data_end;
   wctx *ctx;
   rf_status failed;
@@ -192,8 +198,8 @@ static int copy_in_place(rf_store_writer *w) {
 
 static rf_status alloc_ctx(rf_store_writer *w) {
   w->ctx = rf__calloc((size_t)w->threads, sizeof *w->ctx);
-  w->index = rf__calloc((size_t)w->cells_total, sizeof *w->index);
-  if (!w->ctx || !w->index) return RF_ENOMEM;
+  w->ebuf = rf__malloc((size_t)w->lv[0].layer_cells * RF__STORE_ENTRY_SIZE);
+  if (!w->ctx || !w->ebuf) return RF_ENOMEM;
   for (int t = 0; t < w->threads; t++) {
     wctx *c = &w->ctx[t];
     c->f = rf__malloc(w->grid.cell_values * sizeof(float));
@@ -205,8 +211,9 @@ static rf_status alloc_ctx(rf_store_writer *w) {
   return RF_OK;
 }
 
-/* One level's buffers. */
-static rf_status setup_level(rf_store_writer *w, wlevel *L) {
+/* One level's buffers (level 0 receives its planes from the caller, so it
+ * has no in). */
+static rf_status setup_level(rf_store_writer *w, wlevel *L, int l) {
   size_t xy, fb;
   L->layer_cells = (int64_t)L->grid.ncells[0] * L->grid.ncells[1];
   if (rf__mul_size((size_t)L->info.dims[0], (size_t)L->info.dims[1], &xy) ||
@@ -217,9 +224,12 @@ static rf_status setup_level(rf_store_writer *w, wlevel *L) {
   if (rf__mul_size(L->plane_bytes, (size_t)L->cap_planes, &fb)) return RF_EOVERFLOW;
   L->buf = rf__malloc(fb);
   L->frames = rf__calloc((size_t)L->layer_cells, sizeof *L->frames);
+  L->ents = rf__calloc((size_t)L->layer_cells, sizeof *L->ents);
+  L->layer_crc = rf__calloc((size_t)L->grid.ncells[2], sizeof *L->layer_crc);
   L->pend = rf__malloc(L->plane_bytes);
-  L->in = rf__malloc(L->plane_bytes);
-  return L->buf && L->frames && L->pend && L->in ? RF_OK : RF_ENOMEM;
+  L->in = l > 0 ? rf__malloc(L->plane_bytes) : NULL;
+  return L->buf && L->frames && L->ents && L->layer_crc && L->pend && (l == 0 || L->in)
+             ? RF_OK : RF_ENOMEM;
 }
 
 /* The levels' geometry, sizes and buffers, once level 0's grid is known. */
@@ -244,7 +254,7 @@ static rf_status setup(rf_store_writer *w, int cell) {
     L->first = w->cells_total;
     w->cells_total += L->grid.cells_total;
     if (w->cells_total > INT32_MAX) return RF_EOVERFLOW;
-    if ((st = setup_level(w, L)) != RF_OK) return st;
+    if ((st = setup_level(w, L, l)) != RF_OK) return st;
   }
   if (w->threads > w->lv[0].layer_cells) w->threads = (int)w->lv[0].layer_cells;
   w->data_offset = RF__STORE_HEADER_SIZE + rf__store_index_bytes((uint64_t)w->cells_total);
@@ -303,9 +313,11 @@ fail:
   return st;
 }
 
-static rf_status compress_cell(rf_store_writer *w, wlevel *L, wctx *c, int64_t cell,
-                               uint8_t **frame) {
-  rf__store_entry *e = &w->index[L->first + cell];
+/* Cell first + i of level L: frame i and entry i of its layer. */
+static rf_status compress_cell(rf_store_writer *w, wlevel *L, wctx *c, int64_t first, int64_t i) {
+  rf__store_entry *e = &L->ents[i];
+  uint8_t **frame = &L->frames[i];
+  int64_t cell = first + i;
   size_t n = w->grid.cell_values, z;
   rf_status st = rf_cell_extract(&L->grid, w->info.dtype, L->buf, L->buf_z0, L->buf_nz, cell,
                                  c->f);
@@ -329,7 +341,7 @@ static void run_layer(layer_job *j, wctx *c) {
   for (;;) {
     long long i = atomic_fetch_add(&j->next, 1);
     if (i >= L->layer_cells || atomic_load(&j->status) != RF_OK) return;
-    rf_status st = compress_cell(w, L, c, j->first + i, &L->frames[i]);
+    rf_status st = compress_cell(w, L, c, j->first, i);
     if (st != RF_OK) {
       int expect = RF_OK;
       atomic_compare_exchange_strong(&j->status, &expect, (int)st);
@@ -366,9 +378,14 @@ static rf_status compress_layer(rf_store_writer *w, wlevel *L, int64_t first) {
   return (rf_status)atomic_load(&job.status);
 }
 
-static rf_status write_layer(rf_store_writer *w, wlevel *L, int64_t first) {
+/* Layer cz's frames at the end of the data, then its entries to their
+ * place in the index. */
+static rf_status write_layer(rf_store_writer *w, wlevel *L, int cz) {
+  int64_t first = (int64_t)cz * L->layer_cells;
+  size_t eb = (size_t)L->layer_cells * RF__STORE_ENTRY_SIZE;
+  uint64_t at = RF__STORE_HEADER_SIZE + (uint64_t)(L->first + first) * RF__STORE_ENTRY_SIZE;
   for (int64_t i = 0; i < L->layer_cells; i++) {
-    rf__store_entry *e = &w->index[L->first + first + i];
+    rf__store_entry *e = &L->ents[i];
     e->offset = w->data_end;
     if (rf__store_pwrite_full(&w->io, w->fd, L->frames[i], e->csize, e->offset) != 0) {
       snprintf(w->err, sizeof w->err, "%s: cannot write %s at offset %llu: %s", w->path, w->tmp,
@@ -378,6 +395,14 @@ static rf_status write_layer(rf_store_writer *w, wlevel *L, int64_t first) {
     w->data_end += e->csize;
     free(L->frames[i]);
     L->frames[i] = NULL;
+  }
+  for (int64_t i = 0; i < L->layer_cells; i++)
+    rf__store_entry_encode(&L->ents[i], w->ebuf + (size_t)i * RF__STORE_ENTRY_SIZE);
+  L->layer_crc[cz] = rf__store_crc(w->ebuf, eb);
+  if (rf__store_pwrite_full(&w->io, w->fd, w->ebuf, eb, at) != 0) {
+    snprintf(w->err, sizeof w->err, "%s: cannot write the index of a cell layer to %s at offset %llu: %s",
+             w->path, w->tmp, (unsigned long long)at, strerror(errno));
+    return RF_EWRITE;
   }
   return RF_OK;
 }
@@ -399,7 +424,7 @@ static rf_status emit_layer(rf_store_writer *w, wlevel *L, int cz) {
     free_frames(L);
     return st;
   }
-  if ((st = write_layer(w, L, first)) != RF_OK) {
+  if ((st = write_layer(w, L, cz)) != RF_OK) {
     free_frames(L);
     return st;
   }
@@ -485,19 +510,20 @@ static rf_status flush_levels(rf_store_writer *w) {
   return RF_OK;
 }
 
+/* The entries are in place (write_layer): the index's CRC after them, made
+ * from the layers' CRCs in index order (level by level, layer by layer). */
 static rf_status write_index(rf_store_writer *w) {
-  uint64_t n = (uint64_t)w->cells_total;
-  size_t bytes = (size_t)rf__store_index_bytes(n);
-  uint8_t *b = rf__malloc(bytes);
-  int bad;
-  if (!b) return RF_ENOMEM;
-  for (uint64_t c = 0; c < n; c++)
-    rf__store_entry_encode(&w->index[c], b + c * RF__STORE_ENTRY_SIZE);
-  uint32_t crc = rf__store_crc(b, bytes - 4);
-  for (int i = 0; i < 4; i++) b[bytes - 4 + (size_t)i] = (uint8_t)(crc >> (8 * i));
-  bad = rf__store_pwrite_full(&w->io, w->fd, b, bytes, RF__STORE_HEADER_SIZE);
-  free(b);
-  return bad ? RF_EWRITE : RF_OK;
+  uint32_t crc = 0;
+  uint8_t b[4];
+  for (int l = 0; l < w->nlevels; l++) {
+    const wlevel *L = &w->lv[l];
+    for (int64_t cz = 0; cz < L->grid.ncells[2]; cz++)
+      crc = rf__store_crc_combine(crc, L->layer_crc[cz],
+                                  (uint64_t)L->layer_cells * RF__STORE_ENTRY_SIZE);
+  }
+  for (int i = 0; i < 4; i++) b[i] = (uint8_t)(crc >> (8 * i));
+  uint64_t at = RF__STORE_HEADER_SIZE + (uint64_t)w->cells_total * RF__STORE_ENTRY_SIZE;
+  return rf__store_pwrite_full(&w->io, w->fd, b, sizeof b, at) ? RF_EWRITE : RF_OK;
 }
 
 static rf_status write_header(rf_store_writer *w) {
@@ -606,6 +632,8 @@ void rf_store_writer_close(rf_store_writer **wp) {
     wlevel *L = &w->lv[l];
     free_frames(L);
     free(L->frames);
+    free(L->ents);
+    free(L->layer_crc);
     free(L->buf);
     free(L->pend);
     free(L->in);
@@ -617,7 +645,7 @@ void rf_store_writer_close(rf_store_writer **wp) {
     ZSTD_freeCCtx(w->ctx[t].cctx);
   }
   free(w->ctx);
-  free(w->index);
+  free(w->ebuf);
   free(w->tmp);
   free(w->dest);
   free(w->path);
