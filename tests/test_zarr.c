@@ -438,6 +438,64 @@ static void meta_refused(const char *dir, const char *name, const char *meta, rf
   bf_refused(rft_path(dir), NULL, st, want);
 }
 
+/* Chunks that are whole planes (the row buffer is then the decoded chunk
+ * itself, and an uncompressed chunk is read straight into it): every type,
+ * both byte orders, v2 and v3, uncompressed and zstd, a short last row, a
+ * missing row with its fill value, F order (which takes the copy), and a
+ * truncated chunk after good rows. */
+static void test_whole_plane_chunks(void **state) {
+  (void)state;
+  const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
+  for (size_t t = 0; t < 4; t++) {
+    rf_volume *v = bf_volume(NX, NY, NZ, types[t]);
+    for (int v3 = 0; v3 < 2; v3++)
+      for (int c = 0; c < 2; c++) {
+        zspec s = {v3, c ? K_ZSTD : K_NONE, (c + v3 + (int)t) % 2, {0, 1, 2, 3}, '.', 0, {4, NY, NX}, 0, NULL, 0};
+        char d[64];
+        snprintf(d, sizeof d, "w%zu_%d_%d.zarr", t, v3, c);
+        write_zarr(rft_path(d), v, &s);
+        bf_same(rft_path(d), v, NULL);
+        rft_remove_all(rft_path(d));
+        s.perm[0] = 2, s.perm[2] = 0; /* F order: x is not fastest in a chunk */
+        write_zarr(rft_path(d), v, &s);
+        bf_same(rft_path(d), v, NULL);
+        rft_remove_all(rft_path(d));
+      }
+    rf_volume_close(&v);
+  }
+  /* chunk row 1 (planes 4..7) missing: the fill value there */
+  rf_volume *v = bf_volume(NX, NY, NZ, RF_DTYPE_UINT16), *want = bf_volume(NX, NY, NZ, RF_DTYPE_UINT16);
+  zspec s = {0, K_NONE, 0, {0, 1, 2, 3}, '.', 0, {4, NY, NX}, 3, "9", 0};
+  write_zarr(rft_path("wf.zarr"), v, &s);
+  uint16_t *wd = rf_volume_data(want);
+  for (size_t i = (size_t)4 * NX * NY; i < (size_t)8 * NX * NY; i++) wd[i] = 9;
+  bf_same(rft_path("wf.zarr"), want, NULL);
+  rf_volume_close(&want);
+  /* row 2 cut short: rows 0 and 1 read, then the one line */
+  zspec s2 = {0, K_NONE, 0, {0, 1, 2, 3}, '.', 0, {4, NY, NX}, 0, NULL, 0};
+  write_zarr(rft_path("wt.zarr"), v, &s2);
+  char p[1400], line[1600];
+  snprintf(p, sizeof p, "%s/2.0.0", rft_path("wt.zarr"));
+  size_t n = 0;
+  uint8_t *b = rft_read_file(p, &n);
+  rft_write(p, b, n - 2, NULL, 0);
+  free(b);
+  snprintf(line, sizeof line, "%s: chunk 2.0.0: bad uncompressed data (want %zu bytes)", rft_path("wt.zarr"),
+           (size_t)4 * NX * NY * 2);
+  bf_refused(rft_path("wt.zarr"), NULL, RF_ECORRUPT, line);
+  rf_volume_slabs *sl = NULL;
+  char err[1600] = "";
+  uint8_t *planes = malloc((size_t)NX * NY * 2 * 9);
+  assert_int_equal(rf_volume_slabs_open(rft_path("wt.zarr"), NULL, &sl, err, sizeof err), RF_OK);
+  assert_int_equal(rf_volume_slabs_read(sl, 8, planes, err, sizeof err), RF_OK);
+  assert_memory_equal(planes, rf_volume_cdata(v), (size_t)NX * NY * 2 * 8);
+  assert_int_equal(rf_volume_slabs_read(sl, 1, planes, err, sizeof err), RF_ECORRUPT);
+  assert_string_equal(err, line);
+  rf_volume_slabs_close(&sl);
+  free(planes);
+  rf_volume_close(&v);
+}
+
 static void test_refusals(void **state) {
   (void)state;
   rf_volume *v = bf_volume(8, 8, 8, RF_DTYPE_UINT16);
@@ -514,6 +572,7 @@ int main(void) {
       cmocka_unit_test(test_fill_and_render),
       cmocka_unit_test(test_ome),
       cmocka_unit_test(test_time_channel),
+      cmocka_unit_test(test_whole_plane_chunks),
       cmocka_unit_test(test_refusals),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);

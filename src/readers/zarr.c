@@ -52,7 +52,7 @@ typedef struct zarr {
   int have_fill;
   double fill;
   int64_t row_cz; /* the chunk z index in row, or -1 */
-  unsigned char *row, *raw, *dec;
+  unsigned char *row, *raw, *dec; /* row == dec when a chunk is its row (row_is_dec) */
   size_t raw_n, file_cap;
   int64_t nx, ny, nz, cz;
 } zarr;
@@ -60,7 +60,8 @@ typedef struct zarr {
 static void zarr_free(void *p) {
   zarr *z = p;
   if (!z) return;
-  free(z->dir), free(z->label), free(z->row), free(z->raw), free(z->dec);
+  if (z->row != z->dec) free(z->row);
+  free(z->dir), free(z->label), free(z->raw), free(z->dec);
   free(z);
 }
 
@@ -70,9 +71,11 @@ static char *join(const char *a, const char *b) {
   return p;
 }
 
-/* A regular file's bytes, at most cap; RF_ENOENT if absent. */
-static rf_status slurp(const char *path, size_t cap, unsigned char **out, size_t *n, char *errbuf,
-                       size_t errlen) {
+/* A regular file's bytes, at most cap; RF_ENOENT if absent. Into a new
+ * buffer (one byte more, a 0 after the bytes), or, if into is not NULL,
+ * into it (cap bytes, nothing after). */
+static rf_status slurp(const char *path, size_t cap, unsigned char *into, unsigned char **out,
+                       size_t *n, char *errbuf, size_t errlen) {
   int fd;
   struct stat st;
   rf_status s = rf__open_fd_regular(path, &fd, errbuf, errlen);
@@ -83,7 +86,7 @@ static rf_status slurp(const char *path, size_t cap, unsigned char **out, size_t
     return rf__errf(errbuf, errlen, RF_EFORMAT, "%s: %lld bytes, more than the %zu it may hold", path,
                     (long long)st.st_size, cap);
   }
-  unsigned char *b = malloc((size_t)st.st_size + 1);
+  unsigned char *b = into ? into : malloc((size_t)st.st_size + 1);
   if (!b) {
     close(fd);
     return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
@@ -95,7 +98,7 @@ static rf_status slurp(const char *path, size_t cap, unsigned char **out, size_t
     got += (size_t)r;
   }
   close(fd);
-  b[got] = 0;
+  if (!into) b[got] = 0;
   *out = b, *n = got;
   return RF_OK;
 }
@@ -104,7 +107,7 @@ static rf_status load_json(const char *path, json_t **j, char *errbuf, size_t er
   unsigned char *b;
   size_t n;
   json_error_t e;
-  rf_status s = slurp(path, META_MAX, &b, &n, errbuf, errlen);
+  rf_status s = slurp(path, META_MAX, NULL, &b, &n, errbuf, errlen);
   if (s != RF_OK) return s;
   *j = json_loadb((const char *)b, n, JSON_REJECT_DUPLICATES, &e);
   free(b);
@@ -308,6 +311,22 @@ done:
 
 static rf_status decode_chunk(zarr *z, const int64_t *ci, int *missing, char *errbuf, size_t errlen);
 
+/* A decoded chunk's x runs are copied as they are (stored type = output type). */
+static int direct_copy(const zarr *z) {
+  rf__layout l = {z->st, 0, 0, 1, 0};
+  return z->stride[z->nd - 1] == 1 && rf__layout_dtype(&l) == z->dt &&
+         z->isz == rf_dtype_size(z->dt) &&
+         (z->st == RF__ST_U8 || z->st == RF__ST_U16 || z->st == RF__ST_S16 || z->st == RF__ST_F32);
+}
+
+/* A chunk is a whole row in the row's own layout (three axes, the chunk
+ * exactly the plane, x then y fastest, copied as it is): then the row is
+ * the decoded chunk itself, and no second copy of the planes is made. */
+static int row_is_dec(const zarr *z) {
+  return z->nd == 3 && z->chunk[1] == z->ny && z->chunk[2] == z->nx && z->stride[2] == 1 &&
+         z->stride[1] == z->nx && z->stride[0] == z->nx * z->ny && direct_copy(z);
+}
+
 /* Load the z-row of chunks cz into z->row. */
 static rf_status load_row(zarr *z, int64_t cz, char *errbuf, size_t errlen) {
   int nd = z->nd;
@@ -318,12 +337,14 @@ static rf_status load_row(zarr *z, int64_t cz, char *errbuf, size_t errlen) {
   ci[nd - 3] = cz;
   int64_t local0 = 0; /* the fixed axes' offset inside a chunk */
   for (int a = 0; a < nd - 3; a++) local0 += (z->fixed[a] % z->chunk[a]) * z->stride[a];
+  z->row_cz = -1; /* a failure leaves no row (with row == dec, not the old one either) */
   for (int64_t cy = 0; cy * z->chunk[nd - 2] < z->ny; cy++)
     for (int64_t cx = 0; cx * z->chunk[nd - 1] < z->nx; cx++) {
       int missing = 0;
       ci[nd - 2] = cy, ci[nd - 1] = cx;
       rf_status s = decode_chunk(z, ci, &missing, errbuf, errlen);
       if (s != RF_OK) return s;
+      if (!missing && z->row == z->dec) continue; /* decoded in place */
       int64_t y0 = cy * z->chunk[nd - 2], x0 = cx * z->chunk[nd - 1];
       int64_t yn = z->ny - y0 < z->chunk[nd - 2] ? z->ny - y0 : z->chunk[nd - 2];
       int64_t xn = z->nx - x0 < z->chunk[nd - 1] ? z->nx - x0 : z->chunk[nd - 1];
@@ -339,9 +360,7 @@ static rf_status load_row(zarr *z, int64_t cz, char *errbuf, size_t errlen) {
           int64_t e = local0 + k * z->stride[nd - 3] + j * z->stride[nd - 2];
           int64_t sx = z->stride[nd - 1];
           const unsigned char *src = z->dec + (size_t)e * z->isz;
-          rf__layout l = {z->st, 0, 0, 1, 0};
-          if (sx == 1 && rf__layout_dtype(&l) == z->dt && z->isz == osz &&
-              (z->st == RF__ST_U8 || z->st == RF__ST_U16 || z->st == RF__ST_S16 || z->st == RF__ST_F32)) {
+          if (direct_copy(z)) {
             memcpy(z->row + o * osz, src, (size_t)xn * osz);
             continue;
           }
@@ -380,7 +399,9 @@ static rf_status decode_chunk(zarr *z, const int64_t *ci, int *missing, char *er
   size_t n = 0;
   char eb[8];
   if (!path) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", z->label);
-  rf_status s = slurp(path, z->file_cap, &b, &n, eb, sizeof eb);
+  /* Uncompressed, the file is the decoded chunk: read straight into dec. */
+  unsigned char *into = z->codec == C_NONE ? z->dec : NULL;
+  rf_status s = slurp(path, z->file_cap, into, &b, &n, eb, sizeof eb);
   *missing = 0;
   if (s == RF_ENOENT) {
     free(path);
@@ -401,7 +422,7 @@ static rf_status decode_chunk(zarr *z, const int64_t *ci, int *missing, char *er
   const char *what = NULL;
   switch (z->codec) {
     case C_NONE:
-      if (n == want) memcpy(z->dec, b, n), got = n;
+      if (n == want) got = n; /* already in dec */
       what = "uncompressed";
       break;
     case C_GZIP: {
@@ -433,14 +454,14 @@ static rf_status decode_chunk(zarr *z, const int64_t *ci, int *missing, char *er
       int r = blosc_decompress_ctx(b, z->dec, want, 1);
       got = r < 0 ? (size_t)-1 : (size_t)r;
 #else
-      free(b);
+      if (b != into) free(b);
       return rf__errf(errbuf, errlen, RF_EFORMAT,
                       "%s: blosc: this build of RayFront has no blosc codec (built without libblosc)", z->label);
 #endif
       break;
     }
   }
-  free(b);
+  if (b != into) free(b);
   if (got != want)
     return rf__errf(errbuf, errlen, RF_ECORRUPT, "%s: chunk %s: bad %s data (want %zu bytes)", z->label, key,
                     what, want);
@@ -571,7 +592,9 @@ rf_status rf__zarr_open(const char *path, const rf_read_hints *hints, rf__slabsr
   z->file_cap = z->codec ? z->raw_n + z->raw_n / 2 + 65536 : z->raw_n;
   size_t rowb = (size_t)z->chunk[nd - 3] * (size_t)z->nx * (size_t)z->ny * rf_dtype_size(z->dt);
   if (z->chunk[nd - 3] > z->nz) rowb = (size_t)z->nz * (size_t)z->nx * (size_t)z->ny * rf_dtype_size(z->dt);
-  if (!(z->dec = malloc(z->raw_n)) || !(z->row = malloc(rowb))) goto nomem;
+  if (!(z->dec = malloc(z->raw_n))) goto nomem;
+  z->row = row_is_dec(z) ? z->dec : malloc(rowb);
+  if (!z->row) goto nomem;
   z->row_cz = -1;
   src->own = z, src->own_read = zarr_read, src->own_close = zarr_free, src->ct_used = 1;
   z = NULL;
