@@ -11,9 +11,12 @@
  * --level meaning zstd) are refused with a line naming the new one.
  *
  * The input is read slab by slab through rf_volume_slabs (the readers own
- * the formats) and fed to the streaming writer, SLAB_PLANES planes at a
- * time, so memory is one slab plus the writer's few layers of planes (per
- * level: the coarser levels cascade from level 0's planes). Errors are one line on stderr;
+ * the formats) and fed to the streaming writer a slab at a time (at most
+ * SLAB_BYTES, at least a plane), so memory is one slab, the reader's own
+ * buffer (a z-row of chunks, say) and the writer's few layers of planes (per
+ * level: the coarser levels cascade from level 0's planes). The writer
+ * copies each plane into its buffers on arrival, so a thin slab costs
+ * nothing but calls. Errors are one line on stderr;
  * exit 0 on success, 1 on failure, 2 on a usage error. verify exits 0 only
  * if every checksum of the store holds.
  */
@@ -148,8 +151,16 @@ static int parse_build_arg(build_args *b, int argc, char **argv, int *i) {
   return 0;
 }
 
-/* Planes per read: a few cells deep, a small part of any large volume. */
+/* Bytes per read, and planes at most: 32 planes of a small volume, one to
+ * a few planes of a large one (4 of 2048^2 uint8). */
+#define SLAB_BYTES ((size_t)16 << 20)
 #define SLAB_PLANES 32
+
+/* Planes per read for planes of plane bytes. */
+static int64_t slab_planes(size_t plane) {
+  size_t n = plane ? SLAB_BYTES / plane : SLAB_PLANES;
+  return n < 1 ? 1 : n > SLAB_PLANES ? SLAB_PLANES : (int64_t)n;
+}
 
 /* Stream the input into the writer; the store appears only when complete. */
 static rf_status build_store(const build_args *b, char *err, size_t errlen) {
@@ -161,13 +172,14 @@ static rf_status build_store(const build_args *b, char *err, size_t errlen) {
   const rf_volume_info *info = rf_volume_slabs_info(in);
   size_t plane = (size_t)info->dims[0] * (size_t)info->dims[1] * rf_dtype_size(info->dtype);
   if ((st = rf_store_writer_open(&w, b->output, info, &b->ws, err, errlen)) != RF_OK) goto done;
-  if (!(buf = malloc(plane * SLAB_PLANES))) {
+  int64_t slab = slab_planes(plane);
+  if (!(buf = malloc(plane * (size_t)slab))) {
     snprintf(err, errlen, "%s: out of memory for a slab", b->input);
     st = RF_ENOMEM;
     goto done;
   }
-  for (int64_t z = 0; z < info->dims[2]; z += SLAB_PLANES) {
-    int64_t nz = info->dims[2] - z < SLAB_PLANES ? info->dims[2] - z : SLAB_PLANES;
+  for (int64_t z = 0; z < info->dims[2]; z += slab) {
+    int64_t nz = info->dims[2] - z < slab ? info->dims[2] - z : slab;
     if ((st = rf_volume_slabs_read(in, nz, buf, err, errlen)) != RF_OK) goto done;
     if ((st = rf_store_writer_put(w, buf, nz, err, errlen)) != RF_OK) goto done;
   }
