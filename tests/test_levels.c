@@ -547,6 +547,46 @@ static int same_files(const char *a, const char *b) {
   return same;
 }
 
+/* rf-gen --levels writes, generated a few planes at a time, the same bytes as
+ * rf-brick build --levels of rf-gen's NRRD of the same data set; --levels
+ * without a store, or past the volume's depth, is refused with its line. */
+static void rf_gen_writes_the_pyramid_rf_brick_builds(void **state) {
+  (void)state;
+  rft_outcome r;
+  char line[2048];
+  run("rf-gen", "spheres --size=40,36,30 -o D/s.nrrd", &r);
+  assert_int_equal(r.rc, 0);
+  const char *levels[] = {"auto", "2"};
+  for (int i = 0; i < 2; i++) {
+    char args[256];
+    snprintf(args, sizeof args, "build D/s.nrrd -o D/b.rfb --cell=8 --levels=%s", levels[i]);
+    run("rf-brick", args, &r);
+    assert_int_equal(r.rc, 0);
+    snprintf(args, sizeof args, "spheres --size=40,36,30 --cell=8 --levels=%s -o D/g.rfb", levels[i]);
+    run("rf-gen", args, &r);
+    assert_int_equal(r.rc, 0);
+    assert_true(same_files("b.rfb", "g.rfb"));
+    rf_store *d = NULL;
+    rf_store_info si;
+    char err[512];
+    assert_int_equal(rf_store_open(&d, rft_path("g.rfb"), NULL, err, sizeof err), RF_OK);
+    rf_store_get_info(d, &si);
+    assert_int_equal(si.levels, i == 0 ? 4 : 2); /* auto: 40 -> 20 -> 10 -> 5, one cell of 8 */
+    rf_store_close(&d);
+  }
+  snprintf(line, sizeof line, "rf-gen: --levels is for a brick store (-o OUT.rfb), not %s/x.nrrd", rft_dir);
+  expect_line("rf-gen", "head --size=8 --levels=2 -o D/x.nrrd", 2, line);
+  expect_line("rf-gen", "head --size=8 --levels=x -o D/x.rfb", 2,
+              "rf-gen: bad --levels (want auto or 1..32, level 0 included): x");
+  expect_line("rf-gen", "head --size=8 --levels=33 -o D/x.rfb", 2,
+              "rf-gen: bad --levels (want auto or 1..32, level 0 included): 33");
+  snprintf(line, sizeof line,
+           "rf-gen: %s/x.rfb: 9 levels asked for, but a 8x8x8 volume has at most 4 (down to one voxel)",
+           rft_dir);
+  expect_line("rf-gen", "head --size=8 --levels=9 -o D/x.rfb", 1, line);
+  assert_int_equal(access(rft_path("x.rfb"), F_OK), -1);
+}
+
 static void tools_build_describe_render_and_refuse(void **state) {
   (void)state;
   rft_outcome r;
@@ -745,6 +785,7 @@ int main(void) {
       cmocka_unit_test(a_level_renders_the_same_everywhere),
       cmocka_unit_test(auto_picks_the_coarsest_level_that_fits_a_pixel),
       cmocka_unit_test(tools_build_describe_render_and_refuse),
+      cmocka_unit_test(rf_gen_writes_the_pyramid_rf_brick_builds),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

@@ -18,7 +18,9 @@ typedef struct gen_args {
   int64_t dims[3];
   const char *out;
   int help;
-  int cell; /* .rfb: cell edge */
+  int cell;   /* .rfb: cell edge */
+  int levels; /* .rfb: resolution levels, level 0 included (1), or RF_STORE_LEVELS_AUTO */
+  int levels_given; /* --levels needs a .rfb output */
 } gen_args;
 
 typedef int (*opt_fn)(gen_args *a, const char *val);
@@ -74,6 +76,15 @@ static int opt_cell(gen_args *a, const char *val) {
   return fail("bad --cell (want an integer from 2 to 1024):", val);
 }
 
+/* auto (down to one cell) or 1..RF_STORE_MAX_LEVELS, as rf-brick build's. */
+static int opt_levels(gen_args *a, const char *val) {
+  int64_t v;
+  a->levels_given = 1;
+  if (strcmp(val, "auto") == 0) return a->levels = RF_STORE_LEVELS_AUTO, 0;
+  if (parse_dim(val, strlen(val), &v) == 0 && v <= RF_STORE_MAX_LEVELS) return a->levels = (int)v, 0;
+  return fail("bad --levels (want auto or 1..32, level 0 included):", val);
+}
+
 static int opt_help(gen_args *a, const char *val) {
   (void)val;
   a->help = 1;
@@ -90,6 +101,7 @@ static const struct option {
     {"size", 's', 1, opt_size, "N or X,Y,Z voxels, each 1..4096 (default 128)"},
     {"output", 'o', 1, opt_output, "output file (.nrrd, or .rfb: a brick store)"},
     {"cell", 'c', 1, opt_cell, ".rfb: cell edge in voxels (default 16)"},
+    {"levels", 'l', 1, opt_levels, ".rfb: resolution levels, auto or 1..32 (default 1)"},
     {"help", 'h', 0, opt_help, "show this help"},
     {"version", 'V', 0, opt_help, "print the version"},
 };
@@ -98,7 +110,7 @@ static const struct option {
 static void usage(FILE *f) {
   fprintf(f,
           "usage: rf-gen NAME [--size=N|X,Y,Z] -o OUT.nrrd\n"
-          "       rf-gen NAME [--size=N|X,Y,Z] [--cell=C] -o OUT.rfb\n"
+          "       rf-gen NAME [--size=N|X,Y,Z] [--cell=C] [--levels=auto|N] -o OUT.rfb\n"
           "Write one of the paper's synthetic data sets as an NRRD volume or a brick store.\n"
           "  NAME: transparent (all clear), head (MRI/CT-like phantom) or spheres (252\n"
           "        spheres on a geodesic icosahedron); uint8 voxels, spacing 1\n");
@@ -174,13 +186,14 @@ static int generate_store(const gen_args *a, rf_dataset d) {
   char err[512];
   rf_store_writer_settings_default(&ws);
   ws.cell = a->cell;
+  ws.levels = a->levels;
   if (rf_store_write_dataset(a->out, d, a->dims, &ws, err, sizeof err) == RF_OK) return 0;
   rf_tool_print(stderr, "rf-gen", err);
   return 1;
 }
 
 int main(int argc, char **argv) {
-  gen_args a = {NULL, {128, 128, 128}, NULL, 0, 16};
+  gen_args a = {NULL, {128, 128, 128}, NULL, 0, 16, 1, 0};
   rf_dataset d;
   for (int i = 1; i < argc; i++)
     if (strcmp(argv[i], "--version") == 0 || strcmp(argv[i], "-V") == 0)
@@ -197,6 +210,8 @@ int main(int argc, char **argv) {
     return 2;
   }
   if (!a.out) return fail("missing -o OUT", NULL), 2;
+  if (a.levels_given && !ends_with(a.out, ".rfb"))
+    return fail("--levels is for a brick store (-o OUT.rfb), not", a.out), 2;
   rf_tool_cleanup_on_signals(NULL); /* Ctrl-C leaves no temporary */
   char err[1024];
   if (rf_output_check(a.out, err, sizeof err) != RF_OK) { /* before the volume is made */
