@@ -144,7 +144,7 @@ subdir('fuzz')
 if is_variable('rf_view') and microhttpd_dep.found()
   sys_python3 = find_program('/usr/bin/python3', 'python3', required: false)
   if sys_python3.found()
-    foreach c : [['bytes', 120], ['errors', 120], ['cancel', 180], ['stress', 300]]
+    foreach c : [['bytes', 120], ['errors', 120], ['cancel', 180], ['stress', 300], ['levels', 180]]
       test('viewer_' + c[0], sys_python3,
         args: [files('viewer_http.py'), c[0], rf_view.full_path(), rf_render.full_path(), rf_gen.full_path(),
                meson.current_build_dir() / 'viewer-scratch'],

@@ -7,7 +7,10 @@ their messages, 403s for token, Host and origin, 404, 405), cancel (a newer
 request of the same client cancels its stale render, other clients' renders
 go on; the bound on renders), stress (1000 malformed requests and 20
 concurrent clients: bounded in count and time, the server still serving, no
-growth in memory).
+growth in memory), levels (--level=N of a store's pyramid and --channel /
+--time of an OME-Zarr, shm and disk: /info, the stats and the default step
+follow them, PNG bytes equal to rf-render's with the page's command; their
+refusals, each rf-render's line under rf-view's name).
 """
 import hashlib
 import http.client
@@ -316,6 +319,107 @@ def case_errors():
     print('errors: %d bad parameters, token, Host, origin, methods' % len(BAD))
 
 
+def write_ome_tc(path, n):
+    """An OME-Zarr (v2) of axes t, c, z, y, x: 2 times, 3 channels of n^3 uint8, each
+    volume a ball whose radius and value depend on (t, c)."""
+    import numpy as np
+    os.makedirs(os.path.join(path, '0'))
+    with open(os.path.join(path, '.zgroup'), 'w') as f:
+        f.write('{"zarr_format": 2}')
+    axes = [{'name': 't', 'type': 'time'}, {'name': 'c', 'type': 'channel'},
+            {'name': 'z'}, {'name': 'y'}, {'name': 'x'}]
+    with open(os.path.join(path, '.zattrs'), 'w') as f:
+        json.dump({'multiscales': [{'version': '0.4', 'axes': axes, 'datasets': [
+            {'path': '0', 'coordinateTransformations': [{'type': 'scale', 'scale': [1, 1, 1, 1, 1]}]}]}]}, f)
+    with open(os.path.join(path, '0', '.zarray'), 'w') as f:
+        json.dump({'zarr_format': 2, 'shape': [2, 3, n, n, n], 'chunks': [1, 1, n, n, n], 'dtype': '|u1',
+                   'compressor': None, 'fill_value': 0, 'order': 'C', 'filters': None}, f)
+    c = (np.arange(n) + 0.5) / n - 0.5
+    r = np.sqrt(c[:, None, None] ** 2 + c[None, :, None] ** 2 + c[None, None, :] ** 2)
+    for t in range(2):
+        for ch in range(3):
+            v = np.where(r < 0.15 + 0.1 * ch + 0.05 * t, 60 + 60 * ch + 30 * t, 0).astype(np.uint8)
+            v.tofile(os.path.join(path, '0', '%d.%d.0.0.0' % (t, ch)))
+
+
+def refused_like_rf_render(args, rc):
+    """rf-view with args exits rc with one line: rf-render's line for the same options, its
+    name swapped (rf-render is run with --size=8 and an output in the scratch directory)."""
+    v = subprocess.run([RF_VIEW, '--listen=127.0.0.1:0'] + args, capture_output=True, timeout=60)
+    r = subprocess.run([RF_RENDER] + args + ['--size=8', '--quiet', '--output=' + os.path.join(SCRATCH, CASE, 'x.png')],
+                       capture_output=True, timeout=60)
+    want = r.stderr.decode().replace('rf-render: ', 'rf-view: ', 1)
+    got = v.stderr.decode()
+    check(v.returncode == rc and r.returncode != 0 and got == want and got.count('\n') == 1,
+          'rf-view %r: exit %d %r; want exit %d %r' % (args, v.returncode, got, rc, want))
+    return got
+
+
+def case_levels():
+    d = scratch()
+    nrrd, rfb = os.path.join(d, 'head.nrrd'), os.path.join(d, 'head3.rfb')
+    subprocess.run([RF_GEN, 'head', '--size=40', '-o', nrrd], check=True, stdout=subprocess.DEVNULL)
+    subprocess.run([RF_GEN, 'head', '--size=40', '--cell=8', '--levels=3', '-o', rfb], check=True,
+                   stdout=subprocess.DEVNULL)
+    for extra in ([], ['--provider=disk', '--cache=8']):
+        s = Server(rfb, '--level=1', *extra)
+        info = s.info()
+        lv = info['levels']
+        check(len(lv) == 1 and lv[0]['level'] == 1 and lv[0]['dims'] == [20, 20, 20] and
+              lv[0]['what'] == 'level 1 of the input\'s pyramid', 'levels in /info: %r' % lv)
+        check(info['volume']['dims'] == [20, 20, 20] and info['volume']['spacing'] == [2.0, 2.0, 2.0],
+              'the volume is level 1: %r' % info['volume'])
+        check(info['defaults']['step'] == 1.0, 'the default step follows the level: %r' % info['defaults']['step'])
+        words = shlex.split(info['command'])
+        check('--level=1' in words, 'the command carries --level=1: %r' % info['command'])
+        for i, p in enumerate(SETTINGS[:3]):
+            st, body, h = s.get('/render.png', p)
+            check(st == 200, 'level 1 render %r: %d %r' % (p, st, body[:200]))
+            ref = rf_render_png(info['command'], p, os.path.join(d, 'lv-%d.png' % i))
+            check(body == ref, '%s level 1 %r: bytes equal to rf-render (%d vs %d bytes)' %
+                  (info['provider'], p, len(body), len(ref)))
+            check(json.loads(h['X-RF-Stats'])['level'] == 1, 'X-RF-Stats names level 1')
+        st, body, _ = s.get('/render.png', {'level': '0'})
+        check(st == 400 and body == b'--level is fixed when rf-view starts; a request cannot change it\n',
+              'level in a request: %d %r' % (st, body))
+        s.stop()
+    s = Server(rfb, '--provider=disk')
+    info = s.info()
+    check(info['levels'][0]['level'] == 0 and info['levels'][0]['what'] == 'full resolution' and
+          info['volume']['dims'] == [40, 40, 40] and info['defaults']['step'] == 0.5 and
+          '--level' not in info['command'], 'without --level: level 0 (%r)' % info['levels'])
+    s.stop()
+    # OME-Zarr axes t and c.
+    tc = os.path.join(d, 'tc.zarr')
+    write_ome_tc(tc, 24)
+    s = Server(tc, '--channel=2', '--time=1')
+    info = s.info()
+    words = shlex.split(info['command'])
+    check('--channel=2' in words and '--time=1' in words, 'the command carries the axes: %r' % info['command'])
+    p = {'tf': 'ramp:0.1,0.9,0.5'}
+    st, body, _ = s.get('/render.png', p)
+    check(st == 200 and body == rf_render_png(info['command'], p, os.path.join(d, 'tc.png')),
+          'channel 2, time 1: bytes equal to rf-render')
+    s.stop()
+    s = Server(tc)
+    st0, body0, _ = s.get('/render.png', p)
+    check(st0 == 200 and body0 != body, 'channel 0, time 0 is another image')
+    s.stop()
+    # Refusals.
+    p = subprocess.run([RF_VIEW, '--volume=' + rfb, '--level=auto'], capture_output=True, timeout=30)
+    check(p.returncode == 2 and p.stderr == b'rf-view: --level=auto: rf-view opens one level for every '
+          b'view and zoom; give --level=N (rf-render --level=auto picks one per render)\n',
+          '--level=auto: exit %d %r' % (p.returncode, p.stderr))
+    lines = [refused_like_rf_render(['--volume=' + rfb, '--level=3'], 1),
+             refused_like_rf_render(['--volume=' + nrrd, '--level=1'], 1),
+             refused_like_rf_render(['--volume=' + nrrd, '--channel=1'], 1),
+             refused_like_rf_render(['--volume=' + tc, '--time=2'], 1),
+             refused_like_rf_render(['--volume=' + nrrd, '--series=1.2.3'], 1)]
+    check(lines[0] == 'rf-view: --level=3: %s has 3 levels (0..2)\n' % rfb, 'too deep: %r' % lines[0])
+    print('levels: level 1 of a 3-level store through shm and disk, an OME-Zarr channel and time, '
+          '%d refusals' % (len(lines) + 1))
+
+
 def case_cancel():
     d = scratch()
     nrrd, _ = make_volumes(d, 48)
@@ -473,7 +577,8 @@ def case_stress():
     s.stop()
 
 
-{'bytes': case_bytes, 'errors': case_errors, 'cancel': case_cancel, 'stress': case_stress}[CASE]()
+{'bytes': case_bytes, 'errors': case_errors, 'cancel': case_cancel, 'stress': case_stress,
+ 'levels': case_levels}[CASE]()
 if failures:
     print('%d failure(s)' % len(failures))
     sys.exit(1)

@@ -16,12 +16,14 @@ rf_tool_input rf_tool_input_kind(const char *path) {
   return rf_input_may_have_levels(path) ? RF_TOOL_INPUT_LEVELS : RF_TOOL_INPUT_PLAIN;
 }
 
-static int fail(const char *line) {
-  rf_tool_print(stderr, "rf-render", line);
+static int fail(const char *tool, const char *line) {
+  rf_tool_print(stderr, tool, line);
   return 1;
 }
 
-int rf_tool_resolve_level(rf_render_opts *o) {
+int rf_tool_resolve_level(rf_render_opts *o) { return rf_tool_resolve_level_as(o, "rf-render"); }
+
+int rf_tool_resolve_level_as(rf_render_opts *o, const char *tool) {
   char err[LINE] = "", line[LINE + 200];
   rf_volume_info lv[RF_STORE_MAX_LEVELS];
   double sp[RF_STORE_MAX_LEVELS][3], extent[3];
@@ -30,18 +32,18 @@ int rf_tool_resolve_level(rf_render_opts *o) {
       snprintf(line, sizeof line,
                "--level=%d: %s has one resolution level (a brick store built with --levels, or "
                "an OME-Zarr multiscale, has more)", (int)o->hints.level, o->volume);
-      return fail(line);
+      return fail(tool, line);
     }
     return 0;
   }
   if (!o->level_auto && o->hints.level == 0) return 0; /* every input has a level 0 */
   int n = rf_input_levels(o->volume, &o->hints, lv, RF_STORE_MAX_LEVELS, err, sizeof err);
-  if (n < 0) return fail(err[0] ? err : "cannot read the input's levels");
+  if (n < 0) return fail(tool, err[0] ? err : "cannot read the input's levels");
   if (!o->level_auto) {
     if (o->hints.level >= n) {
       snprintf(line, sizeof line, "--level=%d: %s has %d level%s (0..%d)", (int)o->hints.level,
                o->volume, n, n == 1 ? "" : "s", n - 1);
-      return fail(line);
+      return fail(tool, line);
     }
     return 0;
   }

@@ -18,6 +18,8 @@ rf_tool_input rf_tool_input_kind(const char *path);
  * levels (0..2)" and 1 if it has fewer) and resolve --level=auto into
  * o->hints.level for o's camera and image size (rf_level_pick). 0 or 1. */
 int rf_tool_resolve_level(rf_render_opts *o);
+/* The same, its line on behalf of tool ("rf-view: --level=5: ..."). */
+int rf_tool_resolve_level_as(rf_render_opts *o, const char *tool);
 
 /* Without --step: o->settings.step = half the smallest spacing of g (the
  * grid of the level rendered). For spacing 1 that is 0.5, as always. */

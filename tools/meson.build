@@ -29,6 +29,7 @@ if microhttpd_dep.found()
     output: 'view_assets.c',
     command: [import('python').find_installation(), '@INPUT@', '@OUTPUT@'])
   rf_view = executable('rf-view',
-    'rf-view.c', 'view_http.c', 'view_params.c', 'args.c', 'output.c', 'paths.c', view_assets_c,
+    'rf-view.c', 'view_http.c', 'view_params.c', 'args.c', 'output.c', 'paths.c', 'levels.c',
+    view_assets_c,
     include_directories: inc, dependencies: [rayfront_dep, microhttpd_dep], install: true)
 endif

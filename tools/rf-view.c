@@ -3,7 +3,7 @@
  * core) and an HTTP server (view_http.c) renders frames of it on request
  * for the page it serves (tools/rf-view/).
  *
- *   rf-view --volume=PATH [--provider=shm|disk] [start options]
+ *   rf-view --volume=PATH [--provider=shm|disk] [start options: --level=N, ...]
  *           [render options: the page's defaults] [--listen=127.0.0.1:8080]
  *
  * It prints one line, "rf-view: serving http://HOST:PORT/?token=TOKEN", and
@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "args.h"
+#include "levels.h"
 #include "view_http.h"
 #include "view_params.h"
 
@@ -50,7 +51,8 @@ static void usage(FILE *out) {
           "  --verbose                 libmicrohttpd's messages on stderr\n"
           "  --help, --version\n\n"
           "Fixed at start (rf-render's options): --volume, --provider, --dims, --dtype,\n"
-          "--spacing, --cell, --cache, --workers, --seed, --io-threads.\n"
+          "--spacing, --cell, --cache, --workers, --seed, --io-threads, --level=N (a store's\n"
+          "or OME-Zarr's resolution level), --channel, --time (OME-Zarr), --series (DICOM).\n"
           "The page's defaults (rf-render's options, requests may change them): --azimuth,\n"
           "--elevation, --zoom, --projection, --fov, --size, --tf, --range, --shading,\n"
           "--step, --opacity-threshold, --no-skip, --traversal, --stripe.\n"
@@ -134,6 +136,9 @@ static int parse(view_opts *v, int argc, char **argv) {
     }
   }
   if (!v->o.volume) return fail(2, "--volume=PATH is required (see rf-view --help)", "", "");
+  if (v->o.level_auto)
+    return fail(2, "--level=auto: rf-view opens one level for every view and zoom; give "
+                "--level=N (rf-render --level=auto picks one per render)", "", "");
   if (v->o.settings.width > v->max_size || v->o.settings.height > v->max_size)
     return fail(2, "--size: larger than --max-size", "", "");
   return -1;
@@ -198,6 +203,10 @@ static int start_command(const view_opts *v, const rf_renderer *r, char *buf, si
   if (o->hints.have_spacing)
     ADD("--spacing=%.17g,%.17g,%.17g", o->hints.spacing[0], o->hints.spacing[1],
         o->hints.spacing[2]);
+  if (o->hints.level > 0) ADD("--level=%d", (int)o->hints.level);
+  if (o->hints.channel > 0) ADD("--channel=%d", (int)o->hints.channel);
+  if (o->hints.time > 0) ADD("--time=%d", (int)o->hints.time);
+  if (o->hints.series) ADD("--series=%s", o->hints.series);
   ADD("--cell=%d", rf_renderer_grid(r)->cell);
   ADD("--cache=%d", o->cache);
   ADD("--workers=%d", o->workers);
@@ -221,6 +230,7 @@ int main(int argc, char **argv) {
   int rc = parse(&v, argc, argv);
   if (rc >= 0) return rc;
   view_params_finish(&v.o);
+  if (rf_tool_resolve_level_as(&v.o, "rf-view") != 0) return 1; /* --level=N the input has */
 
   view_config cfg;
   memset(&cfg, 0, sizeof cfg);
@@ -250,6 +260,8 @@ int main(int argc, char **argv) {
   rs.io_threads = v.o.io_threads;
   rf_renderer *r = NULL;
   if (rf_renderer_open(&r, &rs, err, sizeof err) != RF_OK) return fail(1, "%s", err, "");
+  /* Without --step, the page's default follows the level opened, as rf-render's does. */
+  rf_tool_default_step(&v.o, rf_renderer_grid(r));
 
   static char command[COMMAND_LEN];
   if (start_command(&v, r, command, sizeof command) != 0) {

@@ -255,9 +255,12 @@ static enum MHD_Result serve_info(view_server *sv, struct MHD_Connection *c) {
                       json_pack("{s:i, s:i, s:[iii], s:I}", "edge", g->cell, "ghost", g->ghost,
                                 "count", g->ncells[0], g->ncells[1], g->ncells[2], "total",
                                 (json_int_t)g->cells_total));
+  char what[64] = "full resolution";
+  if (o->hints.level > 0)
+    snprintf(what, sizeof what, "level %d of the input's pyramid", (int)o->hints.level);
   json_object_set_new(j, "levels",
-                      json_pack("[{s:i, s:o, s:i, s:s}]", "level", 0, "dims", dims3(g->dims),
-                                "cell", g->cell, "what", "full resolution"));
+                      json_pack("[{s:i, s:o, s:i, s:s}]", "level", (int)o->hints.level, "dims",
+                                dims3(g->dims), "cell", g->cell, "what", what));
   json_object_set_new(j, "provider", json_string(rf_renderer_provider(sv->cfg.renderer)));
   json_t *provs = json_array();
   for (int i = 0; rf_provider_entry_at(i); i++) {
@@ -440,7 +443,7 @@ static char *stats_line(view_server *sv, const rf_render_opts *o, const rf_worke
   json_t *j = json_pack(
       "{s:f, s:f, s:i, s:i, s:i, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:I, s:s}", "ms",
       wall_s * 1e3, "render_ms", t.render_s * 1e3, "width", o->settings.width, "height",
-      o->settings.height, "level", 0, "fetches", (json_int_t)t.fetches, "decompressions",
+      o->settings.height, "level", (int)o->hints.level, "fetches", (json_int_t)t.fetches, "decompressions",
       (json_int_t)t.decompressions, "bytes_read", (json_int_t)t.bytes_read, "cells_held",
       (json_int_t)held, "cells_total", (json_int_t)g->cells_total, "skipped_cells",
       (json_int_t)t.skipped_cells, "samples", (json_int_t)t.samples, "rays",

@@ -12,7 +12,7 @@ static const char *const render_names[] = {
 
 static const char *const fixed_names[] = {"volume", "provider", "dims", "dtype", "spacing",
                                           "cell", "cache", "workers", "seed", "io-threads",
-                                          NULL};
+                                          "level", "channel", "time", "series", NULL};
 
 static const char *const cli_only_names[] = {"frames", "rotate", "frames-per-phase",
                                              "output", "stats", "wave", "quiet", "latency",
