@@ -4,9 +4,14 @@
  * whole index in memory and wrote it at the end; the streaming writer
  * writes each layer's entries as it goes and combines the index's CRC from
  * the layers', and must give the same files. A failed write of a layer's
- * entries is one line naming the offset, and leaves nothing behind.
+ * entries is one line naming the offset, and leaves nothing behind. And
+ * verify, which keeps a layer of cells in the store's own type, still
+ * finds a ghost that differs from its owner by one unit (every integer
+ * type) or only in its bits (float32 -0 against 0), with the line it gave
+ * when it kept floats.
  */
 #include <errno.h>
+#include <zstd.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -126,10 +131,96 @@ static void a_failed_index_write_is_one_line(void **state) {
   rf_volume_close(&v);
 }
 
+/* A copy of src with cell 0's first box voxel (a clamped copy of volume
+ * voxel (0, 0, 0), which cell 0 owns) set to the float to, its frame
+ * re-encoded and every checksum made whole, so only the ghost check can
+ * tell. */
+static void write_with_ghost(const char *src, const char *dst, float to, float *was) {
+  char err[512];
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open(&d, src, NULL, err, sizeof err), RF_OK);
+  const rf_grid *g = rf_store_grid(d);
+  rf_dtype t = rf__store_dtype(d);
+  const size_t cv = g->cell_values, vs = rf_dtype_size(t);
+  const int64_t n = g->cells_total;
+  float *cell = malloc(cv * sizeof(float)), lo, hi;
+  assert_int_equal(rf_store_read_cell(d, 0, cell, err, sizeof err), RF_OK);
+  *was = cell[0];
+  cell[0] = to;
+  rf_values_minmax(cell, cv, &lo, &hi);
+  size_t raw_n = cv * vs, cap = ZSTD_compressBound(raw_n), on;
+  uint8_t *raw = malloc(raw_n), *frame = malloc(cap), *orig = rft_read_file(src, &on);
+  rf__store_to_native(t, cell, cv, raw);
+  size_t fn = ZSTD_compress(frame, cap, raw, raw_n, 3);
+  assert_false(ZSTD_isError(fn));
+  const size_t ix0 = RF__STORE_HEADER_SIZE, ixn = (size_t)rf__store_index_bytes((uint64_t)n);
+  size_t out_n = on - (size_t)rf__store_entry_at(d, 0)->csize + fn;
+  uint8_t *out = malloc(out_n), *p = out + ix0 + ixn;
+  memcpy(out, orig, ix0 + ixn);
+  for (int64_t c = 0; c < n; c++) {
+    rf__store_entry e = *rf__store_entry_at(d, c);
+    const uint8_t *from = orig + e.offset;
+    size_t len = (size_t)e.csize;
+    if (c == 0) {
+      from = frame, len = fn;
+      e.csize = fn, e.crc = rf__store_crc(frame, fn), e.lo = lo, e.hi = hi;
+    }
+    e.offset = (uint64_t)(p - out);
+    memcpy(p, from, len);
+    p += len;
+    rf__store_entry_encode(&e, out + ix0 + (size_t)c * RF__STORE_ENTRY_SIZE);
+  }
+  assert_int_equal((size_t)(p - out), out_n);
+  uint32_t crc = rf__store_crc(out + ix0, ixn - 4);
+  for (int i = 0; i < 4; i++) out[ix0 + ixn - 4 + (size_t)i] = (uint8_t)(crc >> (8 * i));
+  rf__store_header h;
+  rf__store_header_decode(out, &h);
+  h.file_size = out_n;
+  rf__store_header_encode(&h, out);
+  crc = rf__store_crc(out, RF__STORE_HEADER_CRC_AT);
+  for (int i = 0; i < 4; i++) out[RF__STORE_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
+  assert_int_equal(rft_write_file(dst, out, out_n), 0);
+  rf_store_close(&d);
+  free(cell), free(raw), free(frame), free(orig), free(out);
+}
+
+static void verify_finds_a_ghost_off_by_one_unit_or_one_bit(void **state) {
+  (void)state;
+  const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
+  for (int i = 0; i < 4; i++) {
+    char err[512], want[1400];
+    rf_volume *v = rft_volume(12, 8, 8, types[i], 1);
+    const char *good = rft_path("good.rfb"), *bad = rft_path("ghost.rfb");
+    assert_int_equal(rft_store(good, v, 4, 2), RF_OK);
+    rf_volume_close(&v);
+    rf_store *d = NULL;
+    int64_t nbad = -1;
+    assert_int_equal(rf_store_open(&d, good, NULL, err, sizeof err), RF_OK);
+    assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_OK);
+    assert_int_equal(nbad, 0);
+    rf_store_close(&d);
+    float was;
+    /* volume voxel (0, 0, 0) is outside the ball: 0 (int16: -3000) */
+    write_with_ghost(good, bad, types[i] == RF_DTYPE_FLOAT32 ? -0.0f
+                                : types[i] == RF_DTYPE_INT16 ? -2999.0f : 1.0f, &was);
+    assert_true(was == (types[i] == RF_DTYPE_INT16 ? -3000.0f : 0.0f));
+    assert_int_equal(rf_store_open(&d, bad, NULL, err, sizeof err), RF_OK);
+    assert_int_equal(rf_store_verify(d, NULL, NULL, &nbad, err, sizeof err), RF_ECORRUPT);
+    assert_int_equal(nbad, 1);
+    snprintf(want, sizeof want, "%s: cell 0: ghost voxel (0, 0, 0) is %s, but the cell itself holds %s there",
+             bad, types[i] == RF_DTYPE_FLOAT32 ? "-0" : types[i] == RF_DTYPE_INT16 ? "-2999" : "1",
+             types[i] == RF_DTYPE_INT16 ? "-3000" : "0");
+    assert_string_equal(err, want);
+    rf_store_close(&d);
+    unlink(good), unlink(bad);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(stores_are_byte_identical_to_the_captured_ones),
       cmocka_unit_test(a_failed_index_write_is_one_line),
+      cmocka_unit_test(verify_finds_a_ghost_off_by_one_unit_or_one_bit),
   };
   return cmocka_run_group_tests(tests, rft_setup, rft_teardown);
 }

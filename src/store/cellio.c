@@ -150,6 +150,8 @@ rf_status rf_store_read_cell_native(rf_store *d, int64_t cell, void *dst, char *
 typedef struct verify_ctx {
   rf_store *d;
   const rf_grid *g;
+  rf_dtype t;            /* the cells are kept in the store's own type */
+  size_t vs;             /* its size */
   rf_store_verify_hook hook;
   void *user;
   uint8_t *bad;          /* per cell: already reported */
@@ -185,9 +187,18 @@ static int owned_run(const rf_grid *g, int axis, int xc, int yc, int *xi, int *y
   return n;
 }
 
-/* Box x's copies of the voxels owned by cell y against y's own; a mismatch
- * reports x (the one whose ghost is wrong), once. */
-static void ghosts_against(verify_ctx *v, int64_t x, const float *xd, int64_t y, const float *yd) {
+/* Voxel i of native cell a is bit for bit voxel j of native cell b. In the
+ * store's own type that is the floats' bitwise equality too: every integer
+ * type converts to float exactly and one-to-one, and float32 is its bits. */
+static int same_native(size_t vs, const uint8_t *a, size_t i, const uint8_t *b, size_t j) {
+  if (vs == 1) return a[i] == b[j];
+  return memcmp(a + vs * i, b + vs * j, vs) == 0;
+}
+
+/* Box x's copies of the voxels owned by cell y against y's own (both
+ * native cells); a mismatch reports x (the one whose ghost is wrong), once. */
+static void ghosts_against(verify_ctx *v, int64_t x, const uint8_t *xd, int64_t y,
+                           const uint8_t *yd) {
   const rf_grid *g = v->g;
   const size_t D = (size_t)(g->cell + 2 * g->ghost);
   int xc[3], yc[3], xi[3][1024 + 8], yi[3][1024 + 8], n[3];
@@ -200,9 +211,12 @@ static void ghosts_against(verify_ctx *v, int64_t x, const float *xd, int64_t y,
   for (int k = 0; k < n[2]; k++)
     for (int j = 0; j < n[1]; j++)
       for (int i = 0; i < n[0]; i++) {
-        float a = xd[(size_t)xi[0][i] + D * ((size_t)xi[1][j] + D * (size_t)xi[2][k])];
-        float b = yd[(size_t)yi[0][i] + D * ((size_t)yi[1][j] + D * (size_t)yi[2][k])];
-        if (rf__store_same_float(a, b)) continue;
+        size_t ia = (size_t)xi[0][i] + D * ((size_t)xi[1][j] + D * (size_t)xi[2][k]);
+        size_t ib = (size_t)yi[0][i] + D * ((size_t)yi[1][j] + D * (size_t)yi[2][k]);
+        if (same_native(v->vs, xd, ia, yd, ib)) continue;
+        float a, b;
+        rf__store_from_native(v->t, xd + v->vs * ia, 1, &a);
+        rf__store_from_native(v->t, yd + v->vs * ib, 1, &b);
         char line[512], who[64];
         if (x == y) snprintf(who, sizeof who, "the cell itself");
         else snprintf(who, sizeof who, "cell %lld", (long long)y);
@@ -218,8 +232,8 @@ static void ghosts_against(verify_ctx *v, int64_t x, const float *xd, int64_t y,
 rf_status rf_store_verify(rf_store *d, rf_store_verify_hook hook, void *user, int64_t *bad,
                          char *errbuf, size_t errlen) {
   rf__store_scratch s;
-  verify_ctx v = {d, NULL, hook, user, NULL, 0, RF_OK, errbuf, errlen};
-  float *win = NULL;
+  verify_ctx v = {d, NULL, RF_DTYPE_UINT8, 1, hook, user, NULL, 0, RF_OK, errbuf, errlen};
+  uint8_t *win = NULL;
   uint8_t *ok = NULL;
   rf_status st;
   char line[512];
@@ -227,20 +241,24 @@ rf_status rf_store_verify(rf_store *d, rf_store_verify_hook hook, void *user, in
   if (!d) return rf__errf(errbuf, errlen, RF_EINVAL, "no store");
   const rf_grid *g = v.g = rf_store_grid(d);
   const int64_t nx = g->ncells[0], ny = g->ncells[1], total = g->cells_total;
+  v.t = rf__store_dtype(d);
+  v.vs = rf_dtype_size(v.t);
   /* Cells are checked in id order against their already-decoded lower
    * neighbours (the 13 of 26 with smaller ids), both ways, so a window of
-   * the last nx*ny + nx + 2 decoded cells is enough: one layer of cells. */
+   * the last nx*ny + nx + 2 decoded cells is enough: one layer of cells,
+   * kept in the store's type (a quarter of floats for uint8). */
   int64_t w = nx * ny + nx + 2 < total ? nx * ny + nx + 2 : total;
+  const size_t cb = rf__store_raw_bytes(d);
   size_t bytes;
-  if (rf__mul_size((size_t)w, g->cell_values * sizeof(float), &bytes) ||
+  if (rf__mul_size((size_t)w, cb, &bytes) ||
       !(win = rf__malloc(bytes)) || !(ok = rf__calloc((size_t)w, 1)) ||
       !(v.bad = rf__calloc((size_t)total, 1)) || rf__store_scratch_init(d, &s) != RF_OK) {
     free(win), free(ok), free(v.bad);
     return rf__errf(errbuf, errlen, RF_ENOMEM, "out of memory");
   }
   for (int64_t c = 0; c < total; c++) {
-    float *cur = win + (size_t)(c % w) * g->cell_values;
-    st = rf__store_load_cell(d, &s, c, cur, NULL, NULL, NULL, NULL, line, sizeof line);
+    uint8_t *cur = win + (size_t)(c % w) * cb;
+    st = rf__store_load_cell_native(d, &s, c, cur, NULL, NULL, NULL, NULL, line, sizeof line);
     ok[c % w] = st == RF_OK;
     if (st != RF_OK) {
       verify_report(&v, c, st, line);
@@ -256,7 +274,7 @@ rf_status rf_store_verify(rf_store *d, rf_store_verify_hook hook, void *user, in
           if (o[0] < 0 || o[1] < 0 || o[2] < 0 || o[0] >= nx || o[1] >= ny) continue;
           int64_t oid = rf_grid_cell_id(g, o[0], o[1], o[2]);
           if (!ok[oid % w]) continue; /* its frame is bad: reported already */
-          const float *od = win + (size_t)(oid % w) * g->cell_values;
+          const uint8_t *od = win + (size_t)(oid % w) * cb;
           ghosts_against(&v, c, cur, oid, od);
           if (oid != c) ghosts_against(&v, oid, od, c, cur);
         }
