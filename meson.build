@@ -63,13 +63,31 @@ if gdcm_cxx_ok
   endif
 endif
 reader_deps = []
-foreach r : [[tiff_dep, 'RF_HAVE_TIFF'], [hdf5_dep, 'RF_HAVE_HDF5'], [blosc_dep, 'RF_HAVE_BLOSC'],
-             [dicom_dep, 'RF_HAVE_DICOM']]
+foreach r : [[tiff_dep, 'RF_HAVE_TIFF'], [hdf5_dep, 'RF_HAVE_HDF5'], [blosc_dep, 'RF_HAVE_BLOSC']]
   if r[0].found()
     add_project_arguments('-D' + r[1] + '=1', language: ['c', 'cpp'])
     reader_deps += r[0]
   endif
 endforeach
+# DICOM: the GDCM shim is a module of its own, librayfront-dicom.so, that
+# src/readers/dicom.c loads on the first DICOM directory (GDCM builds its
+# dictionaries when its libraries load: about 11 MB and the start-up time
+# of every process that links it). It is looked for beside the object the
+# reader is linked into and in its rayfront/ subdirectory, then in this
+# build tree, then where it is installed.
+dicom_module_name = 'librayfront-dicom.so'
+dicom_module_dir = get_option('libdir') / 'rayfront'
+if not get_option('library') and get_option('python').allowed()
+  dicom_module_dir = import('python').find_installation(pure: false).get_install_dir() / 'rayfront'
+endif
+if dicom_dep.found()
+  add_project_arguments('-DRF_HAVE_DICOM=1', language: ['c', 'cpp'])
+  add_project_arguments(
+    '-DRF_DICOM_MODULE_BUILD="' + meson.project_build_root() / dicom_module_name + '"',
+    '-DRF_DICOM_MODULE_INSTALL="' + get_option('prefix') / dicom_module_dir / dicom_module_name + '"',
+    language: 'c')
+  reader_deps += dependency('dl')
+endif
 
 inc = include_directories('include', 'src', 'transports')
 
@@ -105,6 +123,14 @@ else
 endif
 rayfront_dep = declare_dependency(link_with: librayfront_static,
   include_directories: inc, dependencies: rf_deps)
+
+if dicom_dep.found()
+  shared_module('rayfront-dicom', 'src/readers/dicom_gdcm.cpp',
+    include_directories: inc,
+    dependencies: dicom_dep,
+    install: get_option('library') or get_option('python').allowed(),
+    install_dir: dicom_module_dir)
+endif
 
 if get_option('library')
   # Tests link the static library so they can reach rf__ internals.

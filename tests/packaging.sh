@@ -22,6 +22,10 @@ install)
   for f in bin/rf-render bin/rf-gen include/rayfront/rayfront.h include/rayfront/rf_shm.h include/rayfront/rf_disk.h; do
     [ -e "$tmp/dest$prefix/$f" ] || { echo "not installed: $prefix/$f"; exit 1; }
   done
+  if [ -e "$build/librayfront-dicom.so" ]; then # GDCM's module, loaded on first use
+    find "$tmp/dest$prefix" -path '*/rayfront/librayfront-dicom.so' | grep -q . ||
+      { echo "not installed: rayfront/librayfront-dicom.so"; exit 1; }
+  fi
   export PKG_CONFIG_PATH="$(dirname "$pc")"
   pcx="pkg-config --define-variable=prefix=$tmp/dest$prefix"
   cc -std=c11 -Wall -Wextra -Werror $($pcx --cflags rayfront) "$src/docs/example/example.c" \

@@ -220,6 +220,23 @@ static void test_refusals(void **state) {
   /* a bad --series value */
   assert_int_equal(bf_render("--volume=ok --series=", err, sizeof err), 2);
   assert_string_equal(err, "rf-render: --series: '' is not a DICOM UID (1 to 64 characters)\n");
+  /* GDCM's module missing (it is loaded on the first DICOM directory):
+   * one line naming it and why, exit 1, no output */
+  char tool[1100], args[2600];
+  rft_outcome r;
+  snprintf(tool, sizeof tool, "%s/rf-render", tools());
+  snprintf(args, sizeof args, "--volume=%s --size=8 --quiet --output=%s", rft_path("ok"),
+           rft_path("o.png"));
+  assert_int_equal(setenv("RF_DICOM_MODULE", rft_path("gone.so"), 1), 0);
+  rft_exec(tool, args, rft_dir, &r);
+  assert_int_equal(unsetenv("RF_DICOM_MODULE"), 0);
+  assert_int_equal(r.rc, 1);
+  snprintf(want, sizeof want,
+           "rf-render: %s: DICOM support could not be loaded (librayfront-dicom.so: %s: cannot "
+           "open shared object file: No such file or directory)\n",
+           rft_path("ok"), rft_path("gone.so"));
+  assert_string_equal(r.err, want);
+  assert_int_equal(access(rft_path("o.png"), F_OK), -1);
   rf_volume_close(&v);
 }
 

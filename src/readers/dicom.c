@@ -14,6 +14,7 @@
  * Memory: the headers of the series, then one slice decoded at a time into
  * one plane of doubles, whatever the series' size.
  */
+#define _GNU_SOURCE 1 /* dladdr */
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -31,7 +32,82 @@ RF__NO_READER(rf__dicom_open, "DICOM", "GDCM")
 
 #else
 
+#include <dlfcn.h>
+#include <pthread.h>
+
 #include "readers/dicom_gdcm.h"
+
+/* GDCM lives in a module of its own (librayfront-dicom.so, the shim
+ * dicom_gdcm.cpp linked with GDCM), loaded on the first DICOM directory:
+ * GDCM's dictionaries are built when its libraries load, which would cost
+ * every process about 11 MB and its start-up time. Where it is looked for,
+ * in order: $RF_DICOM_MODULE; beside the object this code is linked into
+ * (the shared library, the tool or the Python extension) and in its
+ * rayfront/ subdirectory (the install layout); the build tree; the install
+ * prefix. */
+typedef int (*rf__dcm_header_fn)(const char *, rf__dcm_header *, char *, size_t);
+typedef int (*rf__dcm_pixels_fn)(const char *, const rf__dcm_header *, double *, char *, size_t);
+static pthread_once_t dcm_once = PTHREAD_ONCE_INIT;
+static rf__dcm_header_fn dcm_header;
+static rf__dcm_pixels_fn dcm_pixels;
+static char dcm_error[512];
+
+#define RF__DCM_MODULE "librayfront-dicom.so"
+
+static int dcm_try(const char *path) {
+  void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+  if (!h) {
+    const char *e = dlerror();
+    snprintf(dcm_error, sizeof dcm_error, "%s", e ? e : path);
+    return 0;
+  }
+  rf__dcm_header_fn fh;
+  rf__dcm_pixels_fn fp;
+  *(void **)&fh = dlsym(h, "rf__dcm_read_header");
+  *(void **)&fp = dlsym(h, "rf__dcm_read_pixels");
+  if (!fh || !fp) {
+    snprintf(dcm_error, sizeof dcm_error, "%s: not RayFront's DICOM module", path);
+    dlclose(h);
+    return 0;
+  }
+  dcm_header = fh;
+  dcm_pixels = fp;
+  return 1;
+}
+
+static void dcm_load(void) {
+  const char *env = getenv("RF_DICOM_MODULE");
+  if (env && *env) {
+    dcm_try(env);
+    return;
+  }
+  char path[4096];
+  Dl_info info;
+  if (dladdr((void *)&dcm_try, &info) && info.dli_fname) {
+    const char *slash = strrchr(info.dli_fname, '/');
+    int dl = slash ? (int)(slash - info.dli_fname) : 1;
+    const char *dir = slash ? info.dli_fname : ".";
+    snprintf(path, sizeof path, "%.*s/" RF__DCM_MODULE, dl, dir);
+    if (dcm_try(path)) return;
+    snprintf(path, sizeof path, "%.*s/rayfront/" RF__DCM_MODULE, dl, dir);
+    if (dcm_try(path)) return;
+  }
+#ifdef RF_DICOM_MODULE_BUILD
+  if (dcm_try(RF_DICOM_MODULE_BUILD)) return;
+#endif
+#ifdef RF_DICOM_MODULE_INSTALL
+  if (dcm_try(RF_DICOM_MODULE_INSTALL)) return;
+#endif
+}
+
+/* 1 when the module is loaded; else 0 with the reason in why. */
+static int dcm_ready(char *why, size_t whylen) {
+  pthread_once(&dcm_once, dcm_load);
+  if (dcm_header) return 1;
+  snprintf(why, whylen, "DICOM support could not be loaded (" RF__DCM_MODULE ": %s)",
+           dcm_error[0] ? dcm_error : "not found");
+  return 0;
+}
 
 typedef struct dslice {
   char *file;
@@ -274,7 +350,7 @@ static int int16_value(double v) { return v == floor(v) && v >= -32768 && v <= 3
  * kept for what needs decoding (deflated or encapsulated data). */
 static int read_pixels(const dslice *sl, double *out, char *why, size_t whylen) {
   const rf__dcm_header *h = &sl->h;
-  if (h->packing != 0) return rf__dcm_read_pixels(sl->file, h, out, why, whylen);
+  if (h->packing != 0) return dcm_pixels(sl->file, h, out, why, whylen);
   size_t n = (size_t)h->rows * h->cols, w = h->bits_alloc / 8, bytes = n * w;
   if (sl->pix_len < bytes) {
     snprintf(why, whylen, "its Pixel Data holds %llu bytes, %ux%u %u-bit pixels need %zu",
@@ -504,6 +580,11 @@ rf_status rf__dicom_open(const char *path, const rf_read_hints *hints, rf__slabs
   double sp[3] = {1, 1, 1};
   if (!d) return rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", path);
   d->dir = path;
+  char modwhy[700];
+  if (!dcm_ready(modwhy, sizeof modwhy)) {
+    free(d);
+    return rf__errf(errbuf, errlen, RF_EFORMAT, "%s: %s", path, modwhy);
+  }
   if ((r = rf__list_dir(path, NULL, &names, &nn, errbuf, errlen)) != RF_OK) goto fail;
   if (!(all = calloc(nn ? nn : 1, sizeof *all))) goto nomem;
   for (size_t i = 0; i < nn; i++) {
@@ -515,7 +596,7 @@ rf_status rf__dicom_open(const char *path, const rf_read_hints *hints, rf__slabs
       r = rf__errf(errbuf, errlen, RF_EFORMAT, "%s: not a sound DICOM file: %s", names[i], bad);
       goto fail;
     }
-    if (rf__dcm_read_header(names[i], &sl->h, why, sizeof why) != 0) {
+    if (dcm_header(names[i], &sl->h, why, sizeof why) != 0) {
       r = rf__errf(errbuf, errlen, RF_EFORMAT, "%s: not a readable DICOM file: %s", names[i], why);
       goto fail;
     }
