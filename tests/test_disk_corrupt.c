@@ -13,9 +13,8 @@
 #include <cmocka.h>
 #include <zstd.h>
 
-#include "store/store_internal.h"
 #include "disk/rf_disk.h"
-#include "rf_test_util.h"
+#include "store_test_util.h"
 
 static char good[600], bad[600];
 static uint8_t *orig;
@@ -290,44 +289,8 @@ static void ghosts_that_disagree_fail_verify(void **state) {
   size_t at = 1 + D * (3 + D * 4); /* box (1, 3, 4): volume voxel (3, 5, 2) */
   float was = cell[at];
   cell[at] = was + 1.0f;
-  float lo, hi;
-  rf_values_minmax(cell, cv, &lo, &hi);
-
-  /* Re-encode cell k's frame and rebuild the file around it. */
-  size_t raw_n = cv * 2, cap = ZSTD_compressBound(raw_n);
-  uint8_t *raw = malloc(raw_n), *frame = malloc(cap);
-  rf__store_to_native(RF_DTYPE_UINT16, cell, cv, raw);
-  size_t fn = ZSTD_compress(frame, cap, raw, raw_n, 3);
-  assert_false(ZSTD_isError(fn));
-  const size_t ix0 = RF__STORE_HEADER_SIZE, ixn = (size_t)rf__store_index_bytes(12);
-  const rf__store_entry *old = rf__store_entry_at(d, k);
-  size_t out_n = orig_n - (size_t)old->csize + fn;
-  uint8_t *out = malloc(out_n), *p = out + ix0 + ixn;
-  memcpy(out, orig, ix0 + ixn);
-  for (int64_t c = 0; c < 12; c++) {
-    rf__store_entry e = *rf__store_entry_at(d, c);
-    const uint8_t *src = orig + e.offset;
-    size_t n = (size_t)e.csize;
-    if (c == k) {
-      src = frame, n = fn;
-      e.csize = fn, e.crc = rf__store_crc(frame, fn), e.lo = lo, e.hi = hi;
-    }
-    e.offset = (uint64_t)(p - out);
-    memcpy(p, src, n);
-    p += n;
-    rf__store_entry_encode(&e, out + ix0 + (size_t)c * RF__STORE_ENTRY_SIZE);
-  }
-  assert_int_equal((size_t)(p - out), out_n);
-  uint32_t crc = rf__store_crc(out + ix0, ixn - 4);
-  for (int i = 0; i < 4; i++) out[ix0 + ixn - 4 + (size_t)i] = (uint8_t)(crc >> (8 * i));
-  rf__store_header h;
-  rf__store_header_decode(out, &h);
-  h.file_size = out_n;
-  rf__store_header_encode(&h, out);
-  crc = rf__store_crc(out, RF__STORE_HEADER_CRC_AT);
-  for (int i = 0; i < 4; i++) out[RF__STORE_HEADER_CRC_AT + i] = (uint8_t)(crc >> (8 * i));
-  assert_int_equal(rft_write_file(bad, out, out_n), 0);
   rf_store_close(&d);
+  rft_store_with_cell(good, bad, k, cell); /* re-encoded, every checksum whole */
 
   /* Every frame reads; only verify sees the disagreement. */
   assert_int_equal(rf_store_open(&d, bad, NULL, err, sizeof err), RF_OK);
@@ -348,9 +311,6 @@ static void ghosts_that_disagree_fail_verify(void **state) {
   snprintf(line, sizeof line, "rf-brick: %s [RF_ECORRUPT]\nrf-brick: %s: 1 of 12 cells are bad\n",
            want, bad);
   assert_string_equal(r.err, line);
-  free(out);
-  free(raw);
-  free(frame);
   free(cell);
 }
 
