@@ -25,21 +25,32 @@
 
 #include "engine.h"
 
-/* A ray's marking cursor: the cell its walk ahead of the ray has reached.
- * The rest of the walk's state (the face t values) is a pure function of
- * the cell, so it is recomputed, which keeps the cursors small enough to
- * stay in cache. */
+/* A ray's marking cursor: the cell its walk ahead of the ray has reached,
+ * and what that walk reads of the ray (origin, exit t, and the direction's
+ * 1 / d and signs, a parallel frame's shared by all its rays), so moving a
+ * cursor touches one cache line and never the ray. The rest of the walk's
+ * state (the face t values) is a pure function of the cell, so it is
+ * recomputed with the ray's own operations (rf__face_t, rf__walk_cross_at):
+ * the same cells as the ray's walk. */
 typedef struct cursor {
   int32_t c[3];
   int32_t next; /* pending-list link */
+  double o[3];
+  double texit;
+  const double *inv_d; /* the frame's (parallel) or the ray's (perspective) */
+  const int8_t *step;
 } cursor;
+_Static_assert(sizeof(cursor) == 64, "a cursor is one cache line (rf_render_ray_bytes counts 64)");
 
 typedef struct sweep {
   rf__worker *w;
   rf__ray *rays;
-  cursor *cur;        /* per ray */
+  cursor *cur;        /* per ray (64-byte aligned: one line each) */
+  rf__raydir *fdir;   /* per frame of the phase: a parallel view's direction */
   uint8_t *live;      /* per ray: not yet terminated or left the volume */
   int64_t nrays;
+  size_t ray_cap;     /* the per-ray arrays' size, kept across the render's phases */
+  int fdir_cap;
   int32_t *first_ray; /* per cell */
   int32_t *next_ray;  /* per ray: the list link (apart from the rays, so a
                        * cell's list is walked without touching them) */
@@ -62,6 +73,7 @@ typedef struct sweep {
 static void sweep_free(sweep *sw) {
   free(sw->rays);
   free(sw->cur);
+  free(sw->fdir);
   free(sw->live);
   free(sw->first_ray);
   free(sw->next_ray);
@@ -88,15 +100,18 @@ static void link_ray(sweep *sw, int64_t id) {
  * crosses over more than a step (and not so far out that rounding could
  * matter) owns one for certain, so most cells cost no division. 0 if the
  * path has no such cell left. */
-static int cursor_next(const sweep *sw, const rf__ray *r, cursor *u, int64_t *cell) {
+static int cursor_next(const sweep *sw, cursor *u, int64_t *cell) {
   const rf__ctx *x = &sw->w->x;
   const uint8_t *empty = x->empty;
   double tn[3], tin;
-  for (int a = 0; a < 3; a++) tn[a] = rf__face_t(x, r, u->c, a);
-  while (rf__walk_cross(x, r, u->c, tn, &tin)) {
+  for (int a = 0; a < 3; a++) { /* rf__face_t */
+    const int s = u->step[a];
+    tn[a] = s == 0 ? DBL_MAX : ((double)(u->c[a] + (s > 0)) * x->cw[a] - u->o[a]) * u->inv_d[a];
+  }
+  while (rf__walk_cross_at(x, u->o, u->inv_d, u->step, u->texit, u->c, tn, &tin)) {
     int64_t c = rf__cell_id(x, u->c);
     if (empty && empty[c]) continue;
-    double tout = rf__walk_tout(r->texit, tn);
+    double tout = rf__walk_tout(u->texit, tn);
     if ((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)) {
       *cell = c;
       return 1;
@@ -112,12 +127,17 @@ static void cursor_link(sweep *sw, int32_t id, int64_t c) {
 
 /* Start ray id's cursor at the ray's first cell. With every cell home no
  * decision is ever asked for: no cursor at all. */
-static void cursor_start(sweep *sw, int64_t id) {
+static void cursor_start(sweep *sw, int64_t id, const rf__raydir *fd) {
   const rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
   sw->live[id] = 1;
   if (!sw->w->remote_cells) return;
-  memcpy(sw->cur[id].c, r->c, sizeof r->c);
+  cursor *u = &sw->cur[id];
+  memcpy(u->c, r->c, sizeof r->c);
+  memcpy(u->o, r->o, sizeof r->o);
+  u->texit = r->texit;
+  u->inv_d = fd ? fd->inv_d : r->inv_d;
+  u->step = fd ? fd->step : r->step;
   cursor_link(sw, (int32_t)id, c);
 }
 
@@ -134,7 +154,7 @@ static rf_status decide(sweep *sw, int64_t p, int *needed) {
     int64_t cn;
     if (sw->live[id]) {
       *needed = 1;
-      if (cursor_next(sw, &sw->rays[id], &sw->cur[id], &cn)) {
+      if (cursor_next(sw, &sw->cur[id], &cn)) {
         if (sw->ftbl.pos[cn] <= p) return RF_EPROVIDER; /* FTBL broken */
         cursor_link(sw, id, cn);
       }
@@ -150,20 +170,42 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
   const rf__ctx *x = &w->x;
   int W = x->s->width;
   size_t cap = (size_t)nf * (size_t)w->nrows * (size_t)W;
-  sw->rays = malloc((cap ? cap : 1) * sizeof *sw->rays);
-  sw->batch = malloc((cap ? cap : 1) * sizeof *sw->batch);
-  sw->batch_tmp = malloc((cap ? cap : 1) * sizeof *sw->batch_tmp);
-  sw->batch_done = malloc((cap ? cap : 1) * sizeof *sw->batch_done);
-  sw->cur = malloc((cap ? cap : 1) * sizeof *sw->cur);
-  sw->next_ray = malloc((cap ? cap : 1) * sizeof *sw->next_ray);
-  sw->live = malloc(cap ? cap : 1);
-  if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done || !sw->cur ||
-      !sw->live || !sw->next_ray)
-    return RF_ENOMEM;
+  if (cap < 1) cap = 1;
+  /* The arrays of the render's earlier phases are used again when they are
+   * large enough: a phase then touches no fresh page (no page faults, no
+   * zeroing by the kernel). */
+  if (cap > sw->ray_cap || !sw->rays) {
+    free(sw->rays);
+    free(sw->batch);
+    free(sw->batch_tmp);
+    free(sw->batch_done);
+    free(sw->cur);
+    free(sw->live);
+    free(sw->next_ray);
+    sw->rays = malloc(cap * sizeof *sw->rays);
+    sw->batch = malloc(cap * sizeof *sw->batch);
+    sw->batch_tmp = malloc(cap * sizeof *sw->batch_tmp);
+    sw->batch_done = malloc(cap * sizeof *sw->batch_done);
+    sw->cur = aligned_alloc(64, cap * sizeof *sw->cur);
+    sw->live = malloc(cap);
+    sw->next_ray = malloc(cap * sizeof *sw->next_ray);
+    sw->ray_cap = cap;
+    if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done || !sw->cur || !sw->live ||
+        !sw->next_ray) {
+      sw->ray_cap = 0;
+      return RF_ENOMEM;
+    }
+  }
+  if (nf > sw->fdir_cap) {
+    free(sw->fdir);
+    sw->fdir = malloc((size_t)nf * sizeof *sw->fdir);
+    sw->fdir_cap = sw->fdir ? nf : 0;
+    if (!sw->fdir) return RF_ENOMEM;
+  }
   for (int f = f0; f < f0 + nf; f++) {
     rf_camera cam;
     rf__view v;
-    rf__raydir rd; /* a parallel view's rays share their direction */
+    rf__raydir *rd = &sw->fdir[f - f0]; /* a parallel view's rays share their direction */
     rf__frame_camera(x->s, f, &cam);
     rf__view_setup(&v, &cam, &x->g, W, x->s->height);
     for (int ri = 0; ri < w->nrows; ri++) {
@@ -171,8 +213,8 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
         double o[3], d[3];
         rf__ray *r = &sw->rays[sw->nrays];
         rf__view_ray(&v, px, w->rows[ri], o, d);
-        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, &rd);
-        int hit = rf__ray_start_dir(x, r, o, &rd);
+        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, rd);
+        int hit = rf__ray_start_dir(x, r, o, rd);
         r->pixel = w->rows[ri] * W + px;
         r->frame = f;
         if (hit) w->st->rays++;
@@ -182,7 +224,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
           continue;
         }
         link_ray(sw, sw->nrays);
-        cursor_start(sw, sw->nrays++);
+        cursor_start(sw, sw->nrays++, v.perspective ? NULL : rd);
       }
     }
   }
@@ -353,6 +395,8 @@ static rf_status layer_hooks(rf__worker *w, int phase, int f0, int64_t *next_lay
   return RF_OK;
 }
 
+/* What a sweep allocates once per render (its per-ray arrays grow in
+ * setup_rays); each phase starts it afresh with sweep_begin. */
 static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   int64_t n = w->x.g.cells_total;
   sw->w = w;
@@ -369,10 +413,21 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->arrived = calloc((size_t)sw->C, sizeof *sw->arrived);
   if (!sw->first_ray || !sw->pending || !sw->mark || !sw->pin || !sw->arrived)
     return RF_ENOMEM;
+  return RF_OK;
+}
+
+/* A phase's sweep: no ray, no list, no pin, no decision yet. */
+static rf_status sweep_begin(sweep *sw) {
+  rf__worker *w = sw->w;
+  int64_t n = w->x.g.cells_total;
   rf_status st = rf__held_bind(sw->held, w->prov, &w->x.g, sw->C, w->ct);
   if (st != RF_OK) return st;
   w->slots_in_use = (uint64_t)rf__held_count(sw->held);
   if (w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
+  memset(sw->pin, 0, (size_t)sw->C);
+  sw->npinned = 0;
+  sw->next_req = 0;
+  sw->nrays = 0;
   for (int64_t c = 0; c < n; c++) {
     sw->first_ray[c] = sw->pending[c] = -1;
     /* The FTBL: every cell a ray could sample. A superset does no harm (a
@@ -384,28 +439,28 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
 }
 
 /* Render frames [f0, f0+nf) of one phase: one sweep. */
-static rf_status rayfront_phase(rf__worker *w, int phase, int f0, int nf) {
-  sweep sw = {0};
+static rf_status rayfront_phase(sweep *sw, int phase, int f0, int nf) {
+  rf__worker *w = sw->w;
   rf__keyfn kf;
   int64_t kmin, layers, next_layer = 0;
-  rf_status s = sweep_alloc(&sw, w);
-  if (s == RF_OK) s = setup_rays(&sw, f0, nf);
+  rf_status s = sweep_begin(sw);
+  if (s == RF_OK) s = setup_rays(sw, f0, nf);
   rf__frame_keyfn(w->x.s, &w->x.g, f0, &kf);
   rf__key_range(&kf, &w->x.g, &kmin, &layers);
-  if (s == RF_OK) s = rf__ftbl_build(&sw.ftbl, &w->x.g, &kf, sw.mark);
-  for (int64_t a = 0; s == RF_OK && a < sw.ftbl.n; a++) {
+  if (s == RF_OK) s = rf__ftbl_build(&sw->ftbl, &w->x.g, &kf, sw->mark);
+  for (int64_t a = 0; s == RF_OK && a < sw->ftbl.n; a++) {
     if (rf__cancelled(w)) s = RF_EABORT;
-    if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, sw.ftbl.key[a] - kmin, layers);
-    if (s == RF_OK) s = request_ahead(&sw);
-    if (s == RF_OK) s = activate(&sw, a);
+    if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, sw->ftbl.key[a] - kmin, layers);
+    if (s == RF_OK) s = request_ahead(sw);
+    if (s == RF_OK) s = activate(sw, a);
   }
   if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, layers, layers);
   /* Drain anything still in flight (only after an error) before the slots go. */
-  for (int i = 0; i < sw.C && sw.pin; i++)
-    if (sw.held->state[i] == RF__SLOT_INFLIGHT) (void)await_slot(&sw, i);
-  if (s != RF_OK && sw.held) rf__held_flush(sw.held);
+  for (int i = 0; i < sw->C && sw->pin; i++)
+    if (sw->held->state[i] == RF__SLOT_INFLIGHT) (void)await_slot(sw, i);
+  if (s != RF_OK && sw->held) rf__held_flush(sw->held);
   rf__tally_phase_end(&w->tally, w->st);
-  sweep_free(&sw);
+  rf__ftbl_free(&sw->ftbl);
   return s;
 }
 
@@ -430,12 +485,14 @@ rf_status rf__rayfront_run(rf__worker *w, const int *phase_of) {
   const rf_render_settings *s = w->x.s;
   rf_status st = RF_OK;
   int f0 = 0;
+  sweep sw = {0};
   if (s->on_layer) w->layer_calls_total = layer_calls_due(w, phase_of);
+  st = sweep_alloc(&sw, w);
   while (st == RF_OK && f0 < s->frames) {
     int nf = 1;
     while (f0 + nf < s->frames && phase_of[f0 + nf] == phase_of[f0]) nf++;
     st = rf__phase_begin(w, f0, nf);
-    if (st == RF_OK) st = rayfront_phase(w, phase_of[f0], f0, nf);
+    if (st == RF_OK) st = rayfront_phase(&sw, phase_of[f0], f0, nf);
     if (st == RF_OK) st = rf__phase_end(w, phase_of[f0], f0, nf);
     f0 += nf;
   }
@@ -443,5 +500,6 @@ rf_status rf__rayfront_run(rf__worker *w, const int *phase_of) {
    * workers meet can release the others instead of waiting forever. */
   if (st != RF_OK && s->on_layer && !w->layer_aborted && w->layer_calls < w->layer_calls_total)
     (void)s->on_layer(s->user, w->worker, -1, -1, -1, 0);
+  sweep_free(&sw);
   return st;
 }

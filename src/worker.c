@@ -98,9 +98,8 @@ rf_status rf__phase_end(rf__worker *w, int phase, int f0, int nf) {
 }
 
 /* A ray-front phase keeps per ray: the ray, two batch pointers and a batch
- * count, its marking cursor (four int32), its list link and its live flag
- * (rayfront.c, setup_rays). */
+ * count, its marking cursor (one 64-byte line), its list link and its live
+ * flag (rayfront.c, setup_rays). */
 uint64_t rf_render_ray_bytes(void) {
-  return sizeof(rf__ray) + 2 * sizeof(rf__ray *) + sizeof(int) + 4 * sizeof(int32_t) +
-         sizeof(int32_t) + 1;
+  return sizeof(rf__ray) + 2 * sizeof(rf__ray *) + sizeof(int) + 64 + sizeof(int32_t) + 1;
 }
