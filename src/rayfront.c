@@ -22,6 +22,7 @@
  * on to the next non-home cell saves visits but costs a mispredicted branch
  * per cell, home cells being random; measured slower.) */
 #include <stdlib.h>
+#include <sys/mman.h>
 
 #include "engine.h"
 
@@ -41,6 +42,18 @@ typedef struct cursor {
   const int8_t *step;
 } cursor;
 _Static_assert(sizeof(cursor) == 64, "a cursor is one cache line (rf_render_ray_bytes counts 64)");
+
+/* The cursor array, page-aligned (so each cursor is one line) and mapped
+ * straight from the system: at 64 bytes a ray it is the sweep's largest
+ * array after the rays, and unmapping it gives its pages back at once
+ * instead of leaving them in a thread's malloc arena. */
+static cursor *cursors_map(size_t n) {
+  void *p = mmap(NULL, n * sizeof(cursor), PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  return p == MAP_FAILED ? NULL : (cursor *)p;
+}
+static void cursors_unmap(cursor *c, size_t n) {
+  if (c) munmap(c, n * sizeof(cursor));
+}
 
 typedef struct sweep {
   rf__worker *w;
@@ -72,7 +85,7 @@ typedef struct sweep {
 
 static void sweep_free(sweep *sw) {
   free(sw->rays);
-  free(sw->cur);
+  cursors_unmap(sw->cur, sw->ray_cap);
   free(sw->fdir);
   free(sw->live);
   free(sw->first_ray);
@@ -179,22 +192,21 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
     free(sw->batch);
     free(sw->batch_tmp);
     free(sw->batch_done);
-    free(sw->cur);
+    cursors_unmap(sw->cur, sw->ray_cap);
     free(sw->live);
     free(sw->next_ray);
     sw->rays = malloc(cap * sizeof *sw->rays);
     sw->batch = malloc(cap * sizeof *sw->batch);
     sw->batch_tmp = malloc(cap * sizeof *sw->batch_tmp);
     sw->batch_done = malloc(cap * sizeof *sw->batch_done);
-    sw->cur = aligned_alloc(64, cap * sizeof *sw->cur);
+    /* cursors only where a decision is ever asked for (cursor_start) */
+    sw->cur = w->remote_cells ? cursors_map(cap) : NULL;
     sw->live = malloc(cap);
     sw->next_ray = malloc(cap * sizeof *sw->next_ray);
     sw->ray_cap = cap;
-    if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done || !sw->cur || !sw->live ||
-        !sw->next_ray) {
-      sw->ray_cap = 0;
-      return RF_ENOMEM;
-    }
+    if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done ||
+        (w->remote_cells && !sw->cur) || !sw->live || !sw->next_ray)
+      return RF_ENOMEM; /* sweep_free frees what was allocated (ray_cap long) */
   }
   if (nf > sw->fdir_cap) {
     free(sw->fdir);
