@@ -17,10 +17,13 @@
  * waiting there on to its next cell; the cell is needed iff one of them
  * belongs to a live ray. A ray that terminates just drops its cursor, so a
  * path is walked ahead only as far as requests look, and never walked back.
- * Invariant: every live ray's cursor waits at the first cell of its path at
- * an FTBL position not yet decided. (Cursors stop at home cells too: going
- * on to the next non-home cell saves visits but costs a mispredicted branch
- * per cell, home cells being random; measured slower.) */
+ * Invariant: every live ray's cursor waits at the first non-home cell of its
+ * path at an FTBL position not yet decided. A home cell needs no decision,
+ * so a cursor walks through home cells as through skipped ones (one table,
+ * pass: a random branch per cell, but half the stops at two workers, each
+ * a cursor line read again at the next decision). The decisions are those
+ * of a cursor stopping at every cell: a ray live when a non-home cell is
+ * decided was live at every decision before, so its cursor got there. */
 #include <stdlib.h>
 #include <sys/mman.h>
 
@@ -69,6 +72,7 @@ typedef struct sweep {
                        * cell's list is walked without touching them) */
   int32_t *pending;   /* per cell: cursors waiting for the cell's decision */
   uint8_t *mark;      /* per cell: in this worker's FTBL */
+  uint8_t *pass;      /* per cell: skipped or home, so no cursor stops there */
   rf__ftbl ftbl;
   int C;
   rf__held *held;     /* the worker's slots, kept across sweeps (held.c) */
@@ -92,6 +96,7 @@ static void sweep_free(sweep *sw) {
   free(sw->next_ray);
   free(sw->pending);
   free(sw->mark);
+  free(sw->pass);
   rf__ftbl_free(&sw->ftbl);
   free(sw->pin);
   free(sw->arrived);
@@ -109,13 +114,14 @@ static void link_ray(sweep *sw, int64_t id) {
 
 /* Move a cursor on to the next cell of its ray's path, *cell: the walk of
  * rf__ray_step and rf__ray_seek, cell for cell, keeping a cell that owns a
- * sample, rf__kb(t_out) > rf__kb(t_in), and is not skipped. A cell the ray
+ * sample, rf__kb(t_out) > rf__kb(t_in), and is neither skipped nor home
+ * (pass; the first cell, where the cursor starts, may be home). A cell the ray
  * crosses over more than a step (and not so far out that rounding could
  * matter) owns one for certain, so most cells cost no division. 0 if the
  * path has no such cell left. */
 static int cursor_next(const sweep *sw, cursor *u, int64_t *cell) {
   const rf__ctx *x = &sw->w->x;
-  const uint8_t *empty = x->empty;
+  const uint8_t *pass = sw->pass;
   double tn[3], tin;
   for (int a = 0; a < 3; a++) { /* rf__face_t */
     const int s = u->step[a];
@@ -123,7 +129,7 @@ static int cursor_next(const sweep *sw, cursor *u, int64_t *cell) {
   }
   while (rf__walk_cross_at(x, u->o, u->inv_d, u->step, u->texit, u->c, tn, &tin)) {
     int64_t c = rf__cell_id(x, u->c);
-    if (empty && empty[c]) continue;
+    if (pass[c]) continue;
     double tout = rf__walk_tout(u->texit, tn);
     if ((tout - tin > sw->dt_sure && tout < sw->t_sure) || rf__kb(x, tout) > rf__kb(x, tin)) {
       *cell = c;
@@ -421,10 +427,12 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->first_ray = malloc((size_t)n * sizeof *sw->first_ray);
   sw->pending = malloc((size_t)n * sizeof *sw->pending);
   sw->mark = malloc((size_t)n);
+  sw->pass = malloc((size_t)n);
   sw->pin = calloc((size_t)sw->C, 1);
   sw->arrived = calloc((size_t)sw->C, sizeof *sw->arrived);
-  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->pin || !sw->arrived)
+  if (!sw->first_ray || !sw->pending || !sw->mark || !sw->pass || !sw->pin || !sw->arrived)
     return RF_ENOMEM;
+  for (int64_t c = 0; c < n; c++) sw->pass[c] = w->home[c] || (w->x.empty && w->x.empty[c]);
   return RF_OK;
 }
 
