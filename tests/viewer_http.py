@@ -136,7 +136,7 @@ def make_volumes(d, size=48):
 def cli_words(params):
     words = []
     for k, v in params.items():
-        if k in ('shading', 'no-skip'):
+        if k in ('shading', 'no-skip', 'shadows'):
             if v == '1':
                 words.append('--' + k)
         else:
@@ -161,6 +161,10 @@ SETTINGS = [
     {'tf': 'ramp:0.2,0.7,0.5', 'range': '10,200', 'step': '0.25', 'opacity-threshold': '0.9',
      'no-skip': '1', 'shading': '0'},
     {'traversal': 'scanline', 'stripe': '3', 'tf': 'spheres', 'size': '77'},
+    {'tf': 'head', 'shading': '1', 'shadows': '1'},
+    {'tf': 'head', 'shading': '1', 'light': '30,40', 'shadows': '1', 'shadow-res': '3',
+     'azimuth': '180', 'elevation': '89'},
+    {'light': '-90,0', 'shadows': '0', 'size': '61x47'},
 ]
 
 
@@ -217,6 +221,12 @@ BAD = [
     ({'shading': '2'}, 'not 1 or 0'),
     ({'shading': 'yes'}, 'not 1 or 0'),
     ({'no-skip': ''}, 'not 1 or 0'),
+    ({'shadows': '2'}, 'not 1 or 0'),
+    ({'light': '10,91'}, '--light'),
+    ({'light': '10'}, '--light'),
+    ({'light': 'a,b'}, '--light'),
+    ({'shadow-res': '0'}, '--shadow-res'),
+    ({'shadow-res': '1025'}, '--shadow-res'),
     ({'tf': 'file:/etc/passwd'}, 'never names a file'),
     ({'tf': '/tmp/x.json'}, 'never names a file'),
     ({'tf': 'ramp:0.9,0.1,1'}, '--tf'),

@@ -290,14 +290,20 @@ static enum MHD_Result serve_info(view_server *sv, struct MHD_Connection *c) {
                                                                          : "parallel";
   char stripe[16] = "auto"; /* 0: the engine chooses */
   if (s->stripe > 0) snprintf(stripe, sizeof stripe, "%d", s->stripe);
-  json_object_set_new(
-      j, "defaults",
-      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:f, s:f, s:i, s:s, s:s}",
+  /* the light only when rf-view was started with one (a light given in a
+   * request replaces the headlight, so the page sends it only then) */
+  char light[64];
+  snprintf(light, sizeof light, "%.17g,%.17g", s->light_azimuth, s->light_elevation);
+  json_t *defaults =
+      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:i, s:i, s:f, s:f, s:i, s:s, s:s}",
                 "azimuth", s->camera.azimuth, "elevation", s->camera.elevation, "zoom",
                 s->camera.zoom, "projection", proj, "fov", s->camera.fov, "size", size, "tf",
-                o->tf_spec, "shading", s->shading, "step", s->step, "opacity-threshold",
-                threshold, "no-skip", !s->skip_empty, "traversal",
-                rf_traversal_name(s->traversal), "stripe", stripe));
+                o->tf_spec, "shading", s->shading, "shadows", s->shadows, "shadow-res",
+                s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT, "step", s->step,
+                "opacity-threshold", threshold, "no-skip", !s->skip_empty, "traversal",
+                rf_traversal_name(s->traversal), "stripe", stripe);
+  if (defaults) json_object_set_new(defaults, "light", s->light ? json_string(light) : json_null());
+  json_object_set_new(j, "defaults", defaults);
   if (o->have_range) {
     char range[64];
     snprintf(range, sizeof range, "%.17g,%.17g", o->range[0], o->range[1]);

@@ -8,7 +8,8 @@
 
 static const char *const render_names[] = {
     "azimuth", "elevation", "zoom", "projection", "fov", "size", "tf", "range", "shading",
-    "step", "opacity-threshold", "no-skip", "traversal", "stripe", NULL};
+    "light", "shadows", "shadow-res", "step", "opacity-threshold", "no-skip", "traversal",
+    "stripe", NULL};
 
 static const char *const fixed_names[] = {"volume", "provider", "dims", "dtype", "spacing",
                                           "cell", "cache", "workers", "seed", "io-threads",
@@ -70,6 +71,7 @@ static int apply_flag(rf_render_opts *o, const char *name, const char *value, ch
   if (value[0] == '1') return rf_args_set(o, name, NULL, err, errlen);
   if (strcmp(name, "shading") == 0) o->settings.shading = 0;
   else if (strcmp(name, "no-skip") == 0) o->settings.skip_empty = 1;
+  else if (strcmp(name, "shadows") == 0) o->settings.shadows = 0; /* the light stays */
   return 0;
 }
 

@@ -43,6 +43,13 @@
     p.projection = $('projection').value;
     p.tf = tfSpec();
     p.shading = $('shading').checked ? '1' : '0';
+    p.shadows = $('shadows').checked ? '1' : '0';
+    // A light replaces the headlight: sent when typed, or when rf-view was
+    // started with one (then an empty field keeps that one).
+    const light = $('light').value.trim();
+    if (light) p.light = light;
+    else if (defaults.light !== undefined) p.light = defaults.light;
+    else delete p.light;
     let w = width, h = height;
     if (kind === 'drag') {
       const div = Math.max(w, h) > 384 ? 4 : 2;
@@ -62,7 +69,7 @@
     const words = [info ? info.command : 'rf-render'];
     for (const name of Object.keys(p)) {
       const v = p[name];
-      if (name === 'shading' || name === 'no-skip') {
+      if (name === 'shading' || name === 'no-skip' || name === 'shadows') {
         if (v === '1') words.push('--' + name);
       } else {
         words.push(shellWord('--' + name + '=' + v));
@@ -184,7 +191,7 @@
     });
   }
   $('preset').addEventListener('change', () => { $('mode-preset').checked = true; request('full'); });
-  for (const id of ['mode-preset', 'mode-ramp', 'shading', 'projection']) {
+  for (const id of ['mode-preset', 'mode-ramp', 'shading', 'shadows', 'light', 'projection']) {
     $(id).addEventListener('change', () => request('full'));
   }
   $('size').addEventListener('change', () => {
@@ -239,6 +246,8 @@
     view.zoom = Number(defaults.zoom);
     $('projection').value = defaults.projection;
     $('shading').checked = defaults.shading === '1';
+    $('shadows').checked = defaults.shadows === '1';
+    $('light').value = defaults.light !== undefined ? defaults.light : '';
     const sel = $('preset');
     for (const p of i.presets) {
       const o = document.createElement('option');
