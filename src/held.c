@@ -107,6 +107,7 @@ int rf__held_victim(const rf__held *h, const uint8_t *pinned, const int32_t *pos
 
 struct rf_cell_cache {
   rf__held h;
+  rf__light_keep light;
 };
 
 rf_status rf_cell_cache_open(rf_cell_cache **out) {
@@ -118,6 +119,7 @@ rf_status rf_cell_cache_open(rf_cell_cache **out) {
 void rf_cell_cache_close(rf_cell_cache **c) {
   if (!c || !*c) return;
   rf__held_free(&(*c)->h);
+  rf__light_keep_free(&(*c)->light);
   free(*c);
   *c = NULL;
 }
@@ -125,3 +127,5 @@ void rf_cell_cache_close(rf_cell_cache **c) {
 int rf_cell_cache_cells(const rf_cell_cache *c) { return c ? rf__held_count(&c->h) : 0; }
 
 rf__held *rf__cell_cache_held(rf_cell_cache *c) { return c ? &c->h : NULL; }
+
+rf__light_keep *rf__cell_cache_light(rf_cell_cache *c) { return c ? &c->light : NULL; }

@@ -341,11 +341,72 @@ static int64_t *node_layers(const rf__ctx *x, int a) {
   return lo;
 }
 
-rf_status rf__light_run(rf__worker *w, uint16_t **grid_out) {
+void rf__light_keep_free(rf__light_keep *k) {
+  free(k->grid);
+  free(k->tf_tab);
+  memset(k, 0, sizeof *k);
+}
+
+/* Whether keep's grid is the one this render's light sweep would make: the
+ * same cells (provider, dims, spacing), opacities (table, range, step) and
+ * light (direction, spacing R). */
+static int keep_matches(const rf__light_keep *k, const rf__worker *w) {
+  const rf__ctx *x = &w->x;
+  if (!k->grid || k->prov != w->prov || k->lres != x->lres || k->dt != x->dt ||
+      k->tf_lo != x->tf_lo || k->tf_inv != x->tf_inv)
+    return 0;
+  for (int a = 0; a < 3; a++)
+    if (k->dims[a] != x->g.dims[a] || k->ln[a] != x->ln[a] || k->spacing[a] != x->g.spacing[a] ||
+        k->dir[a] != x->light_dir[a])
+      return 0;
+  return memcmp(k->tf_tab, x->tf_tab, (size_t)RF_TF_TABLE * 4 * sizeof *x->tf_tab) == 0;
+}
+
+/* keep takes grid over (and forgets what it held); 0 if it could not. */
+static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
+  const rf__ctx *x = &w->x;
+  float *tab = k->tf_tab ? k->tf_tab : malloc((size_t)RF_TF_TABLE * 4 * sizeof *tab);
+  if (!tab) {
+    rf__light_keep_free(k);
+    return 0;
+  }
+  free(k->grid);
+  memcpy(tab, x->tf_tab, (size_t)RF_TF_TABLE * 4 * sizeof *tab);
+  k->tf_tab = tab;
+  k->grid = grid;
+  k->prov = w->prov;
+  k->lres = x->lres;
+  k->dt = x->dt;
+  k->tf_lo = x->tf_lo;
+  k->tf_inv = x->tf_inv;
+  for (int a = 0; a < 3; a++) {
+    k->dims[a] = x->g.dims[a];
+    k->ln[a] = x->ln[a];
+    k->spacing[a] = x->g.spacing[a];
+    k->dir[a] = x->light_dir[a];
+  }
+  return 1;
+}
+
+static rf_status light_sweep(rf__worker *w, uint16_t **grid_out);
+
+rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, uint16_t **grid_out) {
+  *grid_out = NULL;
+  if (!w->x.s->shadows) return RF_OK;
+  if (keep && keep_matches(keep, w)) { /* the light is the same: no sweep */
+    w->x.lgrid = keep->grid;
+    return RF_OK;
+  }
+  if (keep) rf__light_keep_free(keep);
+  rf_status s = light_sweep(w, grid_out);
+  if (s == RF_OK && keep && keep_take(keep, w, *grid_out)) *grid_out = NULL;
+  return s;
+}
+
+static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
   rf__ctx *x = &w->x;
   rf_worker_stats *st = w->st;
   *grid_out = NULL;
-  if (!x->s->shadows) return RF_OK;
   double t0 = rf__now();
   const int64_t cells = x->g.cells_total, nn = x->ln[0] * x->ln[1] * x->ln[2];
   if (nn >= INT32_MAX) return RF_ERANGE;

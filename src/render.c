@@ -248,7 +248,8 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
     rf_render_stripe_rows(s, worker, w.rows);
     w.progress_total = (uint64_t)s->frames * (uint64_t)w.nrows * (uint64_t)s->width;
     stats->phases = (uint64_t)rf_render_phases(s, &w.x.g, phase_of);
-    st = rf__light_run(&w, &lgrid); /* one light sweep serves every frame */
+    /* one light sweep serves every frame (or none: the cache's grid) */
+    st = rf__light_run(&w, cache ? rf__cell_cache_light(cache) : NULL, &lgrid);
     if (st == RF_OK && s->shadows && s->traversal != RF_TRAVERSAL_RAYFRONT) {
       /* the baselines keep their own LRU: the light's cells go first */
       rf__held_flush(w.held);

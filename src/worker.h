@@ -83,6 +83,20 @@ int rf__held_victim(const rf__held *h, const uint8_t *pinned, const int32_t *pos
                     int64_t next);
 rf__held *rf__cell_cache_held(rf_cell_cache *c);
 
+/* A light grid kept between renders through an rf_cell_cache (light.c): the
+ * grid and everything it is a function of. */
+typedef struct rf__light_keep {
+  uint16_t *grid;       /* NULL: none kept */
+  const rf_provider *prov;
+  int64_t dims[3], ln[3];
+  double spacing[3], dir[3], dt;
+  int lres;
+  float tf_lo, tf_inv;
+  float *tf_tab;        /* RF_TF_TABLE * 4 floats */
+} rf__light_keep;
+rf__light_keep *rf__cell_cache_light(rf_cell_cache *c);
+void rf__light_keep_free(rf__light_keep *k);
+
 /* ---- traversals ---- */
 typedef struct rf__worker {
   rf__ctx x;
@@ -114,7 +128,11 @@ rf_status rf__baseline_run(rf__worker *w, const int *phase_of);
 /* The light sweep (light.c): with shadows, the light grid of the whole
  * volume into *grid (caller frees; also set as w->x.lgrid), by a ray-front
  * in the light's order through the worker's slots. */
-rf_status rf__light_run(rf__worker *w, uint16_t **grid);
+/* The light sweep (light.c): *grid is the new grid the caller frees, or
+ * NULL when keep (an rf_cell_cache's, or NULL) holds a grid made from the
+ * same volume, transfer function, step, light and spacing R, which is used
+ * instead (no sweep, the light counters 0) or takes the new one over. */
+rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, uint16_t **grid);
 /* Pixel order of a traversal over the whole screen, restricted to the
  * worker's rows: n pixel indices in *out (caller frees). */
 rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *row_mine,

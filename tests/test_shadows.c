@@ -14,6 +14,7 @@
 
 #define RFT_TAG "test-shadows"
 #include "disk/rf_disk.h"
+#include "rayfront/renderer.h"
 #include "rf_internal.h"
 #include "rf_test_util.h"
 
@@ -303,13 +304,81 @@ static void cli_options(void **state) {
   remove(rft_path("v.nrrd"));
 }
 
+/* One render of s through the lasting renderer r: its image equals a fresh
+ * render's (shm, no cache) and the light sweep ran (1) or the grid kept from
+ * before was used (0), at every worker. */
+static void kept_render(rf_renderer *r, const rf_render_settings *s, int swept) {
+  rf_image *got = NULL, *fresh = NULL;
+  rf_worker_stats pw[2];
+  char e[512];
+  assert_int_equal(rf_image_create(&got, s->width, s->height, s->frames), RF_OK);
+  assert_int_equal(rf_renderer_render(r, s, got, pw, e, sizeof e), RF_OK);
+  assert_int_equal(rft_render_shm(vol, s, 8, &fresh, NULL, NULL), RF_OK);
+  assert_true(rft_same_image(got, fresh));
+  const int64_t nodes = nodes_of(vol, s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT);
+  for (int w = 0; w < s->workers; w++) {
+    assert_int_equal(pw[w].light_rays, swept ? (uint64_t)nodes : 0);
+    assert_true(swept ? pw[w].light_samples > 0 : pw[w].light_samples == 0);
+  }
+  rf_image_close(&got);
+  rf_image_close(&fresh);
+}
+
+/* A lasting renderer (the viewer's, Python's) keeps each worker's light
+ * grid between renders: a new camera reuses it, and a change of anything it
+ * depends on (light, its spacing, transfer function, step) sweeps again;
+ * every image equals a fresh render's. */
+static void light_kept_between_renders(void **state) {
+  (void)state;
+  rf_renderer_settings rs;
+  rf_renderer *r = NULL;
+  char e[512];
+  rf_renderer_settings_default(&rs);
+  rs.resident = vol;
+  rs.cell = 8;
+  rs.workers = 2;
+  assert_int_equal(rf_renderer_open(&r, &rs, e, sizeof e), RF_OK);
+  rf_render_settings s;
+  base(&s);
+  s.frames = 1;
+  s.shading = 1;
+  kept_render(r, &s, 1);
+  s.camera.azimuth = 180; /* a new camera: the same light */
+  s.camera.elevation = -89;
+  kept_render(r, &s, 0);
+  s.shadows = 0; /* no shadows: no grid needed, the kept one stays */
+  rf_image *img = NULL;
+  assert_int_equal(rf_image_create(&img, s.width, s.height, s.frames), RF_OK);
+  assert_int_equal(rf_renderer_render(r, &s, img, NULL, e, sizeof e), RF_OK);
+  rf_image_close(&img);
+  s.shadows = 1;
+  kept_render(r, &s, 0);
+  s.light_azimuth = 120; /* a new light */
+  kept_render(r, &s, 1);
+  s.shadow_res = 3;
+  kept_render(r, &s, 1);
+  s.step = 0.4;
+  kept_render(r, &s, 1);
+  rf_tf *other = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.3,0.8,0.6", &other, NULL, 0), RF_OK);
+  double lo, hi;
+  rf_tf_get_range(tf, &lo, &hi);
+  rf_tf_set_range(other, lo, hi);
+  assert_int_equal(rf_tf_prepare(other, s.step), RF_OK);
+  s.tf = other; /* a new transfer function */
+  kept_render(r, &s, 1);
+  kept_render(r, &s, 0);
+  rf_tf_close(&other);
+  rf_renderer_close(&r);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(shaded_everywhere),   cmocka_unit_test(unshaded_everywhere),
       cmocka_unit_test(perspective_everywhere), cmocka_unit_test(edge_lights),
       cmocka_unit_test(light_thrashless_cache_one), cmocka_unit_test(disk_equals_shm),
       cmocka_unit_test(shadows_darken),      cmocka_unit_test(settings_checked),
-      cmocka_unit_test(cli_options),
+      cmocka_unit_test(cli_options),         cmocka_unit_test(light_kept_between_renders),
   };
   return cmocka_run_group_tests(tests, setup, teardown);
 }

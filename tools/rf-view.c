@@ -12,6 +12,7 @@
  */
 #include <arpa/inet.h>
 #include <errno.h>
+#include <malloc.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <stdio.h>
@@ -217,6 +218,12 @@ static int start_command(const view_opts *v, const rf_renderer *r, char *buf, si
 }
 
 int main(int argc, char **argv) {
+  /* A server makes every frame's arrays afresh, on many threads. glibc's
+   * mmap threshold rises to the largest block freed, after which such
+   * arrays come from the threads' arenas and their pages stay; a fixed
+   * threshold keeps every large block mapped and given back when freed, so
+   * the server's memory does not creep with its renders. */
+  mallopt(M_MMAP_THRESHOLD, 128 * 1024);
   rf_render_settings engine;
   view_opts v;
   memset(&v, 0, sizeof v);
