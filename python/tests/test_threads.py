@@ -126,6 +126,9 @@ def test_ctrl_c_interrupts_cleanly():
         """
         import os, signal, threading, time
         import rayfront
+        # Python's own Ctrl-C handler, whatever this process inherited (a
+        # shell's background job starts with SIGINT ignored).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         r = rayfront.Renderer(rayfront.dataset("transparent", 64), tf="transparent", workers=2)
         threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
         t0 = time.perf_counter()
