@@ -347,33 +347,12 @@ void rf__light_keep_free(rf__light_keep *k) {
   memset(k, 0, sizeof *k);
 }
 
-/* Whether keep's grid is the one this render's light sweep would make: the
- * same cells (provider, dims, spacing), opacities (table, range, step) and
- * light (direction, spacing R). */
-static int keep_matches(const rf__light_keep *k, const rf__worker *w) {
+/* What this render's light grid is a function of, besides the table: the
+ * cells (provider, dims, spacing), the opacities (range, step) and the light
+ * (direction, spacing R). */
+static void key_of(const rf__worker *w, rf__light_key *k) {
   const rf__ctx *x = &w->x;
-  if (!k->grid || k->prov != w->prov || k->lres != x->lres || k->dt != x->dt ||
-      k->tf_lo != x->tf_lo || k->tf_inv != x->tf_inv)
-    return 0;
-  for (int a = 0; a < 3; a++)
-    if (k->dims[a] != x->g.dims[a] || k->ln[a] != x->ln[a] || k->spacing[a] != x->g.spacing[a] ||
-        k->dir[a] != x->light_dir[a])
-      return 0;
-  return memcmp(k->tf_tab, x->tf_tab, (size_t)RF_TF_TABLE * 4 * sizeof *x->tf_tab) == 0;
-}
-
-/* keep takes grid over (and forgets what it held); 0 if it could not. */
-static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
-  const rf__ctx *x = &w->x;
-  float *tab = k->tf_tab ? k->tf_tab : malloc((size_t)RF_TF_TABLE * 4 * sizeof *tab);
-  if (!tab) {
-    rf__light_keep_free(k);
-    return 0;
-  }
-  free(k->grid);
-  memcpy(tab, x->tf_tab, (size_t)RF_TF_TABLE * 4 * sizeof *tab);
-  k->tf_tab = tab;
-  k->grid = grid;
+  memset(k, 0, sizeof *k);
   k->prov = w->prov;
   k->lres = x->lres;
   k->dt = x->dt;
@@ -385,6 +364,23 @@ static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
     k->spacing[a] = x->g.spacing[a];
     k->dir[a] = x->light_dir[a];
   }
+}
+
+#define RF__TF_TAB_BYTES ((size_t)RF_TF_TABLE * 4 * sizeof(float))
+
+static int keep_matches(const rf__light_keep *k, const rf__worker *w) {
+  rf__light_key now;
+  key_of(w, &now);
+  return k->grid && memcmp(&k->key, &now, sizeof now) == 0 &&
+         memcmp(k->tf_tab, w->x.tf_tab, RF__TF_TAB_BYTES) == 0;
+}
+
+/* An empty keep takes grid over; 0 if it could not. */
+static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
+  if (!(k->tf_tab = malloc(RF__TF_TAB_BYTES))) return 0;
+  memcpy(k->tf_tab, w->x.tf_tab, RF__TF_TAB_BYTES);
+  key_of(w, &k->key);
+  k->grid = grid;
   return 1;
 }
 

@@ -84,14 +84,18 @@ int rf__held_victim(const rf__held *h, const uint8_t *pinned, const int32_t *pos
 rf__held *rf__cell_cache_held(rf_cell_cache *c);
 
 /* A light grid kept between renders through an rf_cell_cache (light.c): the
- * grid and everything it is a function of. */
-typedef struct rf__light_keep {
-  uint16_t *grid;       /* NULL: none kept */
+ * grid and everything it is a function of (the key, built zeroed so that
+ * two keys compare with memcmp, and the transfer function's table). */
+typedef struct rf__light_key {
   const rf_provider *prov;
   int64_t dims[3], ln[3];
   double spacing[3], dir[3], dt;
   int lres;
   float tf_lo, tf_inv;
+} rf__light_key;
+typedef struct rf__light_keep {
+  uint16_t *grid;       /* NULL: none kept */
+  rf__light_key key;
   float *tf_tab;        /* RF_TF_TABLE * 4 floats */
 } rf__light_keep;
 rf__light_keep *rf__cell_cache_light(rf_cell_cache *c);
