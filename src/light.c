@@ -24,6 +24,7 @@
  * every frame and every phase. Each worker computes the whole grid and
  * keeps it in its own memory. */
 #include <stdlib.h>
+#include <time.h>
 
 #include "engine.h"
 
@@ -341,8 +342,20 @@ static int64_t *node_layers(const rf__ctx *x, int a) {
   return lo;
 }
 
+/* ---- grids shared and kept ---- */
+
+rf__lgrid *rf__lgrid_new(int64_t nodes, int refs) {
+  rf__lgrid *g = malloc(sizeof *g + (size_t)nodes * sizeof g->v[0]);
+  if (g) g->refs = refs;
+  return g;
+}
+
+void rf__lgrid_unref(rf__lgrid *g) {
+  if (g && __atomic_sub_fetch(&g->refs, 1, __ATOMIC_ACQ_REL) == 0) free(g);
+}
+
 void rf__light_keep_free(rf__light_keep *k) {
-  free(k->grid);
+  rf__lgrid_unref(k->grid);
   free(k->tf_tab);
   memset(k, 0, sizeof *k);
 }
@@ -375,8 +388,8 @@ static int keep_matches(const rf__light_keep *k, const rf__worker *w) {
          memcmp(k->tf_tab, w->x.tf_tab, RF__TF_TAB_BYTES) == 0;
 }
 
-/* An empty keep takes grid over; 0 if it could not. */
-static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
+/* An empty keep takes the reference to grid over; 0 if it could not. */
+static int keep_take(rf__light_keep *k, const rf__worker *w, rf__lgrid *grid) {
   if (!(k->tf_tab = malloc(RF__TF_TAB_BYTES))) return 0;
   memcpy(k->tf_tab, w->x.tf_tab, RF__TF_TAB_BYTES);
   key_of(w, &k->key);
@@ -384,30 +397,182 @@ static int keep_take(rf__light_keep *k, const rf__worker *w, uint16_t *grid) {
   return 1;
 }
 
-static rf_status light_sweep(rf__worker *w, uint16_t **grid_out);
+/* ---- the light sweep shared by a render's threads ---- */
 
-rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, uint16_t **grid_out) {
-  *grid_out = NULL;
-  if (!w->x.s->shadows) return RF_OK;
-  if (keep && keep_matches(keep, w)) { /* the light is the same: no sweep */
-    w->x.lgrid = keep->grid;
-    return RF_OK;
+rf_status rf__light_share_init(rf__light_share *sh, int workers) {
+  memset(sh, 0, sizeof *sh);
+  sh->workers = workers;
+  sh->home = calloc((size_t)workers, sizeof *sh->home);
+  if (!sh->home) return RF_ENOMEM;
+  if (pthread_mutex_init(&sh->lock, NULL) != 0) {
+    free(sh->home);
+    return RF_ETHREAD;
   }
-  if (keep) rf__light_keep_free(keep);
-  rf_status s = light_sweep(w, grid_out);
-  if (s == RF_OK && keep && keep_take(keep, w, *grid_out)) *grid_out = NULL;
-  return s;
+  if (pthread_cond_init(&sh->cond, NULL) != 0) {
+    pthread_mutex_destroy(&sh->lock);
+    free(sh->home);
+    return RF_ETHREAD;
+  }
+  return RF_OK;
 }
 
-static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
+void rf__light_share_fail(rf__light_share *sh) {
+  pthread_mutex_lock(&sh->lock);
+  sh->failed = 1;
+  pthread_cond_broadcast(&sh->cond);
+  pthread_mutex_unlock(&sh->lock);
+}
+
+void rf__light_share_free(rf__light_share *sh) {
+  if (!sh->home) return;
+  pthread_cond_destroy(&sh->cond);
+  pthread_mutex_destroy(&sh->lock);
+  free(sh->home);
+  free(sh->owner);
+  free(sh->seg);
+  memset(sh, 0, sizeof *sh);
+}
+
+/* Wait, under sh->lock, until every worker has arrived; the last one runs
+ * last(sh, w) first. RF_EABORT if a worker failed or the render was
+ * cancelled before the meeting completed. */
+static rf_status share_meet(rf__light_share *sh, rf__worker *w,
+                            void (*last)(rf__light_share *, const rf__worker *)) {
+  const unsigned gen = sh->gen;
+  if (++sh->arrived == sh->workers) {
+    if (last) last(sh, w);
+    sh->arrived = 0;
+    sh->gen++;
+    pthread_cond_broadcast(&sh->cond);
+    return RF_OK;
+  }
+  while (sh->gen == gen && !sh->failed && !rf__cancelled(w)) {
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    ts.tv_nsec += 20 * 1000 * 1000; /* a cancel is seen within 20 ms */
+    if (ts.tv_nsec >= 1000000000L) {
+      ts.tv_sec++;
+      ts.tv_nsec -= 1000000000L;
+    }
+    pthread_cond_timedwait(&sh->cond, &sh->lock, &ts);
+  }
+  return sh->gen != gen ? RF_OK : RF_EABORT;
+}
+
+/* After the first meeting, if anyone must sweep: the owners (the lowest
+ * worker a cell is home at, else cell % W) and the segments' array. */
+static void share_plan(rf__light_share *sh, const rf__worker *w) {
+  if (!sh->need) return;
+  const int64_t cells = w->x.g.cells_total, nn = w->x.ln[0] * w->x.ln[1] * w->x.ln[2];
+  sh->owner = malloc((size_t)cells * sizeof *sh->owner);
+  sh->seg = malloc((size_t)nn * sizeof *sh->seg);
+  if (!sh->owner || !sh->seg) {
+    sh->status = RF_ENOMEM;
+    return;
+  }
+  for (int64_t c = 0; c < cells; c++) {
+    int32_t o = (int32_t)(c % sh->workers);
+    for (int v = sh->workers - 1; v >= 0; v--)
+      if (sh->home[v][c]) o = v;
+    sh->owner[c] = o;
+  }
+}
+
+/* After the second meeting: every segment is in, the planes are combined
+ * once, into the grid every worker reads. */
+static void share_combine(rf__light_share *sh, const rf__worker *w) {
+  if (sh->status != RF_OK) return;
+  const int64_t nn = w->x.ln[0] * w->x.ln[1] * w->x.ln[2];
+  sh->grid = rf__lgrid_new(nn, sh->workers);
+  if (!sh->grid) {
+    sh->status = RF_ENOMEM;
+    return;
+  }
+  rf__light_combine(&w->x, sh->seg, sh->grid->v);
+  free(sh->seg);
+  sh->seg = NULL;
+}
+
+static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg);
+
+/* The light sweep's segments, and how the workers share them: through
+ * w->lshare (threads of one render), through the provider's sum (ranks), or
+ * not at all (every node here). */
+rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_out) {
+  rf__ctx *x = &w->x;
+  *grid_out = NULL;
+  if (!x->s->shadows) return RF_OK;
+  const int64_t nn = x->ln[0] * x->ln[1] * x->ln[2];
+  if (nn >= INT32_MAX) return RF_ERANGE;
+  double t0 = rf__now();
+  rf__light_share *sh = w->lshare;
+  rf_status s = RF_OK;
+  if (sh) {
+    pthread_mutex_lock(&sh->lock);
+    if (!(keep && keep_matches(keep, w))) sh->need = 1;
+    sh->home[w->worker] = w->home;
+    s = share_meet(sh, w, share_plan);
+    const int need = sh->need;
+    if (s == RF_OK) s = sh->status;
+    pthread_mutex_unlock(&sh->lock);
+    if (s == RF_OK && !need) { /* every worker's kept grid serves */
+      x->lgrid = keep->grid->v;
+      return RF_OK;
+    }
+    if (keep) rf__light_keep_free(keep);
+    uint8_t *mine = s == RF_OK ? malloc((size_t)x->g.cells_total) : NULL;
+    if (s == RF_OK && !mine) s = RF_ENOMEM;
+    for (int64_t c = 0; s == RF_OK && c < x->g.cells_total; c++)
+      mine[c] = sh->owner[c] == w->worker;
+    if (s == RF_OK) s = light_sweep(w, mine, sh->seg);
+    free(mine);
+    if (s != RF_OK) {
+      rf__light_share_fail(sh);
+      return s;
+    }
+    pthread_mutex_lock(&sh->lock);
+    s = share_meet(sh, w, share_combine);
+    if (s == RF_OK) s = sh->status;
+    rf__lgrid *g = s == RF_OK ? sh->grid : NULL;
+    pthread_mutex_unlock(&sh->lock);
+    if (s != RF_OK) return s;
+    *grid_out = g;
+  } else {
+    /* Ranks that sum share the segments by home cell, and keep no grid (a
+     * kept grid would have to match at every rank at once). */
+    const int sums = rf__prov_sum_floats(w->prov, NULL, 0) == RF_OK;
+    if (sums) keep = NULL;
+    if (keep && keep_matches(keep, w)) { /* the light is the same: no sweep */
+      x->lgrid = keep->grid->v;
+      return RF_OK;
+    }
+    if (keep) rf__light_keep_free(keep);
+    float *seg = sums ? calloc((size_t)nn, sizeof *seg) : malloc((size_t)nn * sizeof *seg);
+    rf__lgrid *g = rf__lgrid_new(nn, 1);
+    s = seg && g ? RF_OK : RF_ENOMEM;
+    if (s == RF_OK) s = light_sweep(w, sums ? w->home : NULL, seg);
+    if (s == RF_OK && sums) s = rf__prov_sum_floats(w->prov, seg, nn);
+    if (s == RF_OK) rf__light_combine(x, seg, g->v);
+    free(seg);
+    if (s != RF_OK) {
+      rf__lgrid_unref(g);
+      return s;
+    }
+    *grid_out = g;
+  }
+  x->lgrid = (*grid_out)->v;
+  w->st->light_s = rf__now() - t0;
+  if (keep && keep_take(keep, w, *grid_out)) *grid_out = NULL;
+  return RF_OK;
+}
+
+/* The segments of the nodes of the cells mine[] marks (NULL: every cell)
+ * into seg[], by the light's ray-front; the other nodes' entries are left
+ * as they are. */
+static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg) {
   rf__ctx *x = &w->x;
   rf_worker_stats *st = w->st;
-  *grid_out = NULL;
-  double t0 = rf__now();
-  const int64_t cells = x->g.cells_total, nn = x->ln[0] * x->ln[1] * x->ln[2];
-  if (nn >= INT32_MAX) return RF_ERANGE;
-  uint16_t *grid = malloc((size_t)nn * sizeof *grid);
-  float *seg = malloc((size_t)nn * sizeof *seg); /* each node's segment's T */
+  const int64_t cells = x->g.cells_total;
   int32_t *first = malloc((size_t)cells * sizeof *first);
   uint8_t *mark = malloc((size_t)cells), *loads = calloc((size_t)cells, 1);
   int64_t *layer[3] = {node_layers(x, 0), node_layers(x, 1), node_layers(x, 2)};
@@ -418,8 +583,7 @@ static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
   lpool pool = {0};
   rf__raydir rd;
   rf__ray_dir(x, x->light_dir, &rd);
-  rf_status s = grid && seg && first && mark && loads && layer[0] && layer[1] && layer[2] &&
-                        nopin && arrived
+  rf_status s = first && mark && loads && layer[0] && layer[1] && layer[2] && nopin && arrived
                     ? RF_OK
                     : RF_ENOMEM;
   if (s == RF_OK) s = rf__held_bind(w->held, w->prov, &x->g, C, w->ct);
@@ -448,7 +612,8 @@ static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
                            (int32_t)((c / x->g.ncells[0]) % x->g.ncells[1]),
                            (int32_t)(c / (x->g.ncells[0] * x->g.ncells[1]))};
     int64_t node[3];
-    for (node[2] = layer[2][cc[2]]; s == RF_OK && node[2] < layer[2][cc[2] + 1]; node[2]++)
+    const int64_t nz1 = mine && !mine[c] ? layer[2][cc[2]] : layer[2][cc[2] + 1];
+    for (node[2] = layer[2][cc[2]]; s == RF_OK && node[2] < nz1; node[2]++)
       for (node[1] = layer[1][cc[1]]; s == RF_OK && node[1] < layer[1][cc[1] + 1]; node[1]++)
         for (node[0] = layer[0][cc[0]]; node[0] < layer[0][cc[0] + 1]; node[0]++) {
           const int64_t id = node[0] + x->ln[0] * (node[1] + x->ln[1] * node[2]);
@@ -520,8 +685,6 @@ static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
     }
   }
   if (s != RF_OK && w->held->C) rf__held_flush(w->held);
-  if (s == RF_OK) rf__light_combine(x, seg, grid);
-  free(seg);
   rf__ftbl_free(&ft);
   lpool_free(&pool);
   for (int a = 0; a < 3; a++) free(layer[a]);
@@ -530,12 +693,5 @@ static rf_status light_sweep(rf__worker *w, uint16_t **grid_out) {
   free(loads);
   free(nopin);
   free(arrived);
-  if (s != RF_OK) {
-    free(grid);
-    grid = NULL;
-  }
-  *grid_out = grid;
-  x->lgrid = grid;
-  st->light_s = rf__now() - t0;
   return s;
 }

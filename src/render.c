@@ -207,20 +207,20 @@ static rf_status (*const traversal_run[RF_TRAVERSAL_COUNT])(rf__worker *w,
 
 static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                                rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats,
-                               rf__phase_sync *psync);
+                               rf__phase_sync *psync, rf__light_share *lshare);
 
 rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov, int worker,
                                   rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats) {
-  return worker_render(s, prov, worker, cache, img, stats, NULL);
+  return worker_render(s, prov, worker, cache, img, stats, NULL, NULL);
 }
 
 static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                                rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats,
-                               rf__phase_sync *psync) {
+                               rf__phase_sync *psync, rf__light_share *lshare) {
   rf__worker w;
   rf__held own;
   int *phase_of = NULL;
-  uint16_t *lgrid = NULL;
+  rf__lgrid *lgrid = NULL;
   if (!s || !prov || !img || !stats || worker < 0 || worker >= s->workers) return RF_EINVAL;
   memset(stats, 0, sizeof *stats);
   rf_status st = rf_render_settings_check(s, NULL, 0);
@@ -237,6 +237,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   memset(&own, 0, sizeof own);
   w.held = cache ? rf__cell_cache_held(cache) : &own;
   w.psync = psync;
+  w.lshare = lshare;
   st = ctx_init(&w, s);
   if (st == RF_OK) st = cells_init(&w);
   if (st == RF_OK) st = rf__tally_init(&w.tally, w.x.g.cells_total);
@@ -281,7 +282,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   free(w.home);
   free(w.x.empty);
   free(w.x.grad);
-  free(lgrid);
+  rf__lgrid_unref(lgrid);
   free(w.x.half);
   free(w.rows);
   free(phase_of);
@@ -290,7 +291,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
 
 rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                            rf_image *img, rf_worker_stats *stats) {
-  return worker_render(s, prov, worker, NULL, img, stats, NULL);
+  return worker_render(s, prov, worker, NULL, img, stats, NULL, NULL);
 }
 
 /* ---- threads ---- */
@@ -304,12 +305,15 @@ typedef struct job {
   rf_worker_stats *st;
   rf_status status;
   rf__phase_sync *psync;
+  rf__light_share *lshare;
 } job;
 
 static void *job_main(void *arg) {
   job *j = arg;
-  j->status = worker_render(j->s, j->prov, j->worker, j->cache, j->img, j->st, j->psync);
+  j->status =
+      worker_render(j->s, j->prov, j->worker, j->cache, j->img, j->st, j->psync, j->lshare);
   if (j->status != RF_OK && j->psync) rf__phase_sync_fail(j->psync); /* release the others */
+  if (j->status != RF_OK && j->lshare) rf__light_share_fail(j->lshare);
   return NULL;
 }
 
@@ -324,22 +328,35 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   if (!s || !provs || !img || !per_worker || s->workers < 1) return RF_EINVAL;
   int n = s->workers, started = 0;
   rf__phase_sync psync = {0};
+  rf__light_share lshare = {0};
   job *jobs = rf__calloc((size_t)n, sizeof *jobs);
   pthread_t *th = rf__calloc((size_t)n, sizeof *th);
   rf_status st = jobs && th ? RF_OK : RF_ENOMEM;
   if (st == RF_OK && s->on_phase && s->frames >= 1) st = rf__phase_sync_init(&psync, s);
+  /* the workers split one light sweep (docs/design.md, "The light sweep") */
+  const int share = s->shadows && n > 1;
+  if (st == RF_OK && share) st = rf__light_share_init(&lshare, n);
   for (int i = 0; st == RF_OK && i < n; i++) {
-    jobs[i] = (job){s,       provs[i], caches ? caches[i] : NULL, i, img, &per_worker[i],
-                    RF_OK,   s->on_phase ? &psync : NULL};
+    jobs[i] = (job){s,
+                    provs[i],
+                    caches ? caches[i] : NULL,
+                    i,
+                    img,
+                    &per_worker[i],
+                    RF_OK,
+                    s->on_phase ? &psync : NULL,
+                    share ? &lshare : NULL};
     if (pthread_create(&th[i], NULL, job_main, &jobs[i]) != 0) st = RF_ETHREAD;
     else started++;
   }
   if (st != RF_OK && s->on_phase && psync.done) rf__phase_sync_fail(&psync);
+  if (st != RF_OK && share && lshare.home) rf__light_share_fail(&lshare);
   for (int i = 0; i < started; i++) {
     pthread_join(th[i], NULL);
     if (st == RF_OK || (st == RF_EABORT && jobs[i].status != RF_OK)) st = jobs[i].status;
   }
   rf__phase_sync_free(&psync);
+  rf__light_share_free(&lshare);
   free(jobs);
   free(th);
   return st;

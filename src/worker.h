@@ -83,6 +83,16 @@ int rf__held_victim(const rf__held *h, const uint8_t *pinned, const int32_t *pos
                     int64_t next);
 rf__held *rf__cell_cache_held(rf_cell_cache *c);
 
+/* A light grid (16-bit T per node), shared by every worker of a render
+ * that reads it and by the caches that keep it: freed with its last
+ * reference. */
+typedef struct rf__lgrid {
+  int refs;             /* atomic */
+  uint16_t v[];
+} rf__lgrid;
+rf__lgrid *rf__lgrid_new(int64_t nodes, int refs);
+void rf__lgrid_unref(rf__lgrid *g); /* accepts NULL */
+
 /* A light grid kept between renders through an rf_cell_cache (light.c): the
  * grid and everything it is a function of (the key, built zeroed so that
  * two keys compare with memcmp, and the transfer function's table). */
@@ -94,12 +104,37 @@ typedef struct rf__light_key {
   float tf_lo, tf_inv;
 } rf__light_key;
 typedef struct rf__light_keep {
-  uint16_t *grid;       /* NULL: none kept */
+  rf__lgrid *grid;      /* NULL: none kept */
   rf__light_key key;
   float *tf_tab;        /* RF_TF_TABLE * 4 floats */
 } rf__light_keep;
 rf__light_keep *rf__cell_cache_light(rf_cell_cache *c);
 void rf__light_keep_free(rf__light_keep *k);
+
+/* The light sweep shared by the threads of rf_render_threads (light.c;
+ * docs/design.md, "The light sweep"): each node's segment is computed by
+ * one worker, the owner of the node's cell (its home worker; a cell home
+ * nowhere goes to worker cell % W), into one array; the last worker to
+ * finish combines the planes into one grid that every worker reads. Two
+ * meetings: the first agrees whether any worker must sweep (a kept grid
+ * serves only if every worker's matches) and fixes the owners, the second
+ * waits for every segment. */
+typedef struct rf__light_share {
+  pthread_mutex_t lock;
+  pthread_cond_t cond;
+  int workers, arrived;
+  unsigned gen;         /* meetings completed */
+  int failed;           /* a worker failed: nobody waits any more */
+  int need;             /* some worker has no matching kept grid */
+  rf_status status;     /* what the last arriver's work came to */
+  const uint8_t **home; /* per worker: its home table (per cell) */
+  int32_t *owner;       /* per cell: the worker that computes its nodes */
+  float *seg;           /* per node: its segment's T */
+  rf__lgrid *grid;      /* the combined grid, one reference per worker */
+} rf__light_share;
+rf_status rf__light_share_init(rf__light_share *sh, int workers);
+void rf__light_share_fail(rf__light_share *sh);
+void rf__light_share_free(rf__light_share *sh);
 
 /* ---- traversals ---- */
 typedef struct rf__worker {
@@ -121,6 +156,7 @@ typedef struct rf__worker {
   rf__held *held;       /* the ray-front's cells, kept across sweeps */
   rf_dtype ct;          /* the cells' type (rf__prov_cell_type) */
   rf__phase_sync *psync;                   /* rf_render_threads with on_phase, else NULL */
+  rf__light_share *lshare;                 /* rf_render_threads with shadows, W > 1 */
 } rf__worker;
 
 /* The traversals' entry points: render every frame at worker w, phase_of[f]
@@ -130,13 +166,14 @@ typedef struct rf__worker {
 rf_status rf__rayfront_run(rf__worker *w, const int *phase_of);
 rf_status rf__baseline_run(rf__worker *w, const int *phase_of);
 /* The light sweep (light.c): with shadows, the light grid of the whole
- * volume into *grid (caller frees; also set as w->x.lgrid), by a ray-front
- * in the light's order through the worker's slots. */
-/* The light sweep (light.c): *grid is the new grid the caller frees, or
- * NULL when keep (an rf_cell_cache's, or NULL) holds a grid made from the
- * same volume, transfer function, step, light and spacing R, which is used
- * instead (no sweep, the light counters 0) or takes the new one over. */
-rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, uint16_t **grid);
+ * volume, by a ray-front in the light's order through the worker's slots.
+ * *grid is a reference the caller drops (rf__lgrid_unref), or NULL when keep
+ * (an rf_cell_cache's, or NULL) holds a grid made from the same volume,
+ * transfer function, step, light and spacing R, which is used instead (no
+ * sweep, the light counters 0) or takes the new one over. The workers of a
+ * w->lshare, or of a provider that sums over its workers
+ * (RF_PROVIDER_CTL_SUM_FLOATS), split the segments between them. */
+rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid);
 /* Pixel order of a traversal over the whole screen, restricted to the
  * worker's rows: n pixel indices in *out (caller frees). */
 rf_status rf__pixel_order(rf_traversal t, int width, int height, const uint8_t *row_mine,

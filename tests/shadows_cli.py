@@ -148,15 +148,20 @@ def shadow_res(opts):
     return 4
 
 
-def check_worker(tag, w, nodes_want, exact_light):
+def check_split(tag, per_worker, nodes_want):
+    """The workers split the light sweep: one light ray per node in all."""
+    rays = [w["light"]["rays"] for w in per_worker]
+    assert sum(rays) == nodes_want, "%s: %s light rays, want %d nodes in all" % (
+        tag, rays, nodes_want)
+
+
+def check_worker(tag, w, exact_light):
     """Both sweeps of one worker thrashless; the counter identity."""
     light = w.get("light")
     assert light, "%s: no 'light' object in the stats of worker %s" % (tag, w.get("worker"))
     assert w["refetches"] == 0, "%s worker %d: eye refetches %d" % (tag, w["worker"], w["refetches"])
     assert light["refetches"] == 0, "%s worker %d: light refetches %d" % (
         tag, w["worker"], light["refetches"])
-    assert light["rays"] == nodes_want, "%s worker %d: %d light rays, want %d nodes" % (
-        tag, w["worker"], light["rays"], nodes_want)
     assert light["samples"] > 0, tag
     if exact_light:
         assert light["fetches"] == light["cells_needed"], (tag, w["worker"], light)
@@ -194,7 +199,8 @@ def shm_reference(rf_render, vols, tmp, i, case, workers):
         "case %d (%s): --shadows changes no frame" % (i, name)
     want = nodes(VOLUMES[vol], shadow_res(opts))
     for w in sj["per_worker"]:
-        check_worker("case %d (%s) shm" % (i, name), w, want, False)
+        check_worker("case %d (%s) shm" % (i, name), w, False)
+    check_split("case %d (%s) shm" % (i, name), sj["per_worker"], want)
     return common, pat, sj, want
 
 
@@ -221,13 +227,14 @@ def mpi_mode(mpirun, rf_render, rf_gen, np):
             loads = 0
             for r, (x, y) in enumerate(zip(sj["per_worker"], mj["per_worker"])):
                 tag = "case %d (%s) rank %d" % (i, name, r)
-                check_worker(tag + " mpi", y, want, False)
+                check_worker(tag + " mpi", y, False)
                 for k in EYE:
                     assert x[k] == y[k], "%s %s: shm %s mpi %s" % (tag, k, x[k], y[k])
                 for k in LIGHT:
                     assert x["light"][k] == y["light"][k], "%s light %s: shm %s mpi %s" % (
                         tag, k, x["light"][k], y["light"][k])
                 loads += y["fetches"] + y["light"]["fetches"]
+            check_split("case %d (%s) mpi" % (i, name), mj["per_worker"], want)
             assert mj["messages"] == 2 * loads, "case %d: %d messages for %d loads" % (
                 i, mj["messages"], loads)
             if np > 1:
@@ -257,12 +264,13 @@ def disk_mode(rf_render, rf_gen, rf_brick):
                 assert dj["provider"] == "disk" and dj["cache_cells"] == cache
                 same_frames(i, name, "disk --cache=%d" % cache, ref, pat, sj["frames"])
                 for w in dj["per_worker"]:
-                    check_worker("case %d (%s) disk C=%d" % (i, name, cache), w, want, True)
+                    check_worker("case %d (%s) disk C=%d" % (i, name, cache), w, True)
                     assert w["light"]["fetches"] > 0
                     assert w["decompressions"] == w["fetches"] + w["light"]["fetches"], (
                         "case %d disk C=%d worker %d: %d decompressions for %d + %d loads" %
                         (i, cache, w["worker"], w["decompressions"], w["fetches"],
                          w["light"]["fetches"]))
+                check_split("case %d (%s) disk C=%d" % (i, name, cache), dj["per_worker"], want)
                 print("case %d (%s): disk C=%d, %d frames identical to shm, %d eye + %d light "
                       "loads, no refetch" % (i, name, cache, sj["frames"], dj["fetches"],
                                              dj["light"]["fetches"]))

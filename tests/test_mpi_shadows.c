@@ -114,7 +114,7 @@ static void compare(const scase *c, const rf_image *got, const rf_worker_stats *
   unshadowed.shadows = 0;
   CHECK(rft_render_shm(vol, &unshadowed, CELL, &lit, NULL, NULL) == RF_OK);
   CHECK(lit && !rft_same_image(lit, got)); /* the case is shadowed */
-  uint64_t msgs = 0, loads = 0, light_loads = 0;
+  uint64_t msgs = 0, loads = 0, light_loads = 0, rays = 0;
   for (int w = 0; w < g_size; w++) {
     const rf_worker_stats *p = &pw[w], *r = &rw[w];
     CHECK(p->rays == r->rays && p->samples == r->samples && p->phases == r->phases);
@@ -125,13 +125,14 @@ static void compare(const scase *c, const rf_image *got, const rf_worker_stats *
     CHECK(p->light_fetches == r->light_fetches && p->light_refetches == r->light_refetches);
     CHECK(p->refetches == 0 && p->light_refetches == 0);
     CHECK(p->light_fetches <= p->light_cells_needed);
-    CHECK(p->light_rays == (uint64_t)nodes(c->res) && p->light_samples > 0);
+    rays += p->light_rays;
     CHECK(p->fetches == p->cells_needed + p->wasted_fetches + p->refetches);
     msgs += p->messages;
     loads += p->fetches + p->light_fetches;
     light_loads += p->light_fetches;
   }
   CHECK(msgs == 2 * loads);
+  CHECK(rays == (uint64_t)nodes(c->res)); /* the ranks split the nodes, one ray each */
   if (g_size > 1) CHECK(light_loads > 0);
   rf_image_close(&shm);
   rf_image_close(&ref);

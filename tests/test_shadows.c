@@ -46,17 +46,19 @@ static rf_image *reference(const rf_volume *v, const rf_render_settings *s) {
   return ref;
 }
 
-/* The light sweep's own accounting, per worker: one light ray per node,
- * no refetch, no load it did not sample. */
+/* The light sweep's own accounting: the workers split the nodes, each
+ * node's light ray at one worker (the sum is one per node); per worker no
+ * refetch and no load it did not sample. */
 static void check_light(const rf_render_settings *s, const rf_worker_stats *pw, int64_t nodes) {
+  uint64_t rays = 0;
   for (int w = 0; w < s->workers; w++) {
-    assert_int_equal(pw[w].light_rays, (uint64_t)nodes);
+    rays += pw[w].light_rays;
     assert_int_equal(pw[w].light_refetches, 0);
     assert_true(pw[w].light_fetches <= pw[w].light_cells_needed);
-    assert_true(pw[w].light_samples > 0);
     assert_int_equal(pw[w].fetches,
                      pw[w].cells_needed + pw[w].wasted_fetches + pw[w].refetches);
   }
+  assert_int_equal(rays, (uint64_t)nodes);
 }
 
 static int64_t nodes_of(const rf_volume *v, int res) {
@@ -154,17 +156,24 @@ static void light_thrashless_cache_one(void **state) {
   s.cache_cells = 1;
   s.frames = 6;
   s.rotate = 20;
+  uint64_t one_worker_samples = 0;
   for (int workers = 1; workers <= 3; workers++) {
     s.workers = workers;
     rf_image *img = NULL;
     rf_worker_stats pw[3];
     assert_int_equal(rft_render_shm(vol, &s, 4, &img, pw, NULL), RF_OK);
     check_light(&s, pw, nodes_of(vol, RF_SHADOW_RES_DEFAULT));
+    uint64_t samples = 0;
     for (int w = 0; w < workers; w++) {
       assert_int_equal(pw[w].light_fetches, pw[w].light_cells_needed);
       assert_int_equal(pw[w].refetches, 0);
+      assert_true(pw[w].light_rays > 0 && pw[w].light_samples > 0); /* each has a share */
       if (workers > 1) assert_true(pw[w].light_fetches > 0);
+      samples += pw[w].light_samples;
     }
+    /* every segment is sampled once, at one worker, as one worker alone does */
+    if (workers == 1) one_worker_samples = samples;
+    assert_int_equal(samples, one_worker_samples);
     rf_image_close(&img);
   }
 }
@@ -316,10 +325,13 @@ static void kept_render(rf_renderer *r, const rf_render_settings *s, int swept) 
   assert_int_equal(rft_render_shm(vol, s, 8, &fresh, NULL, NULL), RF_OK);
   assert_true(rft_same_image(got, fresh));
   const int64_t nodes = nodes_of(vol, s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT);
+  uint64_t rays = 0, samples = 0;
   for (int w = 0; w < s->workers; w++) {
-    assert_int_equal(pw[w].light_rays, swept ? (uint64_t)nodes : 0);
-    assert_true(swept ? pw[w].light_samples > 0 : pw[w].light_samples == 0);
+    rays += pw[w].light_rays;
+    samples += pw[w].light_samples;
   }
+  assert_int_equal(rays, swept ? (uint64_t)nodes : 0); /* split between the workers */
+  assert_true(swept ? samples > 0 : samples == 0);
   rf_image_close(&got);
   rf_image_close(&fresh);
 }

@@ -104,9 +104,24 @@ enum {
                                         * page cache (honest cold reads) */
   RF_PROVIDER_CTL_LATENCY_MS = 2,      /* arg const double *: delay added per remote fetch */
   RF_PROVIDER_CTL_IO_THREADS = 3,      /* arg int *: the I/O threads in use (out) */
-  RF_PROVIDER_CTL_BACKEND_STATS = 4    /* arg the back-end's own stats struct (out),
+  RF_PROVIDER_CTL_BACKEND_STATS = 4,   /* arg the back-end's own stats struct (out),
                                         * e.g. rf_disk_provider_stats */
+  RF_PROVIDER_CTL_SUM_FLOATS = 5       /* arg rf_provider_sum *: see below */
 };
+
+/* RF_PROVIDER_CTL_SUM_FLOATS: a collective over the workers of a render.
+ * Every worker calls it once with an array of the same n; on return each
+ * holds the element-wise sum over the workers, and peers were served
+ * meanwhile. A back-end answers it only if its workers always render at
+ * the same time and every cell is home at exactly one worker (mpi); arg
+ * NULL asks whether it does (RF_OK) without summing. The engine uses it to
+ * split the light sweep's segments between the workers (docs/design.md,
+ * "The light sweep"). */
+typedef struct rf_provider_sum {
+  float *values;          /* in and out */
+  int64_t n;
+  int64_t reserved[2];
+} rf_provider_sum;
 
 typedef struct rf_provider_methods {
   int version;            /* the table's version: a literal, 1 or 2 */

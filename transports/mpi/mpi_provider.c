@@ -5,6 +5,7 @@
  * fetch); the version-1 request converts a reply to floats. The provider
  * holds no cell memory beyond the engine's slots: replies land straight in
  * them and are served straight from the resident home cells. */
+#include <limits.h>
 #include <string.h>
 
 #include "mpi/mpi_internal.h"
@@ -100,9 +101,26 @@ static rf_status mpi_counters(void *state, rf_provider_counters *out) {
   return RF_OK;
 }
 
-/* Latency injection: the delay every remote fetch of this rank waits for. */
+/* The sum over the ranks (RF_PROVIDER_CTL_SUM_FLOATS): every rank renders
+ * at once and every cell is home at one rank, so the engine may split work
+ * by home cell and sum. Peers are served while the reduction runs: a rank
+ * still in its light sweep may need our cells. The reduction's messages are
+ * MPI's and are not counted as fetch messages. */
+static rf_status mpi_sum(rf_mpi *m, rf_provider_sum *sum) {
+  if (!sum) return RF_OK;
+  if (!sum->values || sum->n < 0 || sum->n > INT_MAX) return RF_ERANGE;
+  MPI_Request req;
+  if (MPI_Iallreduce(MPI_IN_PLACE, sum->values, (int)sum->n, MPI_FLOAT, MPI_SUM, m->comm,
+                     &req) != MPI_SUCCESS)
+    return RF_EPEER;
+  return rf_mpi_wait_serving(m, &req);
+}
+
+/* Latency injection: the delay every remote fetch of this rank waits for;
+ * and the sum. */
 static rf_status mpi_control(void *state, int op, void *arg) {
   rf_mpi *m = ((mpi_state *)state)->m;
+  if (op == RF_PROVIDER_CTL_SUM_FLOATS) return mpi_sum(m, arg);
   if (op != RF_PROVIDER_CTL_LATENCY_MS) return RF_ENOTSUP;
   const double *ms = arg;
   if (!ms || !(*ms >= 0.0) || *ms > 1e6) return RF_ERANGE;
