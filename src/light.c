@@ -21,8 +21,8 @@
  * non-home cell is loaded only when it becomes active with rays waiting, so
  * each one the sweep needs is loaded once and no other (refetches 0 at any
  * cache size). The light is fixed to the world: one sweep per render serves
- * every frame and every phase. Each worker computes the whole grid and
- * keeps it in its own memory. */
+ * every frame and every phase. The workers split the segments by the owner
+ * of each node's cell and read one combined grid (rf__light_run). */
 #include <stdlib.h>
 #include <time.h>
 
@@ -68,7 +68,7 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   for (int a = 0; a < 3; a++) x->lslope[a] = x->ltq * p[a] / x->g.spacing[a];
   if (!x->lit || s->camera.projection != RF_PROJECTION_PARALLEL) return RF_OK;
   /* a parallel frame's rays share one direction, so one half vector */
-  x->half = malloc((size_t)s->frames * 3 * sizeof *x->half);
+  x->half = rf__malloc((size_t)s->frames * 3 * sizeof *x->half);
   if (!x->half) return RF_ENOMEM;
   for (int f = 0; f < s->frames; f++) {
     rf_camera cam;
@@ -294,17 +294,17 @@ static int32_t lpool_get(lpool *p) {
   if (p->used == p->cap) {
     if (p->cap > INT32_MAX / 2) return -1;
     int32_t cap = p->cap ? 2 * p->cap : 4096;
-    rf__ray *r = realloc(p->rays, (size_t)cap * sizeof *r);
+    rf__ray *r = rf__realloc(p->rays, (size_t)cap * sizeof *r);
     if (r) p->rays = r;
-    int32_t *n = realloc(p->node, (size_t)cap * sizeof *n);
+    int32_t *n = rf__realloc(p->node, (size_t)cap * sizeof *n);
     if (n) p->node = n;
-    int32_t *nx = realloc(p->next, (size_t)cap * sizeof *nx);
+    int32_t *nx = rf__realloc(p->next, (size_t)cap * sizeof *nx);
     if (nx) p->next = nx;
-    int32_t *f = realloc(p->free, (size_t)cap * sizeof *f);
+    int32_t *f = rf__realloc(p->free, (size_t)cap * sizeof *f);
     if (f) p->free = f;
-    rf__ray **b = realloc(p->batch, (size_t)cap * sizeof *b);
+    rf__ray **b = rf__realloc(p->batch, (size_t)cap * sizeof *b);
     if (b) p->batch = b;
-    int *d = realloc(p->done, (size_t)cap * sizeof *d);
+    int *d = rf__realloc(p->done, (size_t)cap * sizeof *d);
     if (d) p->done = d;
     if (!r || !n || !nx || !f || !b || !d) return -1;
     p->cap = cap;
@@ -326,7 +326,7 @@ static void lpool_free(lpool *p) {
  * layers). */
 static int64_t *node_layers(const rf__ctx *x, int a) {
   const int64_t nc = x->g.ncells[a];
-  int64_t *lo = malloc((size_t)(nc + 1) * sizeof *lo);
+  int64_t *lo = rf__malloc((size_t)(nc + 1) * sizeof *lo);
   if (!lo) return NULL;
   int64_t i = 0;
   for (int64_t c = 0; c < nc; c++) {
@@ -345,7 +345,7 @@ static int64_t *node_layers(const rf__ctx *x, int a) {
 /* ---- grids shared and kept ---- */
 
 rf__lgrid *rf__lgrid_new(int64_t nodes, int refs) {
-  rf__lgrid *g = malloc(sizeof *g + (size_t)nodes * sizeof g->v[0]);
+  rf__lgrid *g = rf__malloc(sizeof *g + (size_t)nodes * sizeof g->v[0]);
   if (g) g->refs = refs;
   return g;
 }
@@ -390,7 +390,7 @@ static int keep_matches(const rf__light_keep *k, const rf__worker *w) {
 
 /* An empty keep takes the reference to grid over; 0 if it could not. */
 static int keep_take(rf__light_keep *k, const rf__worker *w, rf__lgrid *grid) {
-  if (!(k->tf_tab = malloc(RF__TF_TAB_BYTES))) return 0;
+  if (!(k->tf_tab = rf__malloc(RF__TF_TAB_BYTES))) return 0;
   memcpy(k->tf_tab, w->x.tf_tab, RF__TF_TAB_BYTES);
   key_of(w, &k->key);
   k->grid = grid;
@@ -402,7 +402,7 @@ static int keep_take(rf__light_keep *k, const rf__worker *w, rf__lgrid *grid) {
 rf_status rf__light_share_init(rf__light_share *sh, int workers) {
   memset(sh, 0, sizeof *sh);
   sh->workers = workers;
-  sh->home = calloc((size_t)workers, sizeof *sh->home);
+  sh->home = rf__calloc((size_t)workers, sizeof *sh->home);
   if (!sh->home) return RF_ENOMEM;
   if (pthread_mutex_init(&sh->lock, NULL) != 0) {
     free(sh->home);
@@ -464,8 +464,8 @@ static rf_status share_meet(rf__light_share *sh, rf__worker *w,
 static void share_plan(rf__light_share *sh, const rf__worker *w) {
   if (!sh->need) return;
   const int64_t cells = w->x.g.cells_total, nn = w->x.ln[0] * w->x.ln[1] * w->x.ln[2];
-  sh->owner = malloc((size_t)cells * sizeof *sh->owner);
-  sh->seg = malloc((size_t)nn * sizeof *sh->seg);
+  sh->owner = rf__malloc((size_t)cells * sizeof *sh->owner);
+  sh->seg = rf__malloc((size_t)nn * sizeof *sh->seg);
   if (!sh->owner || !sh->seg) {
     sh->status = RF_ENOMEM;
     return;
@@ -520,7 +520,7 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
       return RF_OK;
     }
     if (keep) rf__light_keep_free(keep);
-    uint8_t *mine = s == RF_OK ? malloc((size_t)x->g.cells_total) : NULL;
+    uint8_t *mine = s == RF_OK ? rf__malloc((size_t)x->g.cells_total) : NULL;
     if (s == RF_OK && !mine) s = RF_ENOMEM;
     for (int64_t c = 0; s == RF_OK && c < x->g.cells_total; c++)
       mine[c] = sh->owner[c] == w->worker;
@@ -547,7 +547,7 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
       return RF_OK;
     }
     if (keep) rf__light_keep_free(keep);
-    float *seg = sums ? calloc((size_t)nn, sizeof *seg) : malloc((size_t)nn * sizeof *seg);
+    float *seg = sums ? rf__calloc((size_t)nn, sizeof *seg) : rf__malloc((size_t)nn * sizeof *seg);
     rf__lgrid *g = rf__lgrid_new(nn, 1);
     s = seg && g ? RF_OK : RF_ENOMEM;
     if (s == RF_OK) s = light_sweep(w, sums ? w->home : NULL, seg);
@@ -573,12 +573,12 @@ static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg) {
   rf__ctx *x = &w->x;
   rf_worker_stats *st = w->st;
   const int64_t cells = x->g.cells_total;
-  int32_t *first = malloc((size_t)cells * sizeof *first);
-  uint8_t *mark = malloc((size_t)cells), *loads = calloc((size_t)cells, 1);
+  int32_t *first = rf__malloc((size_t)cells * sizeof *first);
+  uint8_t *mark = rf__malloc((size_t)cells), *loads = rf__calloc((size_t)cells, 1);
   int64_t *layer[3] = {node_layers(x, 0), node_layers(x, 1), node_layers(x, 2)};
   int C = x->s->cache_cells;
-  uint8_t *nopin = calloc((size_t)C, 1);
-  int *arrived = calloc((size_t)C, sizeof *arrived);
+  uint8_t *nopin = rf__calloc((size_t)C, 1);
+  int *arrived = rf__calloc((size_t)C, sizeof *arrived);
   rf__ftbl ft = {0};
   lpool pool = {0};
   rf__raydir rd;

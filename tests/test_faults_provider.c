@@ -102,6 +102,35 @@ static void test_failing_peer_every_request(void **state) {
     }
 }
 
+/* The same with shadows: the workers split the light sweep and wait for
+ * each other's segments, so a worker failing at any request (in its light
+ * sweep or in its eye sweep), whichever worker it is, must still end the
+ * render with RF_EIO at every worker, never a hang. */
+static void test_failing_peer_shadows(void **state) {
+  (void)state;
+  for (int t = 0; t < 4; t += 3)
+    for (int failing = 0; failing < 3; failing++) {
+      rf_render_settings s;
+      rf_worker_stats pw[4];
+      rf_image *img = NULL;
+      int bad = 0;
+      settings(&s, (rf_traversal)t, 3);
+      s.shadows = 1;
+      assert_int_equal(render_fake(&s, -1, 0, 2, &img, pw, &bad), RF_OK);
+      rf_image_close(&img);
+      long fetches = (long)(pw[failing].fetches + pw[failing].light_fetches);
+      assert_true(pw[failing].light_fetches > 0);
+      for (long n = 1; n <= fetches; n += n < 16 ? 1 : 1 + fetches / 12) {
+        rf_status st = render_fake(&s, failing, (int)n, 2, &img, pw, &bad);
+        if (st != RF_EIO)
+          fail_msg("shadows, traversal %d, worker %d fails at request %ld: %s", t, failing, n,
+                   rf_status_name(st));
+        rf_image_close(&img);
+      }
+      assert_int_equal(bad, 0);
+    }
+}
+
 /* A slow peer (arrivals up to 300 polls late) changes nothing. */
 static void test_slow_peer(void **state) {
   (void)state;
@@ -274,6 +303,10 @@ static void test_alloc_failures_render(void **state) {
     assert_true(every_allocation(op_render_disk, &s, 5000, 0) > 10);
     /* From the first failure on, every allocation fails (a full heap). */
     assert_true(every_allocation(op_render_disk, &s, 5000, 1) > 10);
+    /* shadows: an allocation failing at one worker of a shared light sweep */
+    s.shadows = 1;
+    assert_true(every_allocation(op_render_shm, &s, 5000, 0) > 10);
+    assert_true(every_allocation(op_render_disk, &s, 5000, 1) > 10);
   }
 }
 
@@ -351,6 +384,7 @@ int main(void) {
       cmocka_unit_test(test_shm_poll_before_request),
       cmocka_unit_test(test_writer_close_failure),
       cmocka_unit_test(test_failing_peer_every_request),
+      cmocka_unit_test(test_failing_peer_shadows),
       cmocka_unit_test(test_slow_peer),
       cmocka_unit_test(test_disk_read_faults_mid_render),
       cmocka_unit_test(test_alloc_failures_render),
