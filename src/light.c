@@ -21,8 +21,8 @@
  * non-home cell is loaded only when it becomes active with rays waiting, so
  * each one the sweep needs is loaded once and no other (refetches 0 at any
  * cache size). The light is fixed to the world: one sweep per render serves
- * every frame and every phase. The workers split the segments by the owner
- * of each node's cell and read one combined grid (rf__light_run). */
+ * every frame and every phase. The workers split the segments by slabs of
+ * cells and read one combined grid (rf__light_run). */
 #include <stdlib.h>
 #include <time.h>
 
@@ -124,7 +124,7 @@ int rf__light_start(const rf__ctx *x, const rf__raydir *rd, const int64_t node[3
   return 1;
 }
 
-void rf__light_combine(const rf__ctx *x, float *T, uint16_t *grid) {
+void rf__light_combine(const rf__ctx *x, float *T, void *grid) {
   const int a = x->laxis, b = a == 0 ? 1 : 0, c = a == 2 ? 1 : 2;
   const int64_t ln[3] = {x->ln[0], x->ln[1], x->ln[2]};
   const int64_t st[3] = {1, ln[0], ln[0] * ln[1]};
@@ -157,8 +157,15 @@ void rf__light_combine(const rf__ctx *x, float *T, uint16_t *grid) {
         T[node[0] + st[1] * node[1] + st[2] * node[2]] *= up;
       }
   }
+  /* In blocks through a small buffer, in ascending order: block i's bytes
+   * [2i, 2i + 2m) hold floats below i, or the block's own, already read. */
   const int64_t nn = ln[0] * ln[1] * ln[2];
-  for (int64_t n = 0; n < nn; n++) grid[n] = rf__light_quant(T[n]);
+  uint16_t q[1024];
+  for (int64_t i = 0; i < nn; i += 1024) {
+    const int64_t m = nn - i < 1024 ? nn - i : 1024;
+    for (int64_t j = 0; j < m; j++) q[j] = rf__light_quant(T[i + j]);
+    memcpy((unsigned char *)grid + 2 * i, q, (size_t)m * sizeof q[0]);
+  }
 }
 
 static inline __attribute__((always_inline)) uint32_t
@@ -345,9 +352,21 @@ static int64_t *node_layers(const rf__ctx *x, int a) {
 /* ---- grids shared and kept ---- */
 
 rf__lgrid *rf__lgrid_new(int64_t nodes, int refs) {
-  rf__lgrid *g = rf__malloc(sizeof *g + (size_t)nodes * sizeof g->v[0]);
+  rf__lgrid *g = rf__malloc(sizeof *g + (size_t)nodes * sizeof(float));
   if (g) g->refs = refs;
   return g;
+}
+
+float *rf__lgrid_segments(rf__lgrid *g) { return (float *)(void *)g->v; }
+
+rf__lgrid *rf__lgrid_finish(const rf__ctx *x, rf__lgrid *g) {
+  const int64_t nn = x->ln[0] * x->ln[1] * x->ln[2];
+  rf__light_combine(x, rf__lgrid_segments(g), g->v);
+  /* A shrink has no failure to report (a grid that could not shrink is still
+   * the grid), so it bypasses the allocator seam whose failures the tests
+   * inject. */
+  rf__lgrid *k = realloc(g, sizeof *g + (size_t)nn * sizeof g->v[0]);
+  return k ? k : g;
 }
 
 void rf__lgrid_unref(rf__lgrid *g) {
@@ -402,17 +421,12 @@ static int keep_take(rf__light_keep *k, const rf__worker *w, rf__lgrid *grid) {
 rf_status rf__light_share_init(rf__light_share *sh, int workers) {
   memset(sh, 0, sizeof *sh);
   sh->workers = workers;
-  sh->home = rf__calloc((size_t)workers, sizeof *sh->home);
-  if (!sh->home) return RF_ENOMEM;
-  if (pthread_mutex_init(&sh->lock, NULL) != 0) {
-    free(sh->home);
-    return RF_ETHREAD;
-  }
+  if (pthread_mutex_init(&sh->lock, NULL) != 0) return RF_ETHREAD;
   if (pthread_cond_init(&sh->cond, NULL) != 0) {
     pthread_mutex_destroy(&sh->lock);
-    free(sh->home);
     return RF_ETHREAD;
   }
+  sh->live = 1;
   return RF_OK;
 }
 
@@ -424,12 +438,10 @@ void rf__light_share_fail(rf__light_share *sh) {
 }
 
 void rf__light_share_free(rf__light_share *sh) {
-  if (!sh->home) return;
+  if (!sh->live) return;
   pthread_cond_destroy(&sh->cond);
   pthread_mutex_destroy(&sh->lock);
-  free(sh->home);
-  free(sh->owner);
-  free(sh->seg);
+  if (!sh->handed) free(sh->grid); /* the segments of a sweep that did not finish */
   memset(sh, 0, sizeof *sh);
 }
 
@@ -459,38 +471,46 @@ static rf_status share_meet(rf__light_share *sh, rf__worker *w,
   return sh->gen != gen ? RF_OK : RF_EABORT;
 }
 
-/* After the first meeting, if anyone must sweep: the owners (the lowest
- * worker a cell is home at, else cell % W) and the segments' array. */
+/* After the first meeting, if anyone must sweep: the segments' array, in
+ * the grid's room. */
 static void share_plan(rf__light_share *sh, const rf__worker *w) {
   if (!sh->need) return;
-  const int64_t cells = w->x.g.cells_total, nn = w->x.ln[0] * w->x.ln[1] * w->x.ln[2];
-  sh->owner = rf__malloc((size_t)cells * sizeof *sh->owner);
-  sh->seg = rf__malloc((size_t)nn * sizeof *sh->seg);
-  if (!sh->owner || !sh->seg) {
+  sh->grid = rf__lgrid_new(w->x.ln[0] * w->x.ln[1] * w->x.ln[2], sh->workers);
+  if (!sh->grid) {
     sh->status = RF_ENOMEM;
     return;
   }
-  for (int64_t c = 0; c < cells; c++) {
-    int32_t o = (int32_t)(c % sh->workers);
-    for (int v = sh->workers - 1; v >= 0; v--)
-      if (sh->home[v][c]) o = v;
-    sh->owner[c] = o;
-  }
+  sh->seg = rf__lgrid_segments(sh->grid);
+}
+
+/* The cells whose nodes worker `me` of W computes: slabs of cell layers
+ * across the axis with the most layers (ties to the later axis), dealt in
+ * turn, about four a worker. A slab's segments read its own cells and only
+ * at its upstream face a neighbour's, so each worker loads about 1/W of
+ * the cells the sweep needs. It depends on the grid alone, so every worker
+ * (thread or rank) computes the same partition. */
+static uint8_t *owned_cells(const rf__ctx *x, int W, int me) {
+  const int *n = x->g.ncells;
+  int a = 2;
+  for (int b = 1; b >= 0; b--)
+    if (n[b] > n[a]) a = b;
+  int64_t t = n[a] / (4 * (int64_t)W);
+  if (t < 1) t = 1;
+  uint8_t *mine = rf__malloc((size_t)x->g.cells_total);
+  if (!mine) return NULL;
+  const int64_t div = a == 0 ? 1 : a == 1 ? (int64_t)n[0] : (int64_t)n[0] * n[1];
+  for (int64_t c = 0; c < x->g.cells_total; c++)
+    mine[c] = ((c / div) % n[a] / t) % W == me;
+  return mine;
 }
 
 /* After the second meeting: every segment is in, the planes are combined
  * once, into the grid every worker reads. */
 static void share_combine(rf__light_share *sh, const rf__worker *w) {
   if (sh->status != RF_OK) return;
-  const int64_t nn = w->x.ln[0] * w->x.ln[1] * w->x.ln[2];
-  sh->grid = rf__lgrid_new(nn, sh->workers);
-  if (!sh->grid) {
-    sh->status = RF_ENOMEM;
-    return;
-  }
-  rf__light_combine(&w->x, sh->seg, sh->grid->v);
-  free(sh->seg);
+  sh->grid = rf__lgrid_finish(&w->x, sh->grid);
   sh->seg = NULL;
+  sh->handed = 1; /* each worker now holds one of its references */
 }
 
 static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg);
@@ -510,7 +530,6 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
   if (sh) {
     pthread_mutex_lock(&sh->lock);
     if (!(keep && keep_matches(keep, w))) sh->need = 1;
-    sh->home[w->worker] = w->home;
     s = share_meet(sh, w, share_plan);
     const int need = sh->need;
     if (s == RF_OK) s = sh->status;
@@ -520,10 +539,8 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
       return RF_OK;
     }
     if (keep) rf__light_keep_free(keep);
-    uint8_t *mine = s == RF_OK ? rf__malloc((size_t)x->g.cells_total) : NULL;
+    uint8_t *mine = s == RF_OK ? owned_cells(x, sh->workers, w->worker) : NULL;
     if (s == RF_OK && !mine) s = RF_ENOMEM;
-    for (int64_t c = 0; s == RF_OK && c < x->g.cells_total; c++)
-      mine[c] = sh->owner[c] == w->worker;
     if (s == RF_OK) s = light_sweep(w, mine, sh->seg);
     free(mine);
     if (s != RF_OK) {
@@ -538,7 +555,7 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
     if (s != RF_OK) return s;
     *grid_out = g;
   } else {
-    /* Ranks that sum share the segments by home cell, and keep no grid (a
+    /* Ranks that sum split the segments as threads do, and keep no grid (a
      * kept grid would have to match at every rank at once). */
     const int sums = rf__prov_sum_floats(w->prov, NULL, 0) == RF_OK;
     if (sums) keep = NULL;
@@ -547,13 +564,15 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
       return RF_OK;
     }
     if (keep) rf__light_keep_free(keep);
-    float *seg = sums ? rf__calloc((size_t)nn, sizeof *seg) : rf__malloc((size_t)nn * sizeof *seg);
     rf__lgrid *g = rf__lgrid_new(nn, 1);
-    s = seg && g ? RF_OK : RF_ENOMEM;
-    if (s == RF_OK) s = light_sweep(w, sums ? w->home : NULL, seg);
+    float *seg = g ? rf__lgrid_segments(g) : NULL;
+    uint8_t *mine = g && sums ? owned_cells(x, x->s->workers, w->worker) : NULL;
+    s = g && (mine || !sums) ? RF_OK : RF_ENOMEM;
+    if (s == RF_OK && sums) memset(seg, 0, (size_t)nn * sizeof *seg);
+    if (s == RF_OK) s = light_sweep(w, mine, seg);
+    free(mine);
     if (s == RF_OK && sums) s = rf__prov_sum_floats(w->prov, seg, nn);
-    if (s == RF_OK) rf__light_combine(x, seg, g->v);
-    free(seg);
+    if (s == RF_OK) g = rf__lgrid_finish(x, g);
     if (s != RF_OK) {
       rf__lgrid_unref(g);
       return s;

@@ -158,9 +158,11 @@ int32_t rf__light_seg_samples(const rf__ctx *x, const int64_t node[3]);
 /* The light grid from the segments' transmittance T[] (one per node, x
  * fastest; 1 for a node without samples), in place: plane by plane from the
  * light's side, T *= the next plane's T (bilinear where the ray meets it)
- * where rf__light_upstream holds; then stored in grid[] as 16-bit
- * fractions. The engine and the reference both finish with it. */
-void rf__light_combine(const rf__ctx *x, float *T, uint16_t *grid);
+ * where rf__light_upstream holds; then stored as 16-bit fractions into grid
+ * (one uint16 per node), which may be T's own memory: the values are then
+ * packed into its first half, so a grid costs 4 bytes a node at its peak,
+ * not 6. The engine and the reference both finish with it. */
+void rf__light_combine(const rf__ctx *x, float *T, void *grid);
 /* Move to the next cell; 0 when the ray has left the volume. */
 int rf__ray_step(const rf__ctx *x, rf__ray *r);
 /* Move to the first cell at or after the current one that owns at least one

@@ -350,7 +350,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
     else started++;
   }
   if (st != RF_OK && s->on_phase && psync.done) rf__phase_sync_fail(&psync);
-  if (st != RF_OK && share && lshare.home) rf__light_share_fail(&lshare);
+  if (st != RF_OK && share && lshare.live) rf__light_share_fail(&lshare);
   for (int i = 0; i < started; i++) {
     pthread_join(th[i], NULL);
     if (st == RF_OK || (st == RF_EABORT && jobs[i].status != RF_OK)) st = jobs[i].status;

@@ -90,7 +90,12 @@ typedef struct rf__lgrid {
   int refs;             /* atomic */
   uint16_t v[];
 } rf__lgrid;
+/* A grid with room for a float per node: the segments' T
+ * (rf__lgrid_segments) until rf__lgrid_finish combines them into the grid
+ * in place and gives the rest back. */
 rf__lgrid *rf__lgrid_new(int64_t nodes, int refs);
+float *rf__lgrid_segments(rf__lgrid *g);
+rf__lgrid *rf__lgrid_finish(const rf__ctx *x, rf__lgrid *g);
 void rf__lgrid_unref(rf__lgrid *g); /* accepts NULL */
 
 /* A light grid kept between renders through an rf_cell_cache (light.c): the
@@ -113,24 +118,23 @@ void rf__light_keep_free(rf__light_keep *k);
 
 /* The light sweep shared by the threads of rf_render_threads (light.c;
  * docs/design.md, "The light sweep"): each node's segment is computed by
- * one worker, the owner of the node's cell (its home worker; a cell home
- * nowhere goes to worker cell % W), into one array; the last worker to
- * finish combines the planes into one grid that every worker reads. Two
- * meetings: the first agrees whether any worker must sweep (a kept grid
- * serves only if every worker's matches) and fixes the owners, the second
+ * one worker, the one whose slab of cells holds the node, into one array;
+ * the last worker to finish combines the planes into one grid that every
+ * worker reads. Two meetings: the first agrees whether any worker must
+ * sweep (a kept grid serves only if every worker's matches), the second
  * waits for every segment. */
 typedef struct rf__light_share {
   pthread_mutex_t lock;
   pthread_cond_t cond;
+  int live;             /* initialised */
   int workers, arrived;
   unsigned gen;         /* meetings completed */
   int failed;           /* a worker failed: nobody waits any more */
   int need;             /* some worker has no matching kept grid */
   rf_status status;     /* what the last arriver's work came to */
-  const uint8_t **home; /* per worker: its home table (per cell) */
-  int32_t *owner;       /* per cell: the worker that computes its nodes */
-  float *seg;           /* per node: its segment's T */
-  rf__lgrid *grid;      /* the combined grid, one reference per worker */
+  float *seg;           /* per node: its segment's T, in grid's room */
+  rf__lgrid *grid;      /* the grid, one reference per worker */
+  int handed;           /* the grid was combined and its references taken */
 } rf__light_share;
 rf_status rf__light_share_init(rf__light_share *sh, int workers);
 void rf__light_share_fail(rf__light_share *sh);
