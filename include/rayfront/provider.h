@@ -76,10 +76,13 @@ typedef struct rf_cell_ref {
 /* Companion channels beside the volume's data cells (version 2): a
  * provider may keep, for every cell, cells of other channels that a render
  * computes and stores (put_cell), on the same grid, at the same home worker
- * and through the same cache. */
+ * and through the same cache. The engine fetches only RF_CHANNEL_DATA so
+ * far: the light's transmittance is one grid per process (docs/design.md,
+ * "Why one grid per process, not companion cells"), so RF_CHANNEL_LIGHT is
+ * reserved and no back-end implements put_cell. */
 typedef enum rf_channel {
   RF_CHANNEL_DATA = 0,    /* the volume's voxels */
-  RF_CHANNEL_LIGHT = 1    /* light (transmittance) cells */
+  RF_CHANNEL_LIGHT = 1    /* reserved: light (transmittance) cells */
 } rf_channel;
 
 /* One typed load (version 2, fetch): the engine fills the inputs, owns the
@@ -113,10 +116,9 @@ enum {
  * Every worker calls it once with an array of the same n; on return each
  * holds the element-wise sum over the workers, and peers were served
  * meanwhile. A back-end answers it only if its workers always render at
- * the same time and every cell is home at exactly one worker (mpi); arg
- * NULL asks whether it does (RF_OK) without summing. The engine uses it to
- * split the light sweep's segments between the workers (docs/design.md,
- * "The light sweep"). */
+ * the same time (mpi); arg NULL asks whether it does (RF_OK) without
+ * summing. The engine uses it to split the light sweep's segments between
+ * the workers (docs/design.md, "The light sweep"). */
 typedef struct rf_provider_sum {
   float *values;          /* in and out */
   int64_t n;

@@ -102,10 +102,10 @@ static rf_status mpi_counters(void *state, rf_provider_counters *out) {
 }
 
 /* The sum over the ranks (RF_PROVIDER_CTL_SUM_FLOATS): every rank renders
- * at once and every cell is home at one rank, so the engine may split work
- * by home cell and sum. Peers are served while the reduction runs: a rank
- * still in its light sweep may need our cells. The reduction's messages are
- * MPI's and are not counted as fetch messages. */
+ * at once, so the engine may split work between them and sum. Peers are
+ * served while the reduction runs: a rank still in its light sweep may need
+ * our cells. The reduction's messages are MPI's and are not counted as
+ * fetch messages. */
 static rf_status mpi_sum(rf_mpi *m, rf_provider_sum *sum) {
   if (!sum) return RF_OK;
   if (!sum->values || sum->n < 0 || sum->n > INT_MAX) return RF_ERANGE;
