@@ -557,7 +557,9 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
   } else {
     /* Ranks that sum split the segments as threads do, and keep no grid (a
      * kept grid would have to match at every rank at once). */
-    const int sums = rf__prov_sum_floats(w->prov, NULL, 0) == RF_OK;
+    const rf_status can = rf__prov_sum_floats(w->prov, NULL, 0, x->s->workers);
+    if (can == RF_EINVAL) return can; /* every worker sees it before any load */
+    const int sums = can == RF_OK;
     if (sums) keep = NULL;
     if (keep && keep_matches(keep, w)) { /* the light is the same: no sweep */
       x->lgrid = keep->grid->v;
@@ -571,7 +573,7 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
     if (s == RF_OK && sums) memset(seg, 0, (size_t)nn * sizeof *seg);
     if (s == RF_OK) s = light_sweep(w, mine, seg);
     free(mine);
-    if (s == RF_OK && sums) s = rf__prov_sum_floats(w->prov, seg, nn);
+    if (s == RF_OK && sums) s = rf__prov_sum_floats(w->prov, seg, nn, x->s->workers);
     if (s == RF_OK) g = rf__lgrid_finish(x, g);
     if (s != RF_OK) {
       rf__lgrid_unref(g);

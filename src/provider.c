@@ -108,10 +108,9 @@ rf_status rf_provider_control(rf_provider *p, int op, void *arg) {
   return p->m->control(p->state, op, arg);
 }
 
-rf_status rf__prov_sum_floats(rf_provider *p, float *v, int64_t n) {
+rf_status rf__prov_sum_floats(rf_provider *p, float *v, int64_t n, int workers) {
   if (!RF__HAS_V2(p, control)) return RF_ENOTSUP;
-  if (!v) return p->m->control(p->state, RF_PROVIDER_CTL_SUM_FLOATS, NULL);
-  rf_provider_sum sum = {.values = v, .n = n};
+  rf_provider_sum sum = {.values = v, .n = v ? n : 0, .workers = workers};
   return p->m->control(p->state, RF_PROVIDER_CTL_SUM_FLOATS, &sum);
 }
 

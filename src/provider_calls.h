@@ -26,10 +26,11 @@ rf_status rf__prov_wait(rf_provider *p, int *slots, int max, int *n);
 void rf__prov_release(rf_provider *p, int slot);
 rf_status rf__prov_finish(rf_provider *p);
 rf_status rf__prov_counters(rf_provider *p, rf_provider_counters *out);
-/* The element-wise sum of v[0, n) over the workers of a render, in place
- * (RF_PROVIDER_CTL_SUM_FLOATS); v NULL asks whether the back-end can
- * (RF_OK) or not (RF_ENOTSUP). */
-rf_status rf__prov_sum_floats(rf_provider *p, float *v, int64_t n);
+/* The element-wise sum of v[0, n) over the `workers` workers of a render,
+ * in place (RF_PROVIDER_CTL_SUM_FLOATS); v NULL asks whether the back-end
+ * can (RF_OK), cannot (RF_ENOTSUP), or has another number of workers
+ * (RF_EINVAL). */
+rf_status rf__prov_sum_floats(rf_provider *p, float *v, int64_t n, int workers);
 /* Ready for another render (version 2, optional: RF_OK without it). */
 rf_status rf__prov_restart(rf_provider *p);
 

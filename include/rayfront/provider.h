@@ -116,12 +116,17 @@ enum {
  * Every worker calls it once with an array of the same n; on return each
  * holds the element-wise sum over the workers, and peers were served
  * meanwhile. A back-end answers it only if its workers always render at
- * the same time (mpi); arg NULL asks whether it does (RF_OK) without
- * summing. The engine uses it to split the light sweep's segments between
- * the workers (docs/design.md, "The light sweep"). */
+ * the same time (mpi). values NULL asks without summing: RF_OK if it can
+ * sum over `workers` workers, RF_EINVAL if it has another number of them
+ * (then some share of the work would have no worker), RF_ENOTSUP (or no
+ * control method) if it cannot sum. The engine uses it to split the light
+ * sweep's segments between the workers (docs/design.md, "The light
+ * sweep"). */
 typedef struct rf_provider_sum {
   float *values;          /* in and out */
   int64_t n;
+  int64_t workers;        /* the render's worker count: RF_EINVAL unless the
+                           * back-end has exactly that many */
   int64_t reserved[2];
 } rf_provider_sum;
 

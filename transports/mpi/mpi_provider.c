@@ -107,8 +107,10 @@ static rf_status mpi_counters(void *state, rf_provider_counters *out) {
  * our cells. The reduction's messages are MPI's and are not counted as
  * fetch messages. */
 static rf_status mpi_sum(rf_mpi *m, rf_provider_sum *sum) {
-  if (!sum) return RF_OK;
-  if (!sum->values || sum->n < 0 || sum->n > INT_MAX) return RF_ERANGE;
+  if (!sum) return RF_EINVAL;
+  if (sum->workers != m->size) return RF_EINVAL; /* a share would go uncomputed */
+  if (!sum->values) return RF_OK;                /* only asked */
+  if (sum->n < 0 || sum->n > INT_MAX) return RF_ERANGE;
   MPI_Request req;
   if (MPI_Iallreduce(MPI_IN_PLACE, sum->values, (int)sum->n, MPI_FLOAT, MPI_SUM, m->comm,
                      &req) != MPI_SUCCESS)
