@@ -576,6 +576,8 @@ static void rf_gen_writes_the_pyramid_rf_brick_builds(void **state) {
   }
   snprintf(line, sizeof line, "rf-gen: --levels is for a brick store (-o OUT.rfb), not %s/x.nrrd", rft_dir);
   expect_line("rf-gen", "head --size=8 --levels=2 -o D/x.nrrd", 2, line);
+  snprintf(line, sizeof line, "rf-gen: --cell is for a brick store (-o OUT.rfb), not %s/x.nrrd", rft_dir);
+  expect_line("rf-gen", "head --size=8 --cell=8 -o D/x.nrrd", 2, line);
   expect_line("rf-gen", "head --size=8 --levels=x -o D/x.rfb", 2,
               "rf-gen: bad --levels (want auto or 1..32, level 0 included): x");
   expect_line("rf-gen", "head --size=8 --levels=33 -o D/x.rfb", 2,

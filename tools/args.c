@@ -415,7 +415,7 @@ static const opt options[] = {
     FN_OPT("dims", fn_dims, 1, 2147483647.0, 0, "X,Y,Z", "raw input: voxels per axis"),
     FN_OPT("dtype", fn_dtype, 0, 0, 0, "uint8|uint16|int16|float32", "raw input: voxel type"),
     FN_OPT("spacing", fn_spacing, RF_SPACING_MIN, RF_SPACING_MAX, 0, "SX,SY,SZ",
-           "raw input: voxel spacing (1,1,1)"),
+           "voxel spacing: a raw input's (1,1,1), or in place of a file's own"),
     FN_OPT("level", fn_level, 0, 64, 0, "N|auto",
            "resolution level of a store or OME-Zarr multiscale (0); auto: the coarsest whose "
            "voxel is no larger than a pixel"),

@@ -21,6 +21,7 @@ typedef struct gen_args {
   int cell;   /* .rfb: cell edge */
   int levels; /* .rfb: resolution levels, level 0 included (1), or RF_STORE_LEVELS_AUTO */
   int levels_given; /* --levels needs a .rfb output */
+  int cell_given;   /* so does --cell */
 } gen_args;
 
 typedef int (*opt_fn)(gen_args *a, const char *val);
@@ -72,7 +73,8 @@ static int opt_output(gen_args *a, const char *val) {
 
 static int opt_cell(gen_args *a, const char *val) {
   int64_t v;
-  if (parse_dim(val, strlen(val), &v) == 0 && v >= 2 && v <= 1024) return a->cell = (int)v, 0;
+  if (parse_dim(val, strlen(val), &v) == 0 && v >= 2 && v <= 1024)
+    return a->cell = (int)v, a->cell_given = 1, 0;
   return fail("bad --cell (want an integer from 2 to 1024):", val);
 }
 
@@ -193,7 +195,7 @@ static int generate_store(const gen_args *a, rf_dataset d) {
 }
 
 int main(int argc, char **argv) {
-  gen_args a = {NULL, {128, 128, 128}, NULL, 0, 16, 1, 0};
+  gen_args a = {NULL, {128, 128, 128}, NULL, 0, 16, 1, 0, 0};
   rf_dataset d;
   for (int i = 1; i < argc; i++)
     if (strcmp(argv[i], "--version") == 0 || strcmp(argv[i], "-V") == 0)
@@ -212,6 +214,8 @@ int main(int argc, char **argv) {
   if (!a.out) return fail("missing -o OUT", NULL), 2;
   if (a.levels_given && !ends_with(a.out, ".rfb"))
     return fail("--levels is for a brick store (-o OUT.rfb), not", a.out), 2;
+  if (a.cell_given && !ends_with(a.out, ".rfb"))
+    return fail("--cell is for a brick store (-o OUT.rfb), not", a.out), 2;
   rf_tool_cleanup_on_signals(NULL); /* Ctrl-C leaves no temporary */
   char err[1024];
   if (rf_output_check(a.out, err, sizeof err) != RF_OK) { /* before the volume is made */
