@@ -374,15 +374,15 @@ static void open_backend(backend *b, kind k) {
   b->name = rf_provider_name(b->prov[0]);
 }
 
-/* Where the back-ends agree today, and where not (home_miss: shm says
- * RF_EPROVIDER, disk RF_ENOTSUP, mpi RF_EINVAL). */
+/* What each back-end answers: every real one refuses a cell that is not
+ * home with RF_EINVAL, as mpi does (the test's fake says RF_OK). */
 static const struct {
   kind k;
   const char *name;
   expect x;
 } backends[] = {
-    {SHM, "shm", {RF_EINVAL, RF_EINVAL, RF_EPROVIDER, 0, 0}},
-    {DISK, "disk", {RF_EINVAL, RF_EINVAL, RF_ENOTSUP, 1, 0}},
+    {SHM, "shm", {RF_EINVAL, RF_EINVAL, RF_EINVAL, 0, 0}},
+    {DISK, "disk", {RF_EINVAL, RF_EINVAL, RF_EINVAL, 1, 0}},
     {FAKE, "fake", {RF_EINVAL, RF_EINVAL, RF_OK, 0, 0}},
 };
 

@@ -148,7 +148,7 @@ static void refuses_misuse(void **state) {
   assert_int_equal(m->request(s, -1, 0, b), RF_EINVAL);
   assert_int_equal(m->request(s, rf_store_grid(store)->cells_total, 0, b), RF_EINVAL);
   assert_int_equal(m->request(s, 0, 0, NULL), RF_EINVAL);
-  assert_int_equal(m->home_cell(s, 0, &home), RF_ENOTSUP);
+  assert_int_equal(m->home_cell(s, 0, &home), RF_EINVAL); /* no cell is home here, as every back-end says */
   assert_int_equal(m->request(s, 0, 3, b), RF_OK);
   assert_int_equal(m->request(s, 1, 3, b), RF_EPROVIDER); /* slot 3 still in flight */
   int k, slot;

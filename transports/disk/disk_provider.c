@@ -221,7 +221,7 @@ static rf_status disk_home_cell(void *state, int64_t cell, const float **data) {
   (void)state;
   (void)cell;
   *data = NULL;
-  return RF_ENOTSUP;
+  return RF_EINVAL; /* no cell is home here */
 }
 
 static rf_status grow_slots(disk_state *s, int want) {
@@ -289,7 +289,7 @@ static rf_status disk_home_ref(void *state, int64_t cell, int channel, rf_cell_r
   (void)cell;
   (void)channel;
   memset(out, 0, sizeof *out);
-  return RF_ENOTSUP; /* no cell is home */
+  return RF_EINVAL; /* no cell is home here */
 }
 
 /* Move up to max ready slots out (lock held). After an error, first let

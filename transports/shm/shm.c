@@ -244,7 +244,7 @@ static rf_status p_cell_type(void *st, rf_dtype *out) {
 static rf_status p_home_ref(void *st, int64_t cell, int channel, rf_cell_ref *out) {
   shm_state *s = st;
   if (channel != RF_CHANNEL_DATA) return RF_ENOTSUP;
-  if (!valid(s, cell) || s->m->home[cell] != s->worker) return RF_EPROVIDER;
+  if (!valid(s, cell) || s->m->home[cell] != s->worker) return RF_EINVAL; /* not home here */
   *out = rf__padded_cell(&s->m->vol, &s->m->grid, cell);
   return RF_OK;
 }
