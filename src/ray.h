@@ -139,6 +139,9 @@ typedef struct rf__raydir {
 } rf__raydir;
 void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
+/* 1 if rf__ray_start_dir would start the ray (it meets the box and takes a
+ * sample there), from the fields it reads of x: g, box, dt. (view.c) */
+int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd);
 /* Light ray of light-grid node node[3] (rd: the direction towards the
  * light): started like any ray from the node, its first sample k >= 1, its
  * transmittance 1 in rgba[0], and its end the node's segment (texit capped

@@ -97,20 +97,79 @@ int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows
   return n;
 }
 
-static int max_frames_per_phase(const rf_render_settings *s) {
+/* The rays of each worker in frame f that meet the volume, into n[w]. */
+static void frame_rays(const rf_render_settings *s, const rf_grid *g, int f, int64_t *n) {
+  rf__ctx x;
+  memset(&x, 0, sizeof x);
+  x.s = s;
+  x.g = *g;
+  x.dt = s->step;
+  for (int a = 0; a < 3; a++) {
+    x.box[a] = (double)g->dims[a] * g->spacing[a];
+    x.inv_sp[a] = 1.0 / g->spacing[a];
+  }
+  rf_camera cam;
+  rf__view v;
+  rf__raydir rd;
+  rf__frame_camera(s, f, &cam);
+  rf__view_setup(&v, &cam, g, s->width, s->height);
+  const int stripe = rf_render_stripe_height(s);
+  for (int w = 0; w < s->workers; w++) n[w] = 0;
+  for (int y = 0; y < s->height; y++)
+    for (int px = 0; px < s->width; px++) {
+      double o[3], d[3];
+      rf__view_ray(&v, px, y, o, d);
+      if (v.perspective || (y == 0 && px == 0)) rf__ray_dir(&x, d, &rd);
+      n[(y / stripe) % s->workers] += rf__ray_hits(&x, o, &rd);
+    }
+}
+
+int64_t rf_render_frame_rays(const rf_render_settings *s, const rf_grid *g, int worker,
+                             int frame) {
+  if (!s || !g || worker < 0 || worker >= s->workers || frame < 0 || frame >= s->frames ||
+      !(s->step > 0))
+    return -1;
+  int64_t *n = rf__malloc((size_t)s->workers * sizeof *n);
+  if (!n) return -1;
+  frame_rays(s, g, frame, n);
+  int64_t r = n[worker];
+  free(n);
+  return r;
+}
+
+int64_t rf_render_most_frame_rays(const rf_render_settings *s, const rf_grid *g) {
+  if (!s || !g || s->workers < 1 || !(s->step > 0)) return -1;
+  int64_t *n = rf__malloc((size_t)s->workers * sizeof *n), most = 0;
+  if (!n) return -1;
+  for (int f = 0; f < s->frames; f++) {
+    frame_rays(s, g, f, n);
+    for (int w = 0; w < s->workers; w++) most = n[w] > most ? n[w] : most;
+  }
+  free(n);
+  return most;
+}
+
+/* Auto phases: as many frames as the ray budget holds, counting the rays
+ * that meet the volume (only they hold state). Counted only when a frame's
+ * every pixel would not fit in the budget anyway. */
+static int max_frames_per_phase(const rf_render_settings *s, const rf_grid *g) {
   if (s->frames_per_phase > 0) return s->frames_per_phase;
   int most = 0;
   for (int w = 0; w < s->workers && w < s->height; w++) {
     int n = rf_render_stripe_rows(s, w, NULL);
     if (n > most) most = n;
   }
-  uint64_t per_frame = (uint64_t)most * (uint64_t)s->width * sizeof(rf__ray);
-  uint64_t k = per_frame ? s->ray_budget_bytes / per_frame : 1;
+  uint64_t per_frame = (uint64_t)most * (uint64_t)s->width * rf_render_ray_bytes();
+  if (per_frame && s->ray_budget_bytes / per_frame < (uint64_t)s->frames) {
+    int64_t rays = rf_render_most_frame_rays(s, g);
+    if (rays >= 0) per_frame = (uint64_t)rays * rf_render_ray_bytes();
+  }
+  uint64_t k = per_frame ? s->ray_budget_bytes / per_frame : (uint64_t)s->frames;
   return k < 1 ? 1 : k > (uint64_t)s->frames ? s->frames : (int)k;
 }
 
 int rf_render_phases(const rf_render_settings *s, const rf_grid *g, int *phase_of) {
-  int K = max_frames_per_phase(s), phase = -1, in_phase = 0;
+  int K = max_frames_per_phase(s, g), phase = -1, in_phase = 0;
   rf__keyfn prev = {0};
   for (int f = 0; f < s->frames; f++) {
     rf__keyfn kf;

@@ -258,6 +258,11 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   return rf__kb(x, t1) > r->k;
 }
 
+int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd) {
+  double t0, t1;
+  return clip_box(x, o, rd, &t0, &t1) && rf__kb(x, t1) > rf__kb(x, t0);
+}
+
 int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]) {
   rf__raydir rd;
   rf__ray_dir(x, d, &rd);

@@ -297,8 +297,10 @@ static void test_memory(void **state) {
       strchr(r.err, '\n') != r.err + strlen(r.err) - 1)
     fail_msg("rc %d: %s", r.rc, r.err);
   assert_int_equal(kind("o.png"), 0);
-  /* Eight frames, one phase by default; a limit that holds two per phase. */
-  render(VOL "--size=64 --frames=8 --rotate=0.5 --output=D/a-%d.png --stats=D/a.json");
+  /* Eight frames, one phase by default; a limit that holds two per phase.
+   * Zoomed in, every pixel's ray meets the volume, so each frame holds 32
+   * rows x 64 rays a worker. */
+  render(VOL "--size=64 --frames=8 --rotate=0.5 --zoom=4 --output=D/a-%d.png --stats=D/a.json");
   expect_err(0, "");
   char buf[4096];
   rft_slurp(rft_path("a.json"), buf, sizeof buf);
@@ -308,7 +310,8 @@ static void test_memory(void **state) {
   uint64_t need2 = 2 * (8 * 1728 * 4 + 2 * 32 * 64 * per_ray) + 4 * 64 * 64 * 16;
   char args[512];
   snprintf(args, sizeof args,
-           VOL "--size=64 --frames=8 --rotate=0.5 --output=D/b-%%d.png --stats=D/b.json --memory=%llu",
+           VOL "--size=64 --frames=8 --rotate=0.5 --zoom=4 --output=D/b-%%d.png --stats=D/b.json "
+               "--memory=%llu",
            (unsigned long long)(need2 + 1000));
   render(args);
   expect_err(0, "");
@@ -329,6 +332,37 @@ static void test_memory(void **state) {
   }
   unlink(rft_path("a.json"));
   unlink(rft_path("b.json"));
+  /* At zoom 1 only the rays that meet the volume are counted: the same limit
+   * holds k frames a phase for the k that the counted rays give. */
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.width = s.height = 64, s.frames = 8, s.rotate = 0.5, s.workers = 2, s.step = 0.5;
+  rf_volume_info vi = {{16, 16, 16}, {1, 1, 1}, RF_DTYPE_UINT8};
+  rf_grid g;
+  assert_int_equal(rf_grid_init(&g, &vi, 8), RF_OK);
+  int64_t hits = rf_render_most_frame_rays(&s, &g);
+  assert_true(hits > 0 && hits < 32 * 64);
+  int k = 1;
+  while (k < 8 && 2 * (8 * 1728 * 4 + (uint64_t)(k + 1) * (uint64_t)hits * per_ray) +
+                          (uint64_t)(2 * (k + 1) < 8 ? 2 * (k + 1) : 8) * 64 * 64 * 16 <=
+                      need2 + 1000)
+    k++;
+  assert_true(k > 2); /* more than the every-pixel count allowed */
+  snprintf(args, sizeof args,
+           VOL "--size=64 --frames=8 --rotate=0.5 --output=D/c-%%d.png --stats=D/c.json --memory=%llu",
+           (unsigned long long)(need2 + 1000));
+  render(args);
+  expect_err(0, "");
+  rft_slurp(rft_path("c.json"), buf, sizeof buf);
+  char want[32];
+  snprintf(want, sizeof want, "\"phases\": %d,", (8 + k - 1) / k);
+  if (!strstr(buf, want)) fail_msg("k = %d: want %s in %s", k, want, buf);
+  for (int f = 0; f < 8; f++) {
+    char c[32];
+    snprintf(c, sizeof c, "c-%d.png", f);
+    unlink(rft_path(c));
+  }
+  unlink(rft_path("c.json"));
 }
 
 /* Start a tool, wait until a file whose name holds `mark` appears in the

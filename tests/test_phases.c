@@ -101,6 +101,75 @@ static void test_phases_handed_over(void **state) {
   rf_volume_close(&vol);
 }
 
+/* rf_render_frame_rays is the rays counter frame by frame: at every
+ * worker, summed over the frames, it equals what the render counted, for
+ * axis views (rays in cell faces), 180 and 270 degrees, a steep elevation,
+ * perspective from outside and from inside the volume, odd image sizes;
+ * and an auto-phased render under a small ray budget makes the phases that
+ * the count gives (rays that meet the volume, not every pixel). */
+static void test_frame_rays(void **state) {
+  (void)state;
+  rf_volume *vol = rft_volume(21, 26, 17, RF_DTYPE_UINT8, 1.0);
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 255);
+  rf_tf_prepare(tf, 0.5);
+  rf_grid g;
+  assert_int_equal(rf_grid_init(&g, rf_volume_get_info(vol), 6), RF_OK);
+  static const struct {
+    double az, el, zoom, fov;
+    int w, h;
+  } views[] = {{0, 0, 1, 0, 32, 32},    {180, 0, 1.5, 0, 33, 19}, {270, 0, 0.7, 0, 17, 29},
+               {90, 89.9, 1, 0, 24, 24}, {30, 20, 1, 40, 31, 23}, {200, -30, 8, 60, 25, 25},
+               {45, 35, 0.4, 0, 40, 11}};
+  for (size_t i = 0; i < sizeof views / sizeof views[0]; i++)
+    for (int workers = 1; workers <= 3; workers++) {
+      rf_render_settings s;
+      rf_render_settings_default(&s);
+      s.tf = tf;
+      s.width = views[i].w, s.height = views[i].h, s.frames = 3, s.rotate = 40;
+      s.camera.azimuth = views[i].az, s.camera.elevation = views[i].el;
+      s.camera.zoom = views[i].zoom;
+      if (views[i].fov > 0) {
+        s.camera.projection = RF_PROJECTION_PERSPECTIVE;
+        s.camera.fov = views[i].fov;
+      }
+      s.workers = workers, s.stripe = 1 + (int)i % 3;
+      rf_image *img = NULL;
+      rf_worker_stats pw[3];
+      assert_int_equal(rft_render_shm(vol, &s, 6, &img, pw, NULL), RF_OK);
+      int64_t most = 0;
+      for (int w = 0; w < workers; w++) {
+        int64_t sum = 0;
+        for (int f = 0; f < s.frames; f++) {
+          int64_t n = rf_render_frame_rays(&s, &g, w, f);
+          assert_true(n >= 0);
+          sum += n;
+          most = n > most ? n : most;
+        }
+        if ((uint64_t)sum != pw[w].rays)
+          fail_msg("view %zu, %d workers, worker %d: counted %lld rays, the render cast %llu", i,
+                   workers, w, (long long)sum, (unsigned long long)pw[w].rays);
+      }
+      assert_int_equal(rf_render_most_frame_rays(&s, &g), most);
+      rf_image_close(&img);
+    }
+  /* Auto phases: a budget of two frames of the counted rays at the busiest
+   * worker. The view turns within one FTBL order, so phases of two. */
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.tf = tf;
+  s.width = s.height = 40, s.frames = 6, s.rotate = 0.5, s.workers = 2;
+  int64_t most = rf_render_most_frame_rays(&s, &g);
+  assert_true(most > 0 && most < 20 * 40); /* fewer than the worker's pixels */
+  s.ray_budget_bytes = 2 * (uint64_t)most * rf_render_ray_bytes();
+  int phase_of[6];
+  assert_int_equal(rf_render_phases(&s, &g, phase_of), 3);
+  for (int f = 0; f < 6; f++) assert_int_equal(phase_of[f], f / 2);
+  rf_tf_close(&tf);
+  rf_volume_close(&vol);
+}
+
 /* The hook field takes bytes from reserved[]: the struct keeps its size. */
 static void test_settings_size(void **state) {
   (void)state;
@@ -126,6 +195,7 @@ static void test_settings_size(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_phases_handed_over),
+      cmocka_unit_test(test_frame_rays),
       cmocka_unit_test(test_settings_size),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

@@ -183,6 +183,13 @@ int rf_out_plan_memory(const rf_render_opts *o, rf_render_settings *s, const rf_
     free(phase_of);
   }
   if (mem_need(&m, k) <= limit) return 0;
+  /* Only the rays that meet the volume hold state: count them (every pixel
+   * above was an upper bound, cheap to check first). */
+  if (s->traversal == RF_TRAVERSAL_RAYFRONT) {
+    int64_t rays = rf_render_most_frame_rays(s, g);
+    if (rays >= 0) m.rays_per_frame = (uint64_t)rays * rf_render_ray_bytes();
+    if (mem_need(&m, k) <= limit) return 0;
+  }
   if (s->frames_per_phase <= 0) {
     int lo = 1, hi = k - 1; /* the most frames per phase that fit */
     while (lo < hi) {

@@ -168,10 +168,18 @@ RF_API int rf_render_stripe_height(const rf_render_settings *s);
 RF_API int rf_render_stripe_rows(const rf_render_settings *s, int worker, int32_t *rows);
 
 /* Bytes of engine state per ray of a ray-front phase (the ray, its marking
- * cursor, list link and batch entries): a phase of K frames holds K times the
- * worker's rows times the width of them. For memory budgets (rf-render
- * --memory). */
+ * cursor, list link and batch entries), held for each ray that meets the
+ * volume (rf_render_frame_rays) of each frame of the phase. For memory
+ * budgets (rf-render --memory). */
 RF_API uint64_t rf_render_ray_bytes(void);
+
+/* The rays of worker's rows in frame that meet the volume box of grid g and
+ * take a sample there: the rays the worker casts (its `rays` counter, frame
+ * by frame) and holds state for. -1 for a bad worker or frame. */
+RF_API int64_t rf_render_frame_rays(const rf_render_settings *s, const rf_grid *g, int worker,
+                                    int frame);
+/* The largest rf_render_frame_rays over the workers and frames of s. */
+RF_API int64_t rf_render_most_frame_rays(const rf_render_settings *s, const rf_grid *g);
 
 /* Frame groups: phase_of[f] for f < s->frames given the volume's grid;
  * returns the number of phases. Exposed for tests and tools. */
