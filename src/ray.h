@@ -204,12 +204,19 @@ static inline int rf__walk_cross_at(const rf__ctx *x, const double o[3], const d
   return 1;
 }
 
-/* t of the face through which ray r leaves cell c along axis a (DBL_MAX if
- * it never does): what rf__walk_cross keeps in tn[a]. */
-static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
-  const int s = r->step[a];
+/* t of the face through which a ray from o (1 / d, signs step) leaves cell
+ * c along axis a (DBL_MAX if it never does): what rf__walk_cross_at keeps in
+ * tn[a]. */
+static inline double rf__face_t_at(const rf__ctx *x, const double o[3], const double inv_d[3],
+                                   const int8_t step[3], const int32_t c[3], int a) {
+  const int s = step[a];
   if (s == 0) return DBL_MAX;
-  return ((double)(c[a] + (s > 0)) * x->cw[a] - r->o[a]) * r->inv_d[a];
+  return ((double)(c[a] + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
+}
+
+/* The same for ray r. */
+static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
+  return rf__face_t_at(x, r->o, r->inv_d, r->step, c, a);
 }
 
 /* The same, with the ray's constants taken from the ray. */

@@ -123,10 +123,7 @@ static int cursor_next(const sweep *sw, cursor *u, int64_t *cell) {
   const rf__ctx *x = &sw->w->x;
   const uint8_t *pass = sw->pass;
   double tn[3], tin;
-  for (int a = 0; a < 3; a++) { /* rf__face_t */
-    const int s = u->step[a];
-    tn[a] = s == 0 ? DBL_MAX : ((double)(u->c[a] + (s > 0)) * x->cw[a] - u->o[a]) * u->inv_d[a];
-  }
+  for (int a = 0; a < 3; a++) tn[a] = rf__face_t_at(x, u->o, u->inv_d, u->step, u->c, a);
   while (rf__walk_cross_at(x, u->o, u->inv_d, u->step, u->texit, u->c, tn, &tin)) {
     int64_t c = rf__cell_id(x, u->c);
     if (pass[c]) continue;
