@@ -60,13 +60,19 @@ static rf_status render_streamed(const rf_volume *vol, const rf_render_settings 
   return st;
 }
 
-static void test_phases_handed_over(void **state) {
-  (void)state;
-  rf_volume *vol = rft_volume(30, 26, 34, RF_DTYPE_UINT8, 1.0);
+/* The tests' transfer function, over uint8 values, prepared for step 0.5. */
+static rf_tf *ramp_tf(void) {
   rf_tf *tf = NULL;
   assert_int_equal(rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0), RF_OK);
   rf_tf_set_range(tf, 0, 255);
   rf_tf_prepare(tf, 0.5);
+  return tf;
+}
+
+static void test_phases_handed_over(void **state) {
+  (void)state;
+  rf_volume *vol = rft_volume(30, 26, 34, RF_DTYPE_UINT8, 1.0);
+  rf_tf *tf = ramp_tf();
   for (int t = 0; t < RF_TRAVERSAL_COUNT; t++)
     for (int workers = 1; workers <= 3; workers += 2) {
       rf_render_settings s;
@@ -110,10 +116,7 @@ static void test_phases_handed_over(void **state) {
 static void test_frame_rays(void **state) {
   (void)state;
   rf_volume *vol = rft_volume(21, 26, 17, RF_DTYPE_UINT8, 1.0);
-  rf_tf *tf = NULL;
-  assert_int_equal(rf_tf_parse("ramp:0.15,0.9,0.6", &tf, NULL, 0), RF_OK);
-  rf_tf_set_range(tf, 0, 255);
-  rf_tf_prepare(tf, 0.5);
+  rf_tf *tf = ramp_tf();
   rf_grid g;
   assert_int_equal(rf_grid_init(&g, rf_volume_get_info(vol), 6), RF_OK);
   static const struct {
