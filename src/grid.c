@@ -220,6 +220,13 @@ void rf__padded_put(rf__padded *p, const rf_grid *g, const void *planes, int64_t
   }
 }
 
+void rf__padded_get(const rf__padded *p, const rf_grid *g, int64_t z, void *plane) {
+  const size_t row = (size_t)g->dims[0] * p->vs;
+  for (int64_t y = 0; y < g->dims[1]; y++)
+    memcpy((char *)plane + (size_t)y * row,
+           padded_at((rf__padded *)p, p->G, y + p->G, z + p->G), row);
+}
+
 void rf__padded_finish(rf__padded *p, const rf_grid *g) {
   const int64_t nz = g->dims[2], G = p->G;
   const size_t plane = (size_t)p->ps * p->vs;

@@ -64,7 +64,8 @@ rf_status rf__held_bind(rf__held *h, const rf_provider *prov, const rf_grid *g, 
   return RF_OK;
 }
 
-rf_status rf__held_fetch(rf__held *h, rf_provider *prov, const rf_grid *g, int slot, int64_t c) {
+rf_status rf__held_fetch(rf__held *h, rf_provider *prov, const rf_grid *g, int level, int slot,
+                         int64_t c) {
   if (!h->buf[slot] && !(h->buf[slot] = malloc(h->slot_bytes))) return RF_ENOMEM;
   h->state[slot] = RF__SLOT_INFLIGHT;
   h->cell[slot] = c;
@@ -74,7 +75,7 @@ rf_status rf__held_fetch(rf__held *h, rf_provider *prov, const rf_grid *g, int s
   q->cell = c;
   q->slot = slot;
   q->channel = RF_CHANNEL_DATA;
-  q->level = 0;
+  q->level = level;
   q->buf = h->buf[slot];
   q->buf_bytes = h->slot_bytes;
   return rf__prov_fetch(prov, g->cell_dim, q);

@@ -192,6 +192,19 @@ static inline float rf__light_at(const rf__ctx *x, const rf__ray *r, int32_t k) 
     uint64_t u = r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->du[a];
     int64_t c = (int64_t)(u >> RF__FIX_BITS) - RF__FIX_BIAS;
     float fr = (float)(int32_t)((uint32_t)u >> 8) * 0x1p-24f;
+    if (x->llevel) { /* the grid of a coarser level: its node coordinate */
+      const double p = (((double)c + (double)fr + 0.5) * x->lscale[a] - 0.5) / (double)x->lres;
+      const int64_t last = x->ln[a] - 1;
+      if (!(p > 0.0) || p >= (double)last) {
+        i0[a] = i1[a] = p > 0.0 ? last : 0;
+        f[a] = 0.0f;
+      } else {
+        i0[a] = (int64_t)p;
+        i1[a] = i0[a] + 1;
+        f[a] = (float)(p - (double)i0[a]);
+      }
+      continue;
+    }
     int64_t q = c < 0 ? 0 : c / x->lres;
     if (c < 0 || q >= x->ln[a] - 1) {
       i0[a] = i1[a] = c < 0 ? 0 : x->ln[a] - 1;

@@ -27,6 +27,7 @@
 #include <time.h>
 
 #include "engine.h"
+#include "rayfront/store.h"
 
 #define RF__LIGHT_DEG (3.14159265358979323846 / 180.0)
 
@@ -50,14 +51,27 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
     x->light_f[a] = (float)p[a];
   }
   x->lres = s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT;
+  /* The light grid's own grid: level L's (the light from a coarser level),
+   * whose voxels its nodes are counted in. */
+  rf_grid lg = x->g;
+  x->llevel = 0;
+  if (s->shadows && s->shadow_level > 0) {
+    x->lres >>= s->shadow_level;
+    if (!x->on_light_level) {
+      rf_status st = rf__light_level_grid(&x->g, s->shadow_level, &lg);
+      if (st != RF_OK) return st;
+      x->llevel = s->shadow_level;
+      for (int a = 0; a < 3; a++) x->lscale[a] = (double)lg.dims[a] / (double)x->g.dims[a];
+    }
+  }
   x->lres_inv = 1.0f / (float)x->lres;
   for (int a = 0; a < 3; a++)
-    x->ln[a] = (x->g.dims[a] - 1 + x->lres - 1) / x->lres + 1;
+    x->ln[a] = (lg.dims[a] - 1 + x->lres - 1) / x->lres + 1;
   /* The segments run along the axis whose next node plane the light ray
    * reaches first (ties to the lower axis). */
   double best = -1.0;
   for (int a = 0; a < 3; a++) {
-    double rate = fabs(p[a]) / ((double)x->lres * x->g.spacing[a]);
+    double rate = fabs(p[a]) / ((double)x->lres * lg.spacing[a]);
     if (rate > best) {
       best = rate;
       x->laxis = a;
@@ -65,7 +79,7 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   }
   x->lstep = p[x->laxis] > 0 ? 1 : -1;
   x->ltq = 1.0 / best;
-  for (int a = 0; a < 3; a++) x->lslope[a] = x->ltq * p[a] / x->g.spacing[a];
+  for (int a = 0; a < 3; a++) x->lslope[a] = x->ltq * p[a] / lg.spacing[a];
   if (!x->lit || s->camera.projection != RF_PROJECTION_PARALLEL) return RF_OK;
   /* a parallel frame's rays share one direction, so one half vector */
   x->half = rf__malloc((size_t)s->frames * 3 * sizeof *x->half);
@@ -78,6 +92,18 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
     rf__light_half(x, v.dir, x->half + 3 * f);
   }
   return RF_OK;
+}
+
+rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out) {
+  rf_volume_info i0, il;
+  memset(&i0, 0, sizeof i0);
+  for (int a = 0; a < 3; a++) {
+    i0.dims[a] = g0->dims[a];
+    i0.spacing[a] = g0->spacing[a];
+  }
+  i0.dtype = RF_DTYPE_UINT8; /* the geometry alone */
+  rf_status st = rf_level_info(&i0, level, &il);
+  return st != RF_OK ? st : rf_grid_init(out, &il, g0->cell);
 }
 
 int rf__light_upstream(const rf__ctx *x, const int64_t node[3], double v[3]) {
@@ -277,7 +303,7 @@ static rf_status cell_data(rf__worker *w, int64_t c, const rf__ftbl *ft, int64_t
     }
     w->st->light_fetches++;
     if (loads[c]++) w->st->light_refetches++;
-    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, s, c);
+    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, w->x.on_light_level ? w->x.s->shadow_level : 0, s, c);
     if (st != RF_OK) return st;
   }
   *slot = s;
@@ -387,6 +413,7 @@ static void key_of(const rf__worker *w, rf__light_key *k) {
   memset(k, 0, sizeof *k);
   k->prov = w->prov;
   k->lres = x->lres;
+  k->level = x->on_light_level ? x->s->shadow_level : 0;
   k->dt = x->dt;
   k->tf_lo = x->tf_lo;
   k->tf_inv = x->tf_inv;
@@ -518,7 +545,7 @@ static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg);
 /* The light sweep's segments, and how the workers share them: through
  * w->lshare (threads of one render), through the provider's sum (ranks), or
  * not at all (every node here). */
-rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_out) {
+static rf_status light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_out) {
   rf__ctx *x = &w->x;
   *grid_out = NULL;
   if (!x->s->shadows) return RF_OK;
@@ -585,6 +612,64 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
   w->st->light_s = rf__now() - t0;
   if (keep && keep_take(keep, w, *grid_out)) *grid_out = NULL;
   return RF_OK;
+}
+
+/* The light from a coarser level L: the sweep runs in a worker of its own
+ * over level L's grid, whose cells the provider serves at level L (none of
+ * them home), through slots of its own (the eye's slots keep level 0's
+ * cells); the eye context reads the grid it makes. */
+static rf_status level_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_out) {
+  const rf_render_settings *s = w->x.s;
+  const double t0 = rf__now();
+  rf__worker wl = *w;
+  rf__held lh;
+  memset(&lh, 0, sizeof lh);
+  memset(&wl.x, 0, sizeof wl.x);
+  wl.held = &lh;
+  wl.home = NULL;
+  wl.slots_in_use = wl.peak_slots = 0;
+  wl.x.on_light_level = 1;
+  rf_status st = rf__light_level_grid(&w->x.g, s->shadow_level, &wl.x.g);
+  if (st == RF_OK) st = rf__ctx_init(&wl.x, s);
+  const size_t nc = (size_t)wl.x.g.cells_total;
+  float *lo = NULL, *hi = NULL;
+  if (st == RF_OK && s->skip_empty && (!(lo = rf__malloc(nc * sizeof *lo)) ||
+                                       !(hi = rf__malloc(nc * sizeof *hi))))
+    st = RF_ENOMEM;
+  if (st == RF_OK) {
+    rf_provider_level q;
+    memset(&q, 0, sizeof q);
+    q.level = s->shadow_level;
+    q.grid = wl.x.g;
+    q.lo = lo;
+    q.hi = hi;
+    st = rf_provider_control(w->prov, RF_PROVIDER_CTL_LEVEL, &q);
+    /* the level's empty cells, as the eye's (render.c) */
+    if (st == RF_OK && q.ranges && !(wl.x.empty = rf__malloc(nc))) st = RF_ENOMEM;
+    for (size_t c = 0; st == RF_OK && wl.x.empty && c < nc; c++)
+      wl.x.empty[c] = (uint8_t)rf_tf_range_is_empty(s->tf, lo[c], hi[c]);
+  }
+  free(lo);
+  free(hi);
+  if (st == RF_OK && !(wl.home = rf__calloc((size_t)wl.x.g.cells_total, 1))) st = RF_ENOMEM;
+  wl.remote_cells = wl.x.g.cells_total;
+  if (st == RF_OK) st = light_run(&wl, keep, grid_out);
+  if (st == RF_OK) w->x.lgrid = wl.x.lgrid;
+  if (st == RF_OK && w->st->light_s > 0) w->st->light_s = rf__now() - t0; /* the level's set-up too */
+  if (wl.peak_slots > w->peak_slots) w->peak_slots = wl.peak_slots;
+  /* No load is out: the sweep waits for each before it goes on, and a
+   * back-end reports a failure only once its running loads are done. */
+  rf__held_free(&lh);
+  free(wl.home);
+  free(wl.x.empty);
+  free(wl.x.half);
+  return st;
+}
+
+rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_out) {
+  *grid_out = NULL;
+  if (!w->x.s->shadows) return RF_OK;
+  return w->x.s->shadow_level > 0 ? level_run(w, keep, grid_out) : light_run(w, keep, grid_out);
 }
 
 /* The segments of the nodes of the cells mine[] marks (NULL: every cell)

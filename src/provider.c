@@ -145,6 +145,7 @@ rf_status rf__prov_fetch(rf_provider *p, int D, rf_cell_request *req) {
     memset(&req->ref, 0, sizeof req->ref);
     return p->m->fetch(p->state, req);
   }
+  if (req->level != 0) return RF_ENOTSUP; /* version 1 has level 0 alone */
   req->ref = rf__cell_packed(req->buf, RF_DTYPE_FLOAT32, D);
   return p->m->request(p->state, req->cell, req->slot, (float *)req->buf);
 }

@@ -17,7 +17,7 @@ int rf__prov_native(const rf_provider *p);
 rf_status rf__prov_cell_type(rf_provider *p, rf_dtype *t);
 /* A home cell as a view (valid until close). D: the grid's cell_dim. */
 rf_status rf__prov_home_ref(rf_provider *p, int D, int64_t cell, rf_cell_ref *out);
-/* Start loading req->cell (channel data, level 0) into req->slot, req->buf
+/* Start loading req->cell (channel data, at req->level) into req->slot, req->buf
  * (req->buf_bytes) the engine's room for it; req must stay alive until the
  * slot is reported. req->ref then says where the cell is. */
 rf_status rf__prov_fetch(rf_provider *p, int D, rf_cell_request *req);

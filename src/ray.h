@@ -99,6 +99,14 @@ typedef struct rf__ctx {
   int lres;
   float lres_inv;
   int64_t ln[3];
+  /* The light from a coarser level (shadow_level L > 0; light.c): the
+   * light grid is that of level L's grid, its nodes lres voxels of level L
+   * apart, and an eye sample at level-0 voxel coordinate p reads it at
+   * level-L coordinate (p + 0.5) lscale - 0.5. llevel is L in an eye
+   * context, 0 at level 0 and in the light sweep's own context, whose grid
+   * g is level L's (on_light_level set before rf__ctx_init). */
+  int llevel, on_light_level;
+  double lscale[3];
   /* The light segments (light.c): a node's light ray is sampled only up to
    * the next node plane towards the light along laxis (lstep = +1 or -1),
    * which it reaches at t = ltq, where it is offset lslope[b] voxels on the
@@ -118,6 +126,9 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
  * size from the settings (x->g set first); the grid itself is the light
  * sweep's (rf__light_run) or the reference's. */
 rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s);
+/* Level L's grid from level 0's (rf_level_info), cut with the same cell
+ * edge. */
+rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out);
 /* The unit half vector between the light and the eye of a ray of direction
  * d, in float: every path computes it with this function (or reads a
  * frame's from x->half, which holds the same bits). */

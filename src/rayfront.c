@@ -278,7 +278,7 @@ static rf_status fetch(sweep *sw, int64_t c) {
   pin(sw, slot);
   w->st->fetches++;
   rf__tally_load(&w->tally, c);
-  return rf__held_fetch(h, w->prov, &w->x.g, slot, c);
+  return rf__held_fetch(h, w->prov, &w->x.g, 0, slot, c);
 }
 
 /* Decide cells ahead along the FTBL while fewer than C slots are pinned;

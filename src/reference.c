@@ -5,6 +5,7 @@
 #include <stdlib.h>
 
 #include "engine.h"
+#include "store/store_internal.h"
 
 typedef struct refvol {
   const float *v;
@@ -93,6 +94,73 @@ static rf_status to_floats(const rf_volume *vol, float **out) {
   return RF_OK;
 }
 
+/* Level L of a volume (the store's pyramid filter, L times), as floats. */
+typedef struct contig {
+  const unsigned char *in;
+  unsigned char *out;
+  size_t in_plane, out_plane;
+} contig;
+
+static void contig_get(void *u, int64_t z, void *buf) {
+  contig *c = u;
+  memcpy(buf, c->in + (size_t)z * c->in_plane, c->in_plane);
+}
+
+static void contig_put(void *u, int64_t z, const void *plane) {
+  contig *c = u;
+  memcpy(c->out + (size_t)z * c->out_plane, plane, c->out_plane);
+}
+
+static rf_status level_floats(const rf_volume *vol, int L, float **out, int64_t dims[3]) {
+  const rf_volume_info *in = rf_volume_get_info(vol);
+  const size_t vs = rf_dtype_size(in->dtype);
+  const unsigned char *cur = rf_volume_cdata(vol);
+  unsigned char *own = NULL;
+  rf_status st = RF_OK;
+  for (int a = 0; a < 3; a++) dims[a] = in->dims[a];
+  for (int l = 0; st == RF_OK && l < L; l++) {
+    const int64_t nd[3] = {(dims[0] + 1) / 2, (dims[1] + 1) / 2, (dims[2] + 1) / 2};
+    contig c = {cur, malloc((size_t)(nd[0] * nd[1] * nd[2]) * vs),
+                (size_t)(dims[0] * dims[1]) * vs, (size_t)(nd[0] * nd[1]) * vs};
+    st = c.out ? rf__level_planes(in->dtype, dims, contig_get, contig_put, &c) : RF_ENOMEM;
+    free(own);
+    cur = own = c.out;
+    for (int a = 0; a < 3; a++) dims[a] = nd[a];
+  }
+  const size_t n = (size_t)(dims[0] * dims[1] * dims[2]);
+  float *f = st == RF_OK ? malloc(n * sizeof *f) : NULL;
+  if (st == RF_OK && !f) st = RF_ENOMEM;
+  for (size_t i = 0; st == RF_OK && i < n; i++) {
+    switch (in->dtype) {
+    case RF_DTYPE_UINT8: f[i] = ((const uint8_t *)cur)[i]; break;
+    case RF_DTYPE_UINT16: f[i] = ((const uint16_t *)cur)[i]; break;
+    case RF_DTYPE_INT16: f[i] = ((const int16_t *)cur)[i]; break;
+    default: f[i] = ((const float *)cur)[i]; break;
+    }
+  }
+  free(own);
+  *out = f;
+  return st;
+}
+
+/* The light grid from level L > 0: a light context over that level's grid
+ * and volume. */
+static rf_status level_light_grid(const rf__ctx *x, const rf_volume *vol, uint16_t **out) {
+  rf__ctx xl;
+  memset(&xl, 0, sizeof xl);
+  xl.on_light_level = 1;
+  rf_status st = rf__light_level_grid(&x->g, x->s->shadow_level, &xl.g);
+  if (st == RF_OK) st = rf__ctx_init(&xl, x->s);
+  float *data = NULL;
+  refvol rv = {NULL, {0, 0, 0}};
+  if (st == RF_OK) st = level_floats(vol, x->s->shadow_level, &data, rv.n);
+  rv.v = data;
+  if (st == RF_OK) st = light_grid(&xl, &rv, out);
+  free(data);
+  free(xl.half);
+  return st;
+}
+
 rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol, rf_image *img) {
   if (!s || !vol || !img) return RF_EINVAL;
   rf_status st = rf_render_settings_check(s, NULL, 0);
@@ -111,7 +179,8 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
   st = to_floats(vol, &data);
   rv.v = data;
   uint16_t *lgrid = NULL;
-  if (st == RF_OK && s->shadows) st = light_grid(&x, &rv, &lgrid);
+  if (st == RF_OK && s->shadows)
+    st = s->shadow_level > 0 ? level_light_grid(&x, vol, &lgrid) : light_grid(&x, &rv, &lgrid);
   x.lgrid = lgrid;
   for (int f = 0; st == RF_OK && f < s->frames; f++) {
     rf_camera cam;

@@ -73,6 +73,13 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
     return rf__errf(eb, el, RF_ERANGE, "light: azimuth finite, elevation in [-90, 90] degrees");
   if (s->shadow_res < 0 || s->shadow_res > 1024)
     return rf__errf(eb, el, RF_ERANGE, "shadow resolution must be 1..1024 voxels (0: default)");
+  if (s->shadow_level < 0 || s->shadow_level > RF_SHADOW_LEVEL_MAX)
+    return rf__errf(eb, el, RF_ERANGE, "shadow level must be 0..%d", RF_SHADOW_LEVEL_MAX);
+  const int R = s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT;
+  if (R % (1 << s->shadow_level) != 0)
+    return rf__errf(eb, el, RF_EINVAL,
+                    "shadow resolution %d is not a multiple of 2^%d, as shadow level %d needs", R,
+                    s->shadow_level, s->shadow_level);
   return RF_OK;
 }
 

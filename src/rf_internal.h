@@ -162,6 +162,8 @@ void rf__padded_free(rf__padded *p);
 /* Volume planes [z0, z0 + nz) (dims g->dims, x fastest) into the array. */
 void rf__padded_put(rf__padded *p, const rf_grid *g, const void *planes, int64_t z0, int64_t nz);
 void rf__padded_finish(rf__padded *p, const rf_grid *g);
+/* Volume plane z (dims g->dims, x fastest) out of the array. */
+void rf__padded_get(const rf__padded *p, const rf_grid *g, int64_t z, void *plane);
 rf_cell_ref rf__padded_cell(const rf__padded *p, const rf_grid *g, int64_t cell);
 
 /* Overflow-checked size arithmetic: 0 on success, -1 on overflow. */

@@ -71,7 +71,8 @@ rf_status rf__held_bind(rf__held *h, const rf_provider *prov, const rf_grid *g, 
                         rf_dtype t);
 /* Start loading cell c into slot (free, or a victim whose cell the caller
  * has unlinked): its buffer allocated on first use, the slot in flight. */
-rf_status rf__held_fetch(rf__held *h, rf_provider *prov, const rf_grid *g, int slot, int64_t c);
+rf_status rf__held_fetch(rf__held *h, rf_provider *prov, const rf_grid *g, int level, int slot,
+                         int64_t c);
 void rf__held_flush(rf__held *h);
 void rf__held_free(rf__held *h);
 int rf__held_count(const rf__held *h);
@@ -105,7 +106,7 @@ typedef struct rf__light_key {
   const rf_provider *prov;
   int64_t dims[3], ln[3];
   double spacing[3], dir[3], dt;
-  int lres;
+  int lres, level;
   float tf_lo, tf_inv;
 } rf__light_key;
 typedef struct rf__light_keep {

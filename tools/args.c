@@ -454,6 +454,8 @@ static const opt options[] = {
            "directional light towards AZ,EL degrees, fixed to the world (-60,45)"),
     FN_FLAG("shadows", fn_shadows, "shadows from the light, by a light sweep"),
     INT_OPT("shadow-res", settings.shadow_res, 1, 1024, "VOXELS", "light grid spacing (4)"),
+    INT_OPT("shadow-level", settings.shadow_level, 0, RF_SHADOW_LEVEL_MAX, "L",
+            "shadows from the volume 2^L times coarser, a multiple of 2^L voxels apart (0)"),
     FN_FLAG("no-skip", fn_noskip, "disable empty-space skipping"),
     FN_OPT("opacity-threshold", fn_threshold, 0, 1, LO_OPEN, "A",
            "early ray termination opacity (0.99)"),
@@ -576,6 +578,24 @@ static int finish(rf_render_opts *o, char *err) {
   }
   if (!o->volume) {
     snprintf(err, ERRLEN, "--volume=PATH is required (see rf-render --help)");
+    return -1;
+  }
+  const int L = o->settings.shadow_level;
+  const int R = o->settings.shadow_res > 0 ? o->settings.shadow_res : RF_SHADOW_RES_DEFAULT;
+  if (L > 0 && !o->settings.shadows) {
+    snprintf(err, ERRLEN, "--shadow-level=%d: only with --shadows", L);
+    return -1;
+  }
+  if (L > 0 && R % (1 << L) != 0) {
+    snprintf(err, ERRLEN, "--shadow-level=%d needs --shadow-res a multiple of %d (it is %d)", L,
+             1 << L, R);
+    return -1;
+  }
+  if (L > 0 && strcmp(o->provider, "mpi") == 0) {
+    snprintf(err, ERRLEN,
+             "--shadow-level=%d: the mpi provider serves the volume's own level only "
+             "(use --provider=shm or --provider=disk)",
+             L);
     return -1;
   }
   o->settings.cache_cells = o->cache;

@@ -92,7 +92,7 @@ typedef struct rf_cell_request {
   int64_t cell;           /* in */
   int slot;               /* in: reported by poll/wait on completion */
   int channel;            /* in: an rf_channel */
-  int level;              /* in: resolution level, 0 = full (the only one so far) */
+  int level;              /* in: resolution level, 0 = full (RF_PROVIDER_CTL_LEVEL) */
   void *buf;              /* in: engine-owned room for a packed copy */
   size_t buf_bytes;       /* in: its size (D^3 voxels of the cell's type) */
   rf_cell_ref ref;        /* out, valid once reported: buf, or the back-end's
@@ -109,8 +109,30 @@ enum {
   RF_PROVIDER_CTL_IO_THREADS = 3,      /* arg int *: the I/O threads in use (out) */
   RF_PROVIDER_CTL_BACKEND_STATS = 4,   /* arg the back-end's own stats struct (out),
                                         * e.g. rf_disk_provider_stats */
-  RF_PROVIDER_CTL_SUM_FLOATS = 5       /* arg rf_provider_sum *: see below */
+  RF_PROVIDER_CTL_SUM_FLOATS = 5,      /* arg rf_provider_sum *: see below */
+  RF_PROVIDER_CTL_LEVEL = 6            /* arg rf_provider_level *: see below */
 };
+
+/* RF_PROVIDER_CTL_LEVEL: get ready to serve fetches of resolution level
+ * `level` >= 1 (rf_cell_request.level), the 2x2x2 box filter applied
+ * `level` times to the provider's own volume (rf_level_info; integers
+ * rounded to nearest, halves up, float32 summed in double: the brick
+ * store's pyramid), cut into `grid`, the engine's grid of that level (the
+ * same cell edge). RF_OK once it can; RF_EINVAL if its cells of that level
+ * would not be grid's; RF_ERANGE if it has no such level (a store built
+ * without it); RF_ENOTSUP (or no control method) if it serves no level
+ * but 0. Nothing of such a level is home: every cell is fetched. The engine
+ * asks it before a light sweep at rf_render_settings.shadow_level
+ * (docs/design.md, "The light from a coarser level"); shm computes the
+ * level, disk reads it from the store. */
+typedef struct rf_provider_level {
+  int level;              /* in, >= 1 */
+  rf_grid grid;           /* in */
+  float *lo, *hi;         /* in: room for grid.cells_total floats each, or NULL */
+  int ranges;             /* out: 1 if lo and hi received each cell's value range
+                           * (ghosts included), so that empty cells are skipped */
+  int64_t reserved[2];
+} rf_provider_level;
 
 /* RF_PROVIDER_CTL_SUM_FLOATS: a collective over the workers of a render.
  * Every worker calls it once with an array of the same n; on return each

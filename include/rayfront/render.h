@@ -68,6 +68,8 @@ typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t
 
 /* The light grid's default node spacing in voxels (rf_render_settings.shadow_res 0). */
 #define RF_SHADOW_RES_DEFAULT 4
+/* The coarsest light level rf_render_settings.shadow_level may name. */
+#define RF_SHADOW_LEVEL_MAX 10
 
 typedef struct rf_render_settings {
   int width, height;        /* image size in pixels */
@@ -101,12 +103,20 @@ typedef struct rf_render_settings {
    * elevation do, fixed to the world (rotate does not move it). shadows
    * attenuates it by the transmittance along that direction, read from a
    * light grid with nodes every shadow_res voxels (0: the default, 4),
-   * computed by one light sweep per render. shadows implies light. */
+   * computed by one light sweep per render. shadows implies light.
+   * shadow_level L > 0 computes that transmittance from the volume's
+   * resolution level L (each voxel the 2x2x2 mean of level L - 1's, as in a
+   * brick store's pyramid: docs/design.md, "The light from a coarser
+   * level"), 8^L times fewer voxels to read; shadow_res must then be a
+   * multiple of 2^L. The provider must serve that level
+   * (RF_PROVIDER_CTL_LEVEL): shm computes it, disk reads it from the
+   * store. */
   double light_azimuth, light_elevation;
   int light;
   int shadows;
   int shadow_res;
-  char reserved[20];
+  int shadow_level;
+  char reserved[16];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);

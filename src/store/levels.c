@@ -7,6 +7,7 @@
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
@@ -122,6 +123,25 @@ void rf__level_down(rf_dtype t, const void *a, const void *b, int64_t nx, int64_
       break;
     }
   }
+}
+
+rf_status rf__level_planes(rf_dtype t, const int64_t dims[3], rf__plane_get get,
+                           rf__plane_put put, void *user) {
+  const size_t vs = rf_dtype_size(t), plane = (size_t)dims[0] * (size_t)dims[1] * vs;
+  unsigned char *a = rf__malloc(plane), *b = rf__malloc(plane),
+                *o = rf__malloc((size_t)((dims[0] + 1) / 2) * (size_t)((dims[1] + 1) / 2) * vs);
+  rf_status st = a && b && o ? RF_OK : RF_ENOMEM;
+  for (int64_t k = 0; st == RF_OK && 2 * k < dims[2]; k++) {
+    const int64_t z1 = 2 * k + 1 < dims[2] ? 2 * k + 1 : dims[2] - 1;
+    get(user, 2 * k, a);
+    get(user, z1, b);
+    rf__level_down(t, a, b, dims[0], dims[1], o);
+    put(user, k, o);
+  }
+  free(a);
+  free(b);
+  free(o);
+  return st;
 }
 
 /* ---- the levels of an input ------------------------------------------ */

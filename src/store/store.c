@@ -373,6 +373,7 @@ rf_status rf_store_get_level_info(const rf_store *d, int level, rf_store_level_i
 const rf_grid *rf_store_grid(const rf_store *d) { return &d->grid; }
 const char *rf_store_path(const rf_store *d) { return d->path; }
 int rf__store_fd(const rf_store *d) { return d->fd; }
+const char *rf__store_path(const rf_store *d) { return d->path; }
 const rf_store_io *rf__store_io(const rf_store *d) { return &d->io; }
 rf_dtype rf__store_dtype(const rf_store *d) { return d->info.dtype; }
 size_t rf__store_raw_bytes(const rf_store *d) { return d->rsize; }

@@ -72,6 +72,13 @@ int rf__store_same_float(float a, float b);
 /* levels.c: one plane of the next level from planes a and b (nx x ny voxels
  * of type t, native order) into out ((nx+1)/2 x (ny+1)/2): the 2x2x2 box
  * mean, indices past the end clamped. */
+/* The next level of a volume plane by plane (levels.c): get copies this
+ * level's plane z (dims[0] x dims[1] voxels) into buf, put takes the next
+ * level's plane z, in ascending z. RF_ENOMEM if three planes do not fit. */
+typedef void (*rf__plane_get)(void *user, int64_t z, void *buf);
+typedef void (*rf__plane_put)(void *user, int64_t z, const void *plane);
+rf_status rf__level_planes(rf_dtype t, const int64_t dims[3], rf__plane_get get,
+                           rf__plane_put put, void *user);
 void rf__level_down(rf_dtype t, const void *a, const void *b, int64_t nx, int64_t ny,
                     void *out);
 
@@ -109,6 +116,7 @@ rf_status rf__store_load_cell_native(rf_store *d, rf__store_scratch *s, int64_t 
 /* Record the first error of a provider on the store. */
 void rf__store_note_error(rf_store *d, const char *line);
 int rf__store_fd(const rf_store *d);
+const char *rf__store_path(const rf_store *d);
 const rf_store_io *rf__store_io(const rf_store *d);
 const rf__store_entry *rf__store_entry_at(const rf_store *d, int64_t cell);
 rf_dtype rf__store_dtype(const rf_store *d);

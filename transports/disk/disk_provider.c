@@ -23,6 +23,7 @@ enum { SLOT_IDLE, SLOT_QUEUED, SLOT_LOADING, SLOT_READY, SLOT_HELD };
 
 typedef struct slot {
   int64_t cell;
+  int level; /* 0, or a coarser level of the store (lvs) */
   void *dst;
   int native; /* dst takes the cell in the store's type, not floats */
   int state;
@@ -46,8 +47,15 @@ typedef struct disk_state {
   fifo pending, ready;
   int inflight, decoding;
   int64_t held;
+  /* Coarser levels of the same file (RF_PROVIDER_CTL_LEVEL), opened on
+   * demand, each with its own scratch per I/O thread. */
+  rf_store *lvs[RF_SHADOW_LEVEL_MAX + 1];
+  rf__store_scratch lscratch[RF_SHADOW_LEVEL_MAX + 1][MAX_IO_THREADS];
+  rf_status level_error; /* the last level that could not be served */
+  char level_line[512];
   rf_status error;
   int64_t error_cell;
+  int error_level;
   char error_line[512];
   rf_provider_counters ctr;
   rf_disk_provider_stats st;
@@ -88,19 +96,24 @@ static int take_work(disk_state *s) {
   return i;
 }
 
-static void drop_pages(disk_state *s, int64_t cell) {
-  const rf__store_entry *e = rf__store_entry_at(s->store, cell);
-  rf__store_io(s->store)->fadvise(rf__store_fd(s->store), (off_t)e->offset, (off_t)e->csize,
-                                 POSIX_FADV_DONTNEED);
+static void drop_pages(rf_store *d, int64_t cell) {
+  const rf__store_entry *e = rf__store_entry_at(d, cell);
+  rf__store_io(d)->fadvise(rf__store_fd(d), (off_t)e->offset, (off_t)e->csize,
+                           POSIX_FADV_DONTNEED);
+}
+
+static rf_store *level_store(const disk_state *s, int level) {
+  return level ? s->lvs[level] : s->store;
 }
 
 /* The first failed load (lock held): record it and cancel every queued
  * load, so after an error only the loads already running still touch the
  * engine's slots; poll and wait let those finish before reporting. */
-static void fail_all(disk_state *s, rf_status st, int64_t cell, const char *line) {
+static void fail_all(disk_state *s, rf_status st, int64_t cell, int level, const char *line) {
   int i;
   s->error = st;
   s->error_cell = cell;
+  s->error_level = level;
   snprintf(s->error_line, sizeof s->error_line, "%s", line);
   rf__store_note_error(s->store, line);
   while ((i = fifo_pop(s, &s->pending)) >= 0) {
@@ -119,16 +132,18 @@ static void *io_thread(void *p) {
   for (int i; (i = take_work(s)) >= 0;) {
     int64_t cell = s->slots[i].cell;
     void *dst = s->slots[i].dst;
-    int native = s->slots[i].native;
+    int native = s->slots[i].native, level = s->slots[i].level;
+    rf_store *d = level_store(s, level);
+    rf__store_scratch *sc = level ? &s->lscratch[level][a.index] : &s->scratch[a.index];
     uint64_t calls = 0, bytes = 0;
     double io = 0, dec = 0;
     pthread_mutex_unlock(&s->lock);
     rf_status st =
-        native ? rf__store_load_cell_native(s->store, &s->scratch[a.index], cell, dst, &calls,
-                                            &bytes, &io, &dec, line, sizeof line)
-               : rf__store_load_cell(s->store, &s->scratch[a.index], cell, dst, &calls, &bytes,
-                                     &io, &dec, line, sizeof line);
-    if (s->drop_after_read) drop_pages(s, cell);
+        native ? rf__store_load_cell_native(d, sc, cell, dst, &calls, &bytes, &io, &dec, line,
+                                            sizeof line)
+               : rf__store_load_cell(d, sc, cell, dst, &calls, &bytes, &io, &dec, line,
+                                     sizeof line);
+    if (s->drop_after_read) drop_pages(d, cell);
     pthread_mutex_lock(&s->lock);
     s->decoding--;
     s->ctr.read_calls += calls;
@@ -136,7 +151,7 @@ static void *io_thread(void *p) {
     s->st.io_s += io;
     s->st.decode_s += dec;
     if (st == RF_OK) s->ctr.decompressions++;
-    else if (s->error == RF_OK) fail_all(s, st, cell, line);
+    else if (s->error == RF_OK) fail_all(s, st, cell, level, line);
     s->inflight--;
     s->slots[i].state = SLOT_READY;
     fifo_push(s, &s->ready, i);
@@ -191,6 +206,11 @@ static void disk_close(void *state) {
   }
   for (int t = 0; t < s->started; t++) pthread_join(s->tid[t], NULL);
   for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->scratch[t]);
+  for (int l = 1; l <= RF_SHADOW_LEVEL_MAX; l++) {
+    if (!s->lvs[l]) continue;
+    for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->lscratch[l][t]);
+    rf_store_close(&s->lvs[l]);
+  }
   if (s->done_ok) pthread_cond_destroy(&s->done);
   if (s->work_ok) pthread_cond_destroy(&s->work);
   if (s->lock_ok) pthread_mutex_destroy(&s->lock);
@@ -235,7 +255,8 @@ static rf_status grow_slots(disk_state *s, int want) {
   return RF_OK;
 }
 
-static rf_status queue_slot(disk_state *s, int64_t cell, int i, void *dst, int native) {
+static rf_status queue_slot(disk_state *s, int64_t cell, int level, int i, void *dst,
+                            int native) {
   rf_status st = i >= s->nslots ? grow_slots(s, i) : RF_OK;
   if (st != RF_OK) return st;
   slot *x = &s->slots[i];
@@ -243,6 +264,7 @@ static rf_status queue_slot(disk_state *s, int64_t cell, int i, void *dst, int n
     return RF_EPROVIDER; /* the engine reused a slot still in flight */
   if (x->state == SLOT_HELD) s->held--; /* re-request implies release */
   x->cell = cell;
+  x->level = level;
   x->dst = dst;
   x->native = native;
   x->state = SLOT_QUEUED;
@@ -259,7 +281,7 @@ static rf_status disk_request(void *state, int64_t cell, int slot_id, float *dst
   if (cell < 0 || cell >= rf_store_grid(s->store)->cells_total || slot_id < 0 || !dst)
     return RF_EINVAL;
   pthread_mutex_lock(&s->lock);
-  st = s->error != RF_OK ? s->error : queue_slot(s, cell, slot_id, dst, 0);
+  st = s->error != RF_OK ? s->error : queue_slot(s, cell, 0, slot_id, dst, 0);
   pthread_mutex_unlock(&s->lock);
   return st;
 }
@@ -268,10 +290,13 @@ static rf_status disk_request(void *state, int64_t cell, int slot_id, float *dst
 static rf_status disk_fetch(void *state, rf_cell_request *req) {
   disk_state *s = state;
   rf_status st;
-  const rf_grid *g = rf_store_grid(s->store);
-  if (!req || req->cell < 0 || req->cell >= g->cells_total || req->slot < 0 || !req->buf)
+  if (!req) return RF_EINVAL;
+  if (req->channel != RF_CHANNEL_DATA || req->level < 0 || req->level > RF_SHADOW_LEVEL_MAX ||
+      !level_store(s, req->level))
+    return RF_ENOTSUP;
+  const rf_grid *g = rf_store_grid(level_store(s, req->level));
+  if (req->cell < 0 || req->cell >= g->cells_total || req->slot < 0 || !req->buf)
     return RF_EINVAL;
-  if (req->channel != RF_CHANNEL_DATA || req->level != 0) return RF_ENOTSUP;
   if (req->buf_bytes < rf__store_raw_bytes(s->store)) return RF_EINVAL;
   memset(&req->ref, 0, sizeof req->ref);
   req->ref.data = req->buf;
@@ -279,7 +304,7 @@ static rf_status disk_fetch(void *state, rf_cell_request *req) {
   req->ref.row_stride = g->cell_dim;
   req->ref.plane_stride = (int64_t)g->cell_dim * g->cell_dim;
   pthread_mutex_lock(&s->lock);
-  st = s->error != RF_OK ? s->error : queue_slot(s, req->cell, req->slot, req->buf, 1);
+  st = s->error != RF_OK ? s->error : queue_slot(s, req->cell, req->level, req->slot, req->buf, 1);
   pthread_mutex_unlock(&s->lock);
   return st;
 }
@@ -362,11 +387,80 @@ static rf_status disk_last_error(void *state, rf_provider_error *out) {
   out->cell = s->error == RF_OK ? -1 : s->error_cell;
   out->offset = -1;
   if (s->error != RF_OK) {
-    const rf__store_entry *e = rf__store_entry_at(s->store, s->error_cell);
+    const rf__store_entry *e = rf__store_entry_at(level_store(s, s->error_level), s->error_cell);
     if (e) out->offset = (int64_t)e->offset;
+    snprintf(out->message, sizeof out->message, "%s", s->error_line);
+  } else if (s->level_error != RF_OK) {
+    out->status = s->level_error;
+    snprintf(out->message, sizeof out->message, "%s", s->level_line);
   }
-  snprintf(out->message, sizeof out->message, "%s", s->error_line);
   pthread_mutex_unlock(&s->lock);
+  return RF_OK;
+}
+
+/* A coarser level of the store, L levels below the one this provider
+ * serves, with its I/O threads' scratch (RF_PROVIDER_CTL_LEVEL). */
+static rf_status open_level(disk_state *s, const rf_provider_level *q) {
+  rf_store_info in;
+  rf_store_get_info(s->store, &in);
+  const int L = q->level, want = in.level + L;
+  const char *path = rf__store_path(s->store);
+  rf_status st = RF_OK;
+  if (want >= in.levels) {
+    snprintf(s->level_line, sizeof s->level_line,
+             "%s: the light at level %d needs store level %d, but the store has %d level%s "
+             "(build it with rf-brick build --levels=auto)",
+             path, L, want, in.levels, in.levels == 1 ? "" : "s");
+    return RF_ERANGE;
+  }
+  rf_store_open_settings set;
+  memset(&set, 0, sizeof set);
+  set.io = rf__store_io(s->store);
+  rf_store *d = NULL;
+  st = rf_store_open_level(&d, path, want, &set, s->level_line, sizeof s->level_line);
+  if (st != RF_OK) return st;
+  const rf_grid *g = rf_store_grid(d);
+  for (int a = 0; a < 3; a++)
+    if (g->dims[a] != q->grid.dims[a]) st = RF_EINVAL;
+  if (g->cell != q->grid.cell || g->cells_total != q->grid.cells_total) st = RF_EINVAL;
+  if (st != RF_OK)
+    snprintf(s->level_line, sizeof s->level_line,
+             "%s: store level %d is %lld x %lld x %lld voxels in cells of %d, not the light "
+             "level's %lld x %lld x %lld in cells of %d",
+             path, want, (long long)g->dims[0], (long long)g->dims[1], (long long)g->dims[2],
+             g->cell, (long long)q->grid.dims[0], (long long)q->grid.dims[1],
+             (long long)q->grid.dims[2], q->grid.cell);
+  uint64_t scratch = 0;
+  for (int t = 0; st == RF_OK && t < s->nthreads; t++) {
+    st = rf__store_scratch_init(d, &s->lscratch[L][t]);
+    if (st == RF_OK) scratch += s->lscratch[L][t].bytes;
+    else snprintf(s->level_line, sizeof s->level_line, "%s: out of memory", path);
+  }
+  if (st != RF_OK) {
+    for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->lscratch[L][t]);
+    rf_store_close(&d);
+    return st;
+  }
+  pthread_mutex_lock(&s->lock);
+  s->lvs[L] = d;
+  s->st.scratch_bytes += scratch;
+  pthread_mutex_unlock(&s->lock);
+  return RF_OK;
+}
+
+static rf_status disk_level(disk_state *s, rf_provider_level *q) {
+  if (!q || q->level < 1) return RF_EINVAL;
+  if (q->level > RF_SHADOW_LEVEL_MAX) return RF_ERANGE;
+  rf_status st = s->lvs[q->level] ? RF_OK : open_level(s, q);
+  s->level_error = st;
+  if (st != RF_OK) return st;
+  s->level_line[0] = '\0';
+  if (q->lo && q->hi) { /* from the level's index, no cell read */
+    rf_store *d = s->lvs[q->level];
+    for (int64_t c = 0; c < rf_store_grid(d)->cells_total; c++)
+      rf_store_cell_range(d, c, &q->lo[c], &q->hi[c]);
+    q->ranges = 1;
+  }
   return RF_OK;
 }
 
@@ -379,6 +473,7 @@ static rf_status disk_control(void *state, int op, void *arg) {
     *(int *)arg = s->nthreads;
     return RF_OK;
   case RF_PROVIDER_CTL_BACKEND_STATS: return disk_stats(s, arg);
+  case RF_PROVIDER_CTL_LEVEL: return disk_level(s, arg);
   default: return RF_ENOTSUP;
   }
 }

@@ -10,13 +10,23 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <pthread.h>
+
 #include "shm/rf_shm.h"
 #include "rf_internal.h"
+#include "store/store_internal.h"
 
 struct rf_shm {
   rf_grid grid;
   int workers;
   rf__padded vol; /* the volume, padded: every cell a view */
+  /* Coarser levels (RF_PROVIDER_CTL_LEVEL), made on first demand under
+   * lvlock and kept: lv[l] for 1 <= l <= nlv, each padded as vol is. */
+  pthread_mutex_t lvlock;
+  int lvlock_ok, nlv;
+  rf_grid lvg[RF_SHADOW_LEVEL_MAX + 1];
+  rf__padded lv[RF_SHADOW_LEVEL_MAX + 1];
+  float *lvlo[RF_SHADOW_LEVEL_MAX + 1], *lvhi[RF_SHADOW_LEVEL_MAX + 1];
   float *lo, *hi; /* per-cell value range, ghosts included */
   int32_t *home;
   double vlo, vhi; /* the volume's value range */
@@ -47,6 +57,8 @@ static rf_status shm_alloc(rf_shm **out, const rf_volume_info *info, int cell, i
   *out = m;
   if (!m) return RF_ENOMEM;
   m->workers = workers;
+  m->lvlock_ok = pthread_mutex_init(&m->lvlock, NULL) == 0;
+  if (!m->lvlock_ok) return RF_ETHREAD;
   m->vlo = INFINITY;
   m->vhi = -INFINITY;
   rf_status s = rf_grid_init(&m->grid, info, cell);
@@ -133,6 +145,12 @@ void rf_shm_close(rf_shm **mp) {
   if (!mp || !*mp) return;
   rf_shm *m = *mp;
   rf__padded_free(&m->vol);
+  for (int l = 1; l <= m->nlv; l++) {
+    rf__padded_free(&m->lv[l]);
+    free(m->lvlo[l]);
+    free(m->lvhi[l]);
+  }
+  if (m->lvlock_ok) pthread_mutex_destroy(&m->lvlock);
   free(m->lo);
   free(m->hi);
   free(m->home);
@@ -149,11 +167,73 @@ void rf_shm_value_range(const rf_shm *m, double *lo, double *hi) {
 
 size_t rf_shm_bytes(const rf_shm *m) { return m->vol.bytes; }
 
+/* ---- coarser levels ---- */
+
+typedef struct level_io {
+  const rf__padded *src;
+  const rf_grid *sg;
+  rf__padded *dst;
+  const rf_grid *dg;
+} level_io;
+
+static void level_get(void *u, int64_t z, void *buf) {
+  level_io *q = u;
+  rf__padded_get(q->src, q->sg, z, buf);
+}
+
+static void level_put(void *u, int64_t z, const void *plane) {
+  level_io *q = u;
+  rf__padded_put(q->dst, q->dg, plane, z, 1);
+}
+
+/* Levels 1..L, each from the one before by the store's filter. */
+static rf_status shm_levels(rf_shm *m, int L) {
+  rf_volume_info i0, il;
+  memset(&i0, 0, sizeof i0);
+  for (int a = 0; a < 3; a++) {
+    i0.dims[a] = m->grid.dims[a];
+    i0.spacing[a] = m->grid.spacing[a];
+  }
+  i0.dtype = m->vol.dtype;
+  rf_status st = RF_OK;
+  pthread_mutex_lock(&m->lvlock);
+  while (st == RF_OK && m->nlv < L) {
+    const int l = m->nlv + 1;
+    st = rf_level_info(&i0, l, &il);
+    if (st == RF_OK) st = rf_grid_init(&m->lvg[l], &il, m->grid.cell);
+    if (st == RF_OK) st = rf__padded_init(&m->lv[l], &m->lvg[l], m->vol.dtype);
+    if (st == RF_OK) {
+      level_io q = {l == 1 ? &m->vol : &m->lv[l - 1], l == 1 ? &m->grid : &m->lvg[l - 1],
+                    &m->lv[l], &m->lvg[l]};
+      st = rf__level_planes(m->vol.dtype, q.sg->dims, level_get, level_put, &q);
+    }
+    const size_t n = (size_t)m->lvg[l].cells_total;
+    m->lvlo[l] = st == RF_OK ? rf__malloc(n * sizeof(float)) : NULL;
+    m->lvhi[l] = st == RF_OK ? rf__malloc(n * sizeof(float)) : NULL;
+    if (st == RF_OK && (!m->lvlo[l] || !m->lvhi[l])) st = RF_ENOMEM;
+    if (st != RF_OK) {
+      rf__padded_free(&m->lv[l]);
+      free(m->lvlo[l]);
+      free(m->lvhi[l]);
+      break;
+    }
+    rf__padded_finish(&m->lv[l], &m->lvg[l]);
+    for (size_t c = 0; c < n; c++) {
+      rf_cell_ref r = rf__padded_cell(&m->lv[l], &m->lvg[l], (int64_t)c);
+      rf__cell_minmax(&r, m->lvg[l].cell_dim, &m->lvlo[l][c], &m->lvhi[l][c]);
+    }
+    m->nlv = l;
+  }
+  pthread_mutex_unlock(&m->lvlock);
+  return st;
+}
+
 /* ---- per-worker provider instance ---- */
 
 typedef struct shm_state {
   const rf_shm *m;
   int worker;
+  int levels;       /* coarser levels this instance was told are ready */
   int *ready;       /* slots completed, not yet reported */
   int nready, cap;
 } shm_state;
@@ -249,14 +329,41 @@ static rf_status p_home_ref(void *st, int64_t cell, int channel, rf_cell_ref *ou
   return RF_OK;
 }
 
-/* Zero copy: the view into the shared array, reported at the next poll. */
+/* Zero copy: the view into the shared array (of the level asked for),
+ * reported at the next poll. */
 static rf_status p_fetch(void *st, rf_cell_request *req) {
   shm_state *s = st;
-  if (!req || !valid(s, req->cell)) return RF_EINVAL;
-  if (req->channel != RF_CHANNEL_DATA || req->level != 0) return RF_ENOTSUP;
+  if (!req) return RF_EINVAL;
+  if (req->channel != RF_CHANNEL_DATA || req->level < 0 || req->level > s->levels)
+    return RF_ENOTSUP;
+  const int l = req->level;
+  const rf_grid *g = l ? &s->m->lvg[l] : &s->m->grid;
+  if (req->cell < 0 || req->cell >= g->cells_total) return RF_EINVAL;
   rf_status e = queue_ready(s, req->slot);
   if (e != RF_OK) return e;
-  req->ref = rf__padded_cell(&s->m->vol, &s->m->grid, req->cell);
+  req->ref = rf__padded_cell(l ? &s->m->lv[l] : &s->m->vol, g, req->cell);
+  return RF_OK;
+}
+
+static rf_status p_control(void *st, int op, void *arg) {
+  shm_state *s = st;
+  if (op != RF_PROVIDER_CTL_LEVEL) return RF_ENOTSUP;
+  const rf_provider_level *q = arg;
+  if (!q || q->level < 1) return RF_EINVAL;
+  if (q->level > RF_SHADOW_LEVEL_MAX) return RF_ERANGE;
+  rf_shm *m = (rf_shm *)s->m; /* the levels alone change, under their lock */
+  rf_status e = shm_levels(m, q->level);
+  if (e != RF_OK) return e;
+  const rf_grid *g = &m->lvg[q->level];
+  for (int a = 0; a < 3; a++)
+    if (g->dims[a] != q->grid.dims[a]) return RF_EINVAL;
+  if (g->cell != q->grid.cell || g->cells_total != q->grid.cells_total) return RF_EINVAL;
+  if (q->lo && q->hi) {
+    memcpy(q->lo, m->lvlo[q->level], (size_t)g->cells_total * sizeof *q->lo);
+    memcpy(q->hi, m->lvhi[q->level], (size_t)g->cells_total * sizeof *q->hi);
+    ((rf_provider_level *)q)->ranges = 1;
+  }
+  if (q->level > s->levels) s->levels = q->level;
   return RF_OK;
 }
 
@@ -295,4 +402,5 @@ const rf_provider_methods rf_shm_methods = {
     .home_ref = p_home_ref,
     .fetch = p_fetch,
     .cancel = p_cancel,
+    .control = p_control,
 };
