@@ -15,7 +15,11 @@
  *   entering through a side face), compounded plane after plane; the
  *   measured worst cases are 0.061 and 0.276;
  * - the segments are short: no segment takes more than
- *   ceil(ltq / dt) samples. */
+ *   ceil(ltq / dt) samples;
+ * - an eye sample reads the grid where its world position falls: at light
+ *   level L the grid is level L's (spacing from rf_level_info, nodes R / 2^L
+ *   of its voxels apart), checked against a grid holding a linear function
+ *   of the node, which trilinear reading reproduces. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -23,6 +27,7 @@
 #include <cmocka.h>
 
 #include "engine.h"
+#include "rayfront/store.h"
 #include "rf_test_util.h"
 
 typedef struct lfix {
@@ -181,10 +186,79 @@ static void oblique_lights_close(void **state) {
     }
 }
 
+/* Eye samples along oblique rays read, at every light level, the grid at
+ * the node coordinate of their world position: (p / spacing_L - 0.5) /
+ * (R / 2^L), clamped to the grid. */
+static void eye_reads_level_grid(void **state) {
+  (void)state;
+  static const int64_t dims[3] = {37, 22, 29}; /* odd: level spacings are not 2^L */
+  static const double sp[3] = {1, 1.5, 0.8};
+  for (int L = 0; L <= 2; L++) {
+    lfix f;
+    memset(&f, 0, sizeof f);
+    rf_volume_info in = {{dims[0], dims[1], dims[2]}, {sp[0], sp[1], sp[2]}, RF_DTYPE_UINT8}, il;
+    assert_int_equal(rf_tf_parse("ramp:0,1,0.02", &f.tf, NULL, 0), RF_OK);
+    rf_tf_set_range(f.tf, 0, 255);
+    assert_int_equal(rf_tf_prepare(f.tf, 0.4), RF_OK);
+    rf_render_settings_default(&f.s);
+    f.s.tf = f.tf;
+    f.s.step = 0.4;
+    f.s.light = f.s.shadows = 1;
+    f.s.shadow_res = 4;
+    f.s.shadow_level = L;
+    assert_int_equal(rf_grid_init(&f.x.g, &in, 8), RF_OK);
+    assert_int_equal(rf__ctx_init(&f.x, &f.s), RF_OK);
+    assert_int_equal(rf_level_info(&in, L, &il), RF_OK);
+    const int res = 4 >> L;
+    int64_t ln[3];
+    for (int a = 0; a < 3; a++) {
+      ln[a] = (il.dims[a] - 1 + res - 1) / res + 1;
+      assert_int_equal(f.x.ln[a], ln[a]);
+    }
+    uint16_t *grid = malloc((size_t)(ln[0] * ln[1] * ln[2]) * sizeof *grid);
+    assert_non_null(grid);
+    for (int64_t k = 0; k < ln[2]; k++)
+      for (int64_t j = 0; j < ln[1]; j++)
+        for (int64_t i = 0; i < ln[0]; i++)
+          grid[i + ln[0] * (j + ln[1] * k)] = (uint16_t)(3000 * i + 900 * j + 700 * k);
+    f.x.lgrid = grid;
+    static const double dirs[][3] = {{0.6, 0.5, 0.62}, {-0.3, 0.8, -0.52}, {1, 0, 0}};
+    int64_t checked = 0;
+    for (int d = 0; d < 3; d++) {
+      double dir[3], o[3], n = 0;
+      for (int a = 0; a < 3; a++) n += dirs[d][a] * dirs[d][a];
+      for (int a = 0; a < 3; a++) {
+        dir[a] = dirs[d][a] / sqrt(n);
+        o[a] = 0.5 * f.x.box[a] - 40.0 * dir[a] + (a == 1 ? 0.37 : 0.0);
+      }
+      rf__ray r;
+      assert_true(rf__ray_start(&f.x, &r, o, dir));
+      for (int32_t k = r.k; k < rf__kb(&f.x, r.texit); k++) {
+        double want = 0;
+        static const double wt[3] = {3000, 900, 700};
+        for (int a = 0; a < 3; a++) {
+          double p = o[a] + (double)k * f.x.dt * dir[a];
+          double u = (p / il.spacing[a] - 0.5) / res;
+          u = u < 0 ? 0 : u > (double)(ln[a] - 1) ? (double)(ln[a] - 1) : u;
+          want += wt[a] * u;
+        }
+        double got = (double)rf__light_at(&f.x, &r, k) * 65535.0;
+        if (fabs(got - want) > 0.05)
+          fail_msg("level %d ray %d sample %d: read %.3f, want %.3f", L, d, k, got, want);
+        checked++;
+      }
+    }
+    assert_true(checked > 100);
+    free(grid);
+    lfix_close(&f);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(axis_lights_exact),
       cmocka_unit_test(oblique_lights_close),
+      cmocka_unit_test(eye_reads_level_grid),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -5,7 +5,9 @@
  * computing the same light grid; the light sweep is thrashless (no light
  * refetch, at C = 1 too) and loads no more cells than it samples; edge
  * lights (along an axis, straight down, steep) and odd volume sizes and
- * grid spacings hold the same. */
+ * grid spacings hold the same. So does the light from a coarser level
+ * (shadow_level), shm computing the level and disk reading it from the
+ * store's pyramid. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -61,10 +63,18 @@ static void check_light(const rf_render_settings *s, const rf_worker_stats *pw, 
   assert_int_equal(rays, (uint64_t)nodes);
 }
 
-static int64_t nodes_of(const rf_volume *v, int res) {
+/* Light-grid nodes of s: level L's dims (halved L times, rounding up),
+ * nodes R / 2^L of its voxels apart. */
+static int64_t nodes_of(const rf_volume *v, const rf_render_settings *s) {
   const rf_volume_info *in = rf_volume_get_info(v);
+  const int L = s->shadow_level;
+  const int res = (s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT) >> L;
   int64_t n = 1;
-  for (int a = 0; a < 3; a++) n *= (in->dims[a] - 1 + res - 1) / res + 1;
+  for (int a = 0; a < 3; a++) {
+    int64_t d = in->dims[a];
+    for (int l = 0; l < L; l++) d = (d + 1) / 2;
+    n *= (d - 1 + res - 1) / res + 1;
+  }
   return n;
 }
 
@@ -74,7 +84,6 @@ static void matrix(const rf_volume *v, rf_render_settings *s, int combos) {
   static const int caches[] = {1, 4, 100000};
   static const int stripes[] = {1, 3, 8, 64};
   uint64_t rng = 777;
-  int res = s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT;
   for (int i = 0; i < combos; i++) {
     rf_render_settings t = *s;
     t.traversal = (rf_traversal)(i % 4);
@@ -91,7 +100,7 @@ static void matrix(const rf_volume *v, rf_render_settings *s, int combos) {
       fail_msg("shadowed image differs: traversal %d cell %d workers %d stripe %d cache %d "
                "fpp %d skip %d", t.traversal, cell, t.workers, t.stripe, t.cache_cells,
                t.frames_per_phase, t.skip_empty);
-    check_light(&t, pw, nodes_of(v, res));
+    check_light(&t, pw, nodes_of(v, s));
     if (t.traversal == RF_TRAVERSAL_RAYFRONT)
       for (int w = 0; w < t.workers; w++) assert_int_equal(pw[w].refetches, 0);
     rf_image_close(&img);
@@ -147,6 +156,27 @@ static void edge_lights(void **state) {
   rf_volume_close(&odd);
 }
 
+/* The light from a coarser level: levels 1 and 2 at spacings of 1 and 2
+ * level voxels, shaded and not, an odd volume (levels of 9 x 12 x 6 and 5 x
+ * 6 x 3 voxels) and edge lights, under the same matrix. */
+static void coarse_levels_everywhere(void **state) {
+  (void)state;
+  static const double lights[][2] = {{-60, 45}, {90, 0}, {0, 90}, {200, -70}};
+  rf_volume *odd = rft_volume(17, 23, 11, RF_DTYPE_UINT8, 1.0);
+  assert_non_null(odd);
+  for (int i = 0; i < 8; i++) {
+    rf_render_settings s;
+    base(&s);
+    s.shadow_level = 1 + i % 2;
+    s.shadow_res = (1 << s.shadow_level) * (1 + (i / 2) % 2);
+    s.shading = (i / 4) % 2;
+    s.light_azimuth = lights[i % 4][0];
+    s.light_elevation = lights[i % 4][1];
+    matrix(i % 3 == 2 ? odd : vol, &s, 12);
+  }
+  rf_volume_close(&odd);
+}
+
 /* At C = 1 the light sweep loads every non-home cell it samples exactly
  * once; the eye sweep stays thrashless. */
 static void light_thrashless_cache_one(void **state) {
@@ -157,12 +187,14 @@ static void light_thrashless_cache_one(void **state) {
   s.frames = 6;
   s.rotate = 20;
   uint64_t one_worker_samples = 0;
-  for (int workers = 1; workers <= 3; workers++) {
+  for (int run = 0; run < 6; run++) {
+    const int workers = 1 + run % 3;
+    s.shadow_level = run / 3; /* the light from level 0, then level 1 */
     s.workers = workers;
     rf_image *img = NULL;
     rf_worker_stats pw[3];
     assert_int_equal(rft_render_shm(vol, &s, 4, &img, pw, NULL), RF_OK);
-    check_light(&s, pw, nodes_of(vol, RF_SHADOW_RES_DEFAULT));
+    check_light(&s, pw, nodes_of(vol, &s));
     uint64_t samples = 0;
     for (int w = 0; w < workers; w++) {
       assert_int_equal(pw[w].light_fetches, pw[w].light_cells_needed);
@@ -215,7 +247,7 @@ static void disk_equals_shm(void **state) {
       assert_int_equal(rft_render_shm(vol, &s, cells[ci], &a, pa, NULL), RF_OK);
       assert_int_equal(render_disk(path, &s, &b, pb), RF_OK);
       if (!rft_same_image(a, b)) fail_msg("disk differs: cell %d cache %d", cells[ci], cache);
-      check_light(&s, pb, nodes_of(vol, RF_SHADOW_RES_DEFAULT));
+      check_light(&s, pb, nodes_of(vol, &s));
       for (int w = 0; w < s.workers; w++) {
         assert_int_equal(pb[w].light_fetches, pb[w].light_cells_needed);
         assert_true(pb[w].light_fetches > 0);
@@ -225,6 +257,71 @@ static void disk_equals_shm(void **state) {
     }
     remove(path);
   }
+}
+
+/* The light from a coarser level read from the store's pyramid renders the
+ * bits shm computes; a store without the level is refused with a line
+ * naming it, before any load. */
+static void coarse_levels_disk(void **state) {
+  (void)state;
+  const char *path = rft_path("lv.rfb"), *flat = rft_path("flat.rfb");
+  rf_store_writer_settings ws;
+  char err[512];
+  rf_store_writer_settings_default(&ws);
+  ws.cell = 8;
+  ws.levels = RF_STORE_LEVELS_AUTO;
+  assert_int_equal(rf_store_write_volume(path, vol, &ws, err, sizeof err), RF_OK);
+  assert_int_equal(rft_store(flat, vol, 8, 1), RF_OK);
+  for (int i = 0; i < 4; i++) {
+    rf_render_settings s;
+    base(&s);
+    s.shading = i % 2;
+    s.shadow_level = 1 + i / 2;
+    s.shadow_res = 4;
+    s.cache_cells = i % 2 ? 1 : 64;
+    rf_image *a = NULL, *b = NULL;
+    rf_worker_stats pa[3], pb[3];
+    assert_int_equal(rft_render_shm(vol, &s, 8, &a, pa, NULL), RF_OK);
+    assert_int_equal(render_disk(path, &s, &b, pb), RF_OK);
+    if (!rft_same_image(a, b)) fail_msg("disk differs at light level %d", s.shadow_level);
+    check_light(&s, pb, nodes_of(vol, &s));
+    uint64_t fa = 0, fb = 0;
+    for (int w = 0; w < s.workers; w++) {
+      assert_int_equal(pb[w].light_fetches, pb[w].light_cells_needed);
+      fa += pa[w].light_fetches;
+      fb += pb[w].light_fetches;
+    }
+    assert_true(fb > 0);
+    assert_int_equal(fa, fb); /* no level cell is home at shm either */
+    rf_image_close(&a);
+    rf_image_close(&b);
+  }
+  /* no level 1 in the store */
+  rf_render_settings s;
+  base(&s);
+  s.shadow_level = 1;
+  rf_store *d = NULL;
+  rf_provider *pv = NULL;
+  assert_int_equal(rf_store_open(&d, flat, NULL, NULL, 0), RF_OK);
+  rf_disk_config c;
+  rf_disk_config_default(&c);
+  c.store = d;
+  assert_int_equal(rf_provider_open(&pv, &rf_disk_methods, &c), RF_OK);
+  s.workers = 1;
+  rf_image *img = NULL;
+  rf_worker_stats pw;
+  assert_int_equal(rf_image_create(&img, s.width, s.height, s.frames), RF_OK);
+  assert_int_equal(rf_worker_render(&s, pv, 0, img, &pw), RF_ERANGE);
+  assert_int_equal(pw.light_fetches + pw.fetches, 0);
+  char line[512];
+  rf_provider_last_error(pv, line, sizeof line);
+  assert_non_null(strstr(line, "flat.rfb"));
+  assert_non_null(strstr(line, "1 level"));
+  rf_image_close(&img);
+  rf_provider_close(&pv);
+  rf_store_close(&d);
+  remove(path);
+  remove(flat);
 }
 
 /* Shadows darken: the shadowed image differs from the lit one and holds no
@@ -275,6 +372,17 @@ static void settings_checked(void **state) {
   s.shadow_res = 1025;
   assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_ERANGE);
   assert_non_null(strstr(e, "shadow"));
+  base(&s);
+  s.shadow_level = -1;
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_ERANGE);
+  assert_non_null(strstr(e, "shadow level"));
+  s.shadow_level = RF_SHADOW_LEVEL_MAX + 1;
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_ERANGE);
+  s.shadow_level = 3; /* the default spacing 4 is not a multiple of 8 */
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_EINVAL);
+  assert_non_null(strstr(e, "multiple"));
+  s.shadow_res = 8;
+  assert_int_equal(rf_render_settings_check(&s, e, sizeof e), RF_OK);
   assert_int_equal(sizeof(rf_render_settings) % 8, 0);
 }
 
@@ -288,7 +396,11 @@ static void cli_options(void **state) {
                                        {"--light=10", "--light"},
                                        {"--light=a,b", "--light"},
                                        {"--shadow-res=0", "--shadow-res"},
-                                       {"--shadows=1", "--shadows"}};
+                                       {"--shadows=1", "--shadows"},
+                                       {"--shadow-level=1", "--shadow-level"},
+                                       {"--shadows --shadow-level=3", "--shadow-level"},
+                                       {"--shadows --shadow-level=11", "--shadow-level"},
+                                       {"--shadows --shadow-level=1 --provider=mpi", "mpi"}};
   for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
     char args[256];
     snprintf(args, sizeof args, "--volume=D/none.nrrd %s", bad[i][0]);
@@ -324,7 +436,7 @@ static void kept_render(rf_renderer *r, const rf_render_settings *s, int swept) 
   assert_int_equal(rf_renderer_render(r, s, got, pw, e, sizeof e), RF_OK);
   assert_int_equal(rft_render_shm(vol, s, 8, &fresh, NULL, NULL), RF_OK);
   assert_true(rft_same_image(got, fresh));
-  const int64_t nodes = nodes_of(vol, s->shadow_res ? s->shadow_res : RF_SHADOW_RES_DEFAULT);
+  const int64_t nodes = nodes_of(vol, s);
   uint64_t rays = 0, samples = 0;
   for (int w = 0; w < s->workers; w++) {
     rays += pw[w].light_rays;
@@ -369,6 +481,14 @@ static void light_kept_between_renders(void **state) {
   kept_render(r, &s, 1);
   s.shadow_res = 3;
   kept_render(r, &s, 1);
+  s.shadow_res = 4;
+  s.shadow_level = 1; /* the light from level 1 */
+  kept_render(r, &s, 1);
+  kept_render(r, &s, 0);
+  s.shadow_level = 2;
+  kept_render(r, &s, 1);
+  s.shadow_level = 0;
+  kept_render(r, &s, 1);
   s.step = 0.4;
   kept_render(r, &s, 1);
   rf_tf *other = NULL;
@@ -389,6 +509,7 @@ int main(void) {
       cmocka_unit_test(shaded_everywhere),   cmocka_unit_test(unshaded_everywhere),
       cmocka_unit_test(perspective_everywhere), cmocka_unit_test(edge_lights),
       cmocka_unit_test(light_thrashless_cache_one), cmocka_unit_test(disk_equals_shm),
+      cmocka_unit_test(coarse_levels_everywhere), cmocka_unit_test(coarse_levels_disk),
       cmocka_unit_test(shadows_darken),      cmocka_unit_test(settings_checked),
       cmocka_unit_test(cli_options),         cmocka_unit_test(light_kept_between_renders),
   };
