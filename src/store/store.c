@@ -43,6 +43,9 @@ struct rf_store {
   pthread_mutex_t lock;
   int lock_ok;
   char last_err[512];
+  /* Other levels of the same file, opened once on demand and shared
+   * (rf__store_sibling), closed with this one. */
+  rf_store *sib[RF_STORE_MAX_LEVELS];
 };
 
 typedef struct err_ctx {
@@ -355,6 +358,7 @@ void rf_store_close(rf_store **dp) {
   rf_store *d = dp ? *dp : NULL;
   if (!d) return;
   if (d->fd >= 0) d->io.close(d->fd);
+  for (int l = 0; l < RF_STORE_MAX_LEVELS; l++) rf_store_close(&d->sib[l]);
   if (d->lock_ok) pthread_mutex_destroy(&d->lock);
   free(d->index);
   free(d->path);
@@ -373,6 +377,73 @@ rf_status rf_store_get_level_info(const rf_store *d, int level, rf_store_level_i
 const rf_grid *rf_store_grid(const rf_store *d) { return &d->grid; }
 const char *rf_store_path(const rf_store *d) { return d->path; }
 int rf__store_fd(const rf_store *d) { return d->fd; }
+
+/* Level `level` of p's file, from what p's open already checked (the
+ * header, the whole index's CRC and tiling): its own descriptor, and only
+ * that level's slice of the index read, each entry checked on its own, so
+ * the open costs the level's entries, not the whole index again. The file
+ * must still be the size p saw. */
+static rf_status open_sibling(rf_store *p, int level, rf_store **out, err_ctx *e) {
+  rf_store *d = rf__malloc(sizeof *d);
+  if (!d) return rf__errf(e->buf, e->len, RF_ENOMEM, "out of memory");
+  *d = *p;
+  d->fd = -1;
+  d->index = NULL;
+  d->last_err[0] = '\0';
+  memset(d->sib, 0, sizeof d->sib);
+  memset(&d->summary, 0, sizeof d->summary);
+  d->path = strdup(p->path);
+  d->lock_ok = d->path && pthread_mutex_init(&d->lock, NULL) == 0;
+  rf_status s = d->lock_ok ? RF_OK : rf__errf(e->buf, e->len, RF_ENOMEM, "out of memory");
+  if (s == RF_OK) s = open_file(d, e);
+  if (s == RF_OK && d->file_size != p->file_size)
+    s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: the file changed size since it was opened",
+                 d->path);
+  if (s == RF_OK) s = pick_level(d, level, e);
+  const int64_t n = d->grid.cells_total, first = d->lv[level].first;
+  uint8_t *b = NULL;
+  if (s == RF_OK && (!(b = rf__malloc((size_t)n * RF__STORE_ENTRY_SIZE)) ||
+                     !(d->index = rf__calloc((size_t)n, sizeof *d->index))))
+    s = rf__errf(e->buf, e->len, RF_ENOMEM, "%s: no memory for the index", d->path);
+  if (s == RF_OK)
+    s = read_at(d, b, (size_t)n * RF__STORE_ENTRY_SIZE,
+                RF__STORE_HEADER_SIZE + (uint64_t)first * RF__STORE_ENTRY_SIZE, "the index", e);
+  for (int64_t c = 0; s == RF_OK && c < n; c++) {
+    rf__store_entry *x = &d->index[c];
+    rf__store_entry_decode(b + c * RF__STORE_ENTRY_SIZE, x);
+    if (x->rsize != d->rsize || x->flags != 0 || x->csize == 0 ||
+        x->csize > ZSTD_compressBound(d->rsize) || x->offset < d->data_offset ||
+        x->offset > d->h.file_size || x->csize > d->h.file_size - x->offset)
+      s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: level %d cell %lld: bad index entry",
+                   d->path, level, (long long)c);
+  }
+  free(b);
+  if (s != RF_OK) {
+    rf_store_close(&d);
+    return s;
+  }
+  summarise(d);
+  fill_info(d);
+  *out = d;
+  return RF_OK;
+}
+
+rf_status rf__store_sibling(rf_store *d, int level, rf_store **out, char *errbuf, size_t errlen) {
+  *out = NULL;
+  if (level < 0 || level >= d->levels)
+    return rf__errf(errbuf, errlen, RF_ERANGE,
+                    "%s: level %d asked for, but the store has %d level%s (0..%d)", d->path,
+                    level, d->levels, d->levels == 1 ? "" : "s", d->levels - 1);
+  rf_status s = RF_OK;
+  pthread_mutex_lock(&d->lock);
+  if (!d->sib[level]) {
+    err_ctx e = {errbuf, errlen};
+    s = open_sibling(d, level, &d->sib[level], &e);
+  }
+  *out = d->sib[level];
+  pthread_mutex_unlock(&d->lock);
+  return s;
+}
 const char *rf__store_path(const rf_store *d) { return d->path; }
 const rf_store_io *rf__store_io(const rf_store *d) { return &d->io; }
 rf_dtype rf__store_dtype(const rf_store *d) { return d->info.dtype; }

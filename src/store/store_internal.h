@@ -117,6 +117,9 @@ rf_status rf__store_load_cell_native(rf_store *d, rf__store_scratch *s, int64_t 
 void rf__store_note_error(rf_store *d, const char *line);
 int rf__store_fd(const rf_store *d);
 const char *rf__store_path(const rf_store *d);
+/* Level `level` of the same file as d, opened on first demand with d's I/O
+ * and shared by every caller (thread-safe); d owns it and closes it. */
+rf_status rf__store_sibling(rf_store *d, int level, rf_store **out, char *errbuf, size_t errlen);
 const rf_store_io *rf__store_io(const rf_store *d);
 const rf__store_entry *rf__store_entry_at(const rf_store *d, int64_t cell);
 rf_dtype rf__store_dtype(const rf_store *d);

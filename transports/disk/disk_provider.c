@@ -209,7 +209,7 @@ static void disk_close(void *state) {
   for (int l = 1; l <= RF_SHADOW_LEVEL_MAX; l++) {
     if (!s->lvs[l]) continue;
     for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->lscratch[l][t]);
-    rf_store_close(&s->lvs[l]);
+    s->lvs[l] = NULL; /* the store's own */
   }
   if (s->done_ok) pthread_cond_destroy(&s->done);
   if (s->work_ok) pthread_cond_destroy(&s->work);
@@ -413,11 +413,8 @@ static rf_status open_level(disk_state *s, const rf_provider_level *q) {
              path, L, want, in.levels, in.levels == 1 ? "" : "s");
     return RF_ERANGE;
   }
-  rf_store_open_settings set;
-  memset(&set, 0, sizeof set);
-  set.io = rf__store_io(s->store);
-  rf_store *d = NULL;
-  st = rf_store_open_level(&d, path, want, &set, s->level_line, sizeof s->level_line);
+  rf_store *d = NULL; /* one open of the level, shared by every worker's provider */
+  st = rf__store_sibling(s->store, want, &d, s->level_line, sizeof s->level_line);
   if (st != RF_OK) return st;
   const rf_grid *g = rf_store_grid(d);
   for (int a = 0; a < 3; a++)
@@ -438,7 +435,6 @@ static rf_status open_level(disk_state *s, const rf_provider_level *q) {
   }
   if (st != RF_OK) {
     for (int t = 0; t < s->nthreads; t++) rf__store_scratch_free(&s->lscratch[L][t]);
-    rf_store_close(&d);
     return st;
   }
   pthread_mutex_lock(&s->lock);
