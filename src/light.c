@@ -106,6 +106,38 @@ rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out) {
   return st != RF_OK ? st : rf_grid_init(out, &il, g0->cell);
 }
 
+rf_status rf__light_level_ctx(rf__ctx *xl, const rf_grid *g0, const rf_render_settings *s) {
+  const int L = s->shadow_level;
+  memset(xl, 0, sizeof *xl);
+  xl->on_light_level = 1;
+  rf_status st = rf__light_level_grid(g0, L, &xl->g);
+  if (st == RF_OK) st = rf__ctx_init(xl, s);
+  float *tab = st == RF_OK ? rf__malloc((size_t)RF_TF_TABLE * 4 * sizeof *tab) : NULL;
+  if (st == RF_OK && !tab) st = RF_ENOMEM;
+  if (st != RF_OK) {
+    rf__light_level_ctx_free(xl);
+    return st;
+  }
+  /* Its own step, 2^L times the eye's, and each opacity for that step:
+   * 1 - (1 - a)^(2^L), by squaring in double. */
+  memcpy(tab, xl->tf_tab, (size_t)RF_TF_TABLE * 4 * sizeof *tab);
+  for (int i = 0; i < RF_TF_TABLE; i++) {
+    double q = 1.0 - (double)tab[4 * i + 3];
+    for (int l = 0; l < L; l++) q *= q;
+    tab[4 * i + 3] = (float)(1.0 - q);
+  }
+  xl->tf_tab = xl->own_tab = tab;
+  xl->dt = s->step * (double)(1 << L);
+  return RF_OK;
+}
+
+void rf__light_level_ctx_free(rf__ctx *xl) {
+  free(xl->own_tab);
+  free(xl->half);
+  xl->own_tab = NULL;
+  xl->half = NULL;
+}
+
 int rf__light_upstream(const rf__ctx *x, const int64_t node[3], double v[3]) {
   const int a = x->laxis;
   const int64_t pa = node[a] + x->lstep;
@@ -628,9 +660,7 @@ static rf_status level_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid
   wl.held = &lh;
   wl.home = NULL;
   wl.slots_in_use = wl.peak_slots = 0;
-  wl.x.on_light_level = 1;
-  rf_status st = rf__light_level_grid(&w->x.g, s->shadow_level, &wl.x.g);
-  if (st == RF_OK) st = rf__ctx_init(&wl.x, s);
+  rf_status st = rf__light_level_ctx(&wl.x, &w->x.g, s);
   const size_t nc = (size_t)wl.x.g.cells_total;
   float *lo = NULL, *hi = NULL;
   if (st == RF_OK && s->skip_empty && (!(lo = rf__malloc(nc * sizeof *lo)) ||
@@ -662,7 +692,7 @@ static rf_status level_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid
   rf__held_free(&lh);
   free(wl.home);
   free(wl.x.empty);
-  free(wl.x.half);
+  rf__light_level_ctx_free(&wl.x);
   return st;
 }
 

@@ -107,6 +107,7 @@ typedef struct rf__ctx {
    * g is level L's (on_light_level set before rf__ctx_init). */
   int llevel, on_light_level;
   double lscale[3];
+  float *own_tab; /* the light level's table (tf_tab points to it), or NULL */
   /* The light segments (light.c): a node's light ray is sampled only up to
    * the next node plane towards the light along laxis (lstep = +1 or -1),
    * which it reaches at t = ltq, where it is offset lslope[b] voxels on the
@@ -129,6 +130,12 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s);
 /* Level L's grid from level 0's (rf_level_info), cut with the same cell
  * edge. */
 rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out);
+/* The light sweep's context at shadow_level L > 0: level L's grid, and its
+ * own step, 2^L times the eye's (half a voxel of the level at the default
+ * step), with every opacity of the table corrected for it. Shared by the
+ * engine and the reference; rf__light_level_ctx_free releases it. */
+rf_status rf__light_level_ctx(rf__ctx *xl, const rf_grid *g0, const rf_render_settings *s);
+void rf__light_level_ctx_free(rf__ctx *xl);
 /* The unit half vector between the light and the eye of a ray of direction
  * d, in float: every path computes it with this function (or reads a
  * frame's from x->half, which holds the same bits). */

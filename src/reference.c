@@ -147,17 +147,15 @@ static rf_status level_floats(const rf_volume *vol, int L, float **out, int64_t 
  * and volume. */
 static rf_status level_light_grid(const rf__ctx *x, const rf_volume *vol, uint16_t **out) {
   rf__ctx xl;
-  memset(&xl, 0, sizeof xl);
-  xl.on_light_level = 1;
-  rf_status st = rf__light_level_grid(&x->g, x->s->shadow_level, &xl.g);
-  if (st == RF_OK) st = rf__ctx_init(&xl, x->s);
+  rf_status st = rf__light_level_ctx(&xl, &x->g, x->s);
+  if (st != RF_OK) return st;
   float *data = NULL;
   refvol rv = {NULL, {0, 0, 0}};
   if (st == RF_OK) st = level_floats(vol, x->s->shadow_level, &data, rv.n);
   rv.v = data;
   if (st == RF_OK) st = light_grid(&xl, &rv, out);
   free(data);
-  free(xl.half);
+  rf__light_level_ctx_free(&xl);
   return st;
 }
 

@@ -395,6 +395,27 @@ static int fn_shadows(rf_render_opts *o, const opt *op, const char *val, char *e
   return 0;
 }
 
+static int fn_shadow_res(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  long long v;
+  if (int_in(op, val, val, val + strlen(val), &v, err) != 0) return -1;
+  o->settings.shadow_res = (int)v;
+  o->shadow_res_given = 1;
+  return 0;
+}
+
+/* auto, or a level 0..RF_SHADOW_LEVEL_MAX */
+static int fn_shadow_level(rf_render_opts *o, const opt *op, const char *val, char *err) {
+  long long v;
+  if (strcmp(val, "auto") == 0) {
+    o->shadow_level_auto = 1;
+    return 0;
+  }
+  if (int_in(op, val, val, val + strlen(val), &v, err) != 0) return -1;
+  o->shadow_level_auto = 0;
+  o->settings.shadow_level = (int)v;
+  return 0;
+}
+
 /* ---- the table ---- */
 
 #define INF HUGE_VAL
@@ -453,9 +474,11 @@ static const opt options[] = {
     FN_OPT("light", fn_light, -INF, INF, 0, "AZ,EL",
            "directional light towards AZ,EL degrees, fixed to the world (-60,45)"),
     FN_FLAG("shadows", fn_shadows, "shadows from the light, by a light sweep"),
-    INT_OPT("shadow-res", settings.shadow_res, 1, 1024, "VOXELS", "light grid spacing (4)"),
-    INT_OPT("shadow-level", settings.shadow_level, 0, RF_SHADOW_LEVEL_MAX, "L",
-            "shadows from the volume 2^L times coarser, a multiple of 2^L voxels apart (0)"),
+    FN_OPT("shadow-res", fn_shadow_res, 1, 1024, 0, "VOXELS",
+           "light grid spacing (4, times 2^L of the auto level)"),
+    FN_OPT("shadow-level", fn_shadow_level, 0, RF_SHADOW_LEVEL_MAX, 0, "L|auto",
+           "shadows from the volume 2^L times coarser (auto: 0 up to 512 voxels a side, "
+           "1 up to 1024, ...)"),
     FN_FLAG("no-skip", fn_noskip, "disable empty-space skipping"),
     FN_OPT("opacity-threshold", fn_threshold, 0, 1, LO_OPEN, "A",
            "early ray termination opacity (0.99)"),
@@ -580,7 +603,7 @@ static int finish(rf_render_opts *o, char *err) {
     snprintf(err, ERRLEN, "--volume=PATH is required (see rf-render --help)");
     return -1;
   }
-  const int L = o->settings.shadow_level;
+  const int L = o->shadow_level_auto ? 0 : o->settings.shadow_level;
   const int R = o->settings.shadow_res > 0 ? o->settings.shadow_res : RF_SHADOW_RES_DEFAULT;
   if (L > 0 && !o->settings.shadows) {
     snprintf(err, ERRLEN, "--shadow-level=%d: only with --shadows", L);
@@ -617,6 +640,7 @@ void rf_args_defaults(rf_render_opts *o, const rf_render_settings *engine) {
   o->workers = cores < 1 ? 1 : cores > 4096 ? 4096 : (int)cores;
   o->tf_spec = "ramp:0.1,0.9,1";
   o->frames_per_phase_auto = 1;
+  o->shadow_level_auto = 1;
   o->io_threads = 2;
   rf_render_settings *s = &o->settings;
   s->stripe = 0; /* auto */

@@ -55,6 +55,35 @@ int rf_tool_resolve_level_as(rf_render_opts *o, const char *tool) {
   return 0;
 }
 
+void rf_tool_shadow_levels(rf_render_opts *o, const rf_grid *g) {
+  if (!o->shadow_level_auto || !g) return;
+  int64_t m = g->dims[0];
+  for (int a = 1; a < 3; a++)
+    if (g->dims[a] > m) m = g->dims[a];
+  int want = 0;
+  while (want < RF_SHADOW_LEVEL_MAX && (m + (1 << want) - 1) >> want > 512) want++;
+  int below = RF_SHADOW_LEVEL_MAX;
+  if (strcmp(o->provider, "mpi") == 0) {
+    below = 0;
+  } else if (strcmp(o->provider, "disk") == 0) {
+    rf_volume_info lv[RF_STORE_MAX_LEVELS];
+    int n = rf_input_levels(o->volume, &o->hints, lv, RF_STORE_MAX_LEVELS, NULL, 0);
+    below = n > 0 ? n - 1 - (int)o->hints.level : 0;
+  }
+  o->shadow_level_want = want;
+  o->shadow_level_cap = below < 0 ? 0 : below < want ? below : want;
+  rf_tool_shadow_apply(o);
+}
+
+void rf_tool_shadow_apply(rf_render_opts *o) {
+  if (!o->shadow_level_auto) return;
+  if (!o->shadow_res_given) o->settings.shadow_res = RF_SHADOW_RES_DEFAULT << o->shadow_level_want;
+  int L = o->settings.shadows ? o->shadow_level_cap : 0;
+  const int R = o->settings.shadow_res > 0 ? o->settings.shadow_res : RF_SHADOW_RES_DEFAULT;
+  while (L > 0 && R % (1 << L) != 0) L--;
+  o->settings.shadow_level = L;
+}
+
 void rf_tool_default_step(rf_render_opts *o, const rf_grid *g) {
   if (o->step_given || !g) return;
   double m = fmin(g->spacing[0], fmin(g->spacing[1], g->spacing[2]));

@@ -25,4 +25,16 @@ int rf_tool_resolve_level_as(rf_render_opts *o, const char *tool);
  * grid of the level rendered). For spacing 1 that is 0.5, as always. */
 void rf_tool_default_step(rf_render_opts *o, const rf_grid *g);
 
+/* --shadow-level=auto (the default), once the grid rendered is known: the
+ * light comes from level L, the first whose largest axis is at most 512
+ * voxels (0 for volumes up to 512 a side, 2 at 2048), but no coarser than
+ * the provider can serve (disk: the levels the store has below the one
+ * rendered; mpi: none; shm computes any), and without --shadow-res the
+ * light grid spacing is 4 x 2^L voxels (about 129 nodes a side). Then
+ * rf_tool_shadow_apply. */
+void rf_tool_shadow_levels(rf_render_opts *o, const rf_grid *g);
+/* After the settings change (a viewer's request): the auto level again,
+ * the coarsest of those above that --shadow-res is a multiple of 2^L of. */
+void rf_tool_shadow_apply(rf_render_opts *o);
+
 #endif

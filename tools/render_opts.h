@@ -15,6 +15,10 @@ typedef struct rf_render_opts {
   int level_auto;            /* --level=auto: rf_tool_resolve_level picks hints.level */
   int step_given;            /* --step was given; else half the smallest spacing of the
                               * level rendered (rf_tool_default_step) */
+  int shadow_level_auto;     /* --shadow-level=auto (the default): rf_tool_shadow_levels */
+  int shadow_res_given;      /* --shadow-res was given */
+  int shadow_level_want;     /* auto: the level the volume's size asks for, */
+  int shadow_level_cap;      /* and the coarsest the provider can serve of it */
   int cell;                  /* --cell=N (16) */
   int cell_given;            /* --cell was on the command line */
   int cache;                 /* --cache=CELLS (64) */

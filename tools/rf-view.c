@@ -269,6 +269,7 @@ int main(int argc, char **argv) {
   if (rf_renderer_open(&r, &rs, err, sizeof err) != RF_OK) return fail(1, "%s", err, "");
   /* Without --step, the page's default follows the level opened, as rf-render's does. */
   rf_tool_default_step(&v.o, rf_renderer_grid(r));
+  rf_tool_shadow_levels(&v.o, rf_renderer_grid(r));
 
   static char command[COMMAND_LEN];
   if (start_command(&v, r, command, sizeof command) != 0) {

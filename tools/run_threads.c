@@ -92,6 +92,11 @@ int rf_tool_run_threads(const rf_render_opts *given, const rf_provider_entry *e)
   r.workers = s.workers;
   int rc = load(&r, o);
   if (rc == 0) rf_tool_default_step(&opts, &r.src.grid), s.step = opts.settings.step;
+  if (rc == 0) { /* the light's level follows the volume's size */
+    rf_tool_shadow_levels(&opts, &r.src.grid);
+    s.shadow_res = opts.settings.shadow_res;
+    s.shadow_level = opts.settings.shadow_level;
+  }
   if (rc == 0)
     rc = rf_out_plan_memory(o, &s, &r.src.grid, r.workers, o->output != NULL,
                             o->memory ? o->memory : rf_out_default_memory());

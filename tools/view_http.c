@@ -295,11 +295,12 @@ static enum MHD_Result serve_info(view_server *sv, struct MHD_Connection *c) {
   char light[64];
   snprintf(light, sizeof light, "%.17g,%.17g", s->light_azimuth, s->light_elevation);
   json_t *defaults =
-      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:i, s:i, s:f, s:f, s:i, s:s, s:s}",
+      json_pack("{s:f, s:f, s:f, s:s, s:f, s:s, s:s, s:i, s:i, s:i, s:i, s:f, s:f, s:i, s:s, s:s}",
                 "azimuth", s->camera.azimuth, "elevation", s->camera.elevation, "zoom",
                 s->camera.zoom, "projection", proj, "fov", s->camera.fov, "size", size, "tf",
                 o->tf_spec, "shading", s->shading, "shadows", s->shadows, "shadow-res",
-                s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT, "step", s->step,
+                s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT, "shadow-level",
+                s->shadow_level, "step", s->step,
                 "opacity-threshold", threshold, "no-skip", !s->skip_empty, "traversal",
                 rf_traversal_name(s->traversal), "stripe", stripe);
   if (defaults) json_object_set_new(defaults, "light", s->light ? json_string(light) : json_null());

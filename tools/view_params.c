@@ -5,10 +5,11 @@
 #include <string.h>
 
 #include "args.h"
+#include "levels.h"
 
 static const char *const render_names[] = {
     "azimuth", "elevation", "zoom", "projection", "fov", "size", "tf", "range", "shading",
-    "light", "shadows", "shadow-res", "step", "opacity-threshold", "no-skip", "traversal",
+    "light", "shadows", "shadow-res", "shadow-level", "step", "opacity-threshold", "no-skip", "traversal",
     "stripe", NULL};
 
 static const char *const fixed_names[] = {"volume", "provider", "dims", "dtype", "spacing",
@@ -125,6 +126,7 @@ void view_params_finish(rf_render_opts *o) {
   o->settings.frames = 1;
   o->settings.cache_cells = o->cache;
   o->settings.workers = o->workers;
+  rf_tool_shadow_apply(o); /* a request's --shadow-res or --shadows */
 }
 
 int view_shell_append(char *buf, size_t cap, const char *s) {

@@ -180,7 +180,7 @@ int rf_input_levels(const char *path, const rf_read_hints *hints, rf_volume_info
   if (kind == 1) {
     rf_store *d = NULL;
     rf_store_info in;
-    if (rf_store_open(&d, path, NULL, errbuf, errlen) != RF_OK) return -1;
+    if (rf__store_open_header(&d, path, errbuf, errlen) != RF_OK) return -1;
     rf_store_get_info(d, &in);
     for (int l = 0; l < in.levels && l < max; l++) {
       rf_store_level_info li;

@@ -326,8 +326,22 @@ rf_status rf_store_open(rf_store **out, const char *path, const rf_store_open_se
   return rf_store_open_level(out, path, 0, set, errbuf, errlen);
 }
 
+static rf_status open_level(rf_store **out, const char *path, int level,
+                            const rf_store_open_settings *set, int with_index, char *errbuf,
+                            size_t errlen);
+
 rf_status rf_store_open_level(rf_store **out, const char *path, int level,
                              const rf_store_open_settings *set, char *errbuf, size_t errlen) {
+  return open_level(out, path, level, set, 1, errbuf, errlen);
+}
+
+rf_status rf__store_open_header(rf_store **out, const char *path, char *errbuf, size_t errlen) {
+  return open_level(out, path, 0, NULL, 0, errbuf, errlen);
+}
+
+static rf_status open_level(rf_store **out, const char *path, int level,
+                            const rf_store_open_settings *set, int with_index, char *errbuf,
+                            size_t errlen) {
   err_ctx e = {errbuf, errlen};
   rf_store *d;
   rf_status s;
@@ -343,8 +357,13 @@ rf_status rf_store_open_level(rf_store **out, const char *path, int level,
   if (!d->lock_ok) { s = rf__errf(errbuf, errlen, RF_ETHREAD, "mutex"); goto fail; }
   if ((s = open_file(d, &e)) != RF_OK || (s = read_header(d, &e)) != RF_OK ||
       (s = check_header(d, &e)) != RF_OK || (s = check_size(d, &e)) != RF_OK ||
-      (s = pick_level(d, level, &e)) != RF_OK || (s = read_index(d, &e)) != RF_OK)
+      (s = pick_level(d, level, &e)) != RF_OK || (with_index && (s = read_index(d, &e)) != RF_OK))
     goto fail;
+  if (!with_index) { /* the header's geometry alone */
+    fill_info(d);
+    *out = d;
+    return RF_OK;
+  }
   summarise(d);
   fill_info(d);
   *out = d;

@@ -117,6 +117,9 @@ rf_status rf__store_load_cell_native(rf_store *d, rf__store_scratch *s, int64_t 
 void rf__store_note_error(rf_store *d, const char *line);
 int rf__store_fd(const rf_store *d);
 const char *rf__store_path(const rf_store *d);
+/* A store's header alone (its levels' geometry, rf_store_get_level_info's
+ * dims and spacing): no index is read, so no cell can be loaded. */
+rf_status rf__store_open_header(rf_store **out, const char *path, char *errbuf, size_t errlen);
 /* Level `level` of the same file as d, opened on first demand with d's I/O
  * and shared by every caller (thread-safe); d owns it and closes it. */
 rf_status rf__store_sibling(rf_store *d, int level, rf_store **out, char *errbuf, size_t errlen);
