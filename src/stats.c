@@ -172,6 +172,11 @@ static json_t *run_json(const rf_run_info *run, const rf_worker_stats *pw, int w
   set_real(o, "samples_per_s", per_second(t.samples, t.render_s), bad);
   set_u64(o, "skipped_cells", t.skipped_cells, bad);
   put_light(o, &t, bad);
+  json_t *light = json_object_get(o, "light");
+  if (light) {
+    set_u64(light, "shadow_res", (uint64_t)(run->shadow_res > 0 ? run->shadow_res : 0), bad);
+    set_u64(light, "level", (uint64_t)(run->shadow_level > 0 ? run->shadow_level : 0), bad);
+  }
   for (int w = 0; w < workers; w++)
     if (json_array_append_new(arr, worker_json(&pw[w], w, bad)) != 0) *bad = 1;
   set_new(o, "per_worker", arr, bad);

@@ -29,6 +29,13 @@ one request and one reply per load of either sweep: messages ==
 2 * (fetches + light fetches); the disk provider decompresses once per
 load: decompressions == fetches + light fetches.
 
+The light from a coarser level (disk mode, levels_checks): --shadow-level=1
+and 2 from a store built with --levels=auto write shm's frames (shm computes
+the level, disk reads the store's), its light counted in level cells; and
+--shadow-level=auto, the default, picks level 0 (R 4) at 40 voxels a side
+and level 1 (R 8) at 600 under shm and under a store with levels, level 0
+(R 8) under a store without, as the stats' "light" reports.
+
 A failing case names the case, the provider, the frame and the first
 differing pixels.
 """
@@ -244,9 +251,64 @@ def mpi_mode(mpirun, rf_render, rf_gen, np):
                   (i, name, sj["frames"], np, mj["fetches"], mj["light"]["fetches"]))
 
 
+def light_of(stats):
+    return stats["light"]["shadow_res"], stats["light"]["level"]
+
+
+def levels_checks(rf_render, rf_gen, rf_brick, tmp, vols):
+    """The light from a coarser level: disk against shm; the auto level."""
+    store = os.path.join(tmp, "head-levels.rfb")
+    run([rf_brick, "build", vols["head"], "-o", store, "--cell=8", "--levels=auto"])
+    base = [rf_render, "--quiet", "--cell=8", "--size=61x47", "--shading", "--tf=head",
+            "--frames=2", "--rotate=90", "--light=-60,45", "--shadows"]
+    for level, res in ((1, 2), (2, 4), (2, 8)):
+        tag = "--shadow-level=%d --shadow-res=%d" % (level, res)
+        opts = ["--shadow-level=%d" % level, "--shadow-res=%d" % res]
+        ref = os.path.join(tmp, "lv%d-%d-shm-%%02d.png" % (level, res))
+        sj = render(base + opts + ["--volume=" + vols["head"], "--workers=2"], ref,
+                    os.path.join(tmp, "lv-shm.json"))
+        assert light_of(sj) == (res, level), (tag, sj["light"])
+        for cache in (1, 4):
+            pat = os.path.join(tmp, "lv%d-%d-disk%d-%%02d.png" % (level, res, cache))
+            dj = render(base + opts + ["--volume=" + store, "--provider=disk", "--workers=2",
+                                       "--cache=%d" % cache], pat, os.path.join(tmp, "lv-disk.json"))
+            assert light_of(dj) == (res, level), (tag, dj["light"])
+            same_frames(0, tag, "disk --cache=%d" % cache, ref, pat, 2)
+            for w in dj["per_worker"]:
+                check_worker(tag + " disk", w, True)
+            coarse = ",".join(str(-(-int(d) // 2 ** level)) for d in VOLUMES["head"].split(","))
+            check_split(tag + " disk", dj["per_worker"], nodes(coarse, res >> level))
+        print("%s: disk at C=1 and C=4 writes shm's frames, the light in level-%d cells" %
+              (tag, level))
+    # the auto level: by the volume's size and what the provider can serve
+    sj = render(base + ["--volume=" + vols["head"]], os.path.join(tmp, "a-%02d.png"),
+                os.path.join(tmp, "a.json"))
+    assert light_of(sj) == (4, 0), sj["light"]
+    wide = os.path.join(tmp, "wide.nrrd")
+    run([rf_gen, "spheres", "--size=600,12,10", "-o", wide])
+    wide_lv, wide_flat = os.path.join(tmp, "wide-lv.rfb"), os.path.join(tmp, "wide.rfb")
+    run([rf_brick, "build", wide, "-o", wide_lv, "--cell=8", "--levels=auto"])
+    run([rf_brick, "build", wide, "-o", wide_flat, "--cell=8"])
+    small = [a for a in base if a not in ("--tf=head", "--frames=2", "--rotate=90")] + [
+        "--tf=spheres", "--size=64x16"]
+    ref = os.path.join(tmp, "w-shm-%02d.png")
+    sj = render(small + ["--volume=" + wide], ref, os.path.join(tmp, "w.json"))
+    assert light_of(sj) == (8, 1), sj["light"]
+    pat = os.path.join(tmp, "w-disk-%02d.png")
+    dj = render(small + ["--volume=" + wide_lv, "--provider=disk"], pat, os.path.join(tmp, "wd.json"))
+    assert light_of(dj) == (8, 1), dj["light"]
+    same_frames(0, "auto level", "disk", ref, pat, 1)
+    fj = render(small + ["--volume=" + wide_flat, "--provider=disk"], os.path.join(tmp, "wf-%02d.png"),
+                os.path.join(tmp, "wf.json"))
+    assert light_of(fj) == (8, 0), fj["light"]
+    print("--shadow-level=auto: level 0 at 40 voxels, level 1 (R 8) at 600 under shm and a store "
+          "with levels (the same frames), level 0 (R 8) under a store without")
+
+
 def disk_mode(rf_render, rf_gen, rf_brick):
     with tempfile.TemporaryDirectory() as tmp:
         vols = prepare(rf_gen, tmp)
+        levels_checks(rf_render, rf_gen, rf_brick, tmp, vols)
         stores = {}
         for i, case in enumerate(CASES):
             name, vol, cell, opts = case

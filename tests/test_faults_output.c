@@ -47,7 +47,7 @@ static rf_status write_stats(const char *path, char *err, size_t len) {
   rf_worker_stats pw[3];
   memset(pw, 0, sizeof pw);
   for (int w = 0; w < 3; w++) pw[w].rays = 100u + (uint64_t)w, pw[w].render_s = 0.5;
-  rf_run_info run = {"shm", "rayfront", 3, 2, 64, 16, 4096, W, H, 1.25, 0};
+  rf_run_info run = {"shm", "rayfront", 3, 2, 64, 16, 4096, W, H, 1.25, 0, 0, 0};
   return rf_stats_write_json(path, &run, pw, 3, err, len);
 }
 

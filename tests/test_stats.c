@@ -153,7 +153,7 @@ static void test_write(void **state) {
   enum { NW = 3 };
   rf_worker_stats pw[NW];
   for (int w = 0; w < NW; w++) fill(&pw[w], w);
-  rf_run_info run = {"shm", "rayfront", NW, 30, 64, 8, 4096, 256, 128, 3.5, 0};
+  rf_run_info run = {"shm", "rayfront", NW, 30, 64, 8, 4096, 256, 128, 3.5, 0, 0, 0};
   char path[600], e[256] = "";
   snprintf(path, sizeof path, "%s/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, NW, e, sizeof e), RF_OK);
@@ -180,7 +180,7 @@ static void test_edge_values(void **state) {
   rf_worker_stats pw[1];
   memset(pw, 0, sizeof pw);
   pw[0].render_s = NAN;
-  rf_run_info run = {"disk", NULL, 1, 1, 1, 16, 1, 1, 1, 0, 0};
+  rf_run_info run = {"disk", NULL, 1, 1, 1, 16, 1, 1, 1, 0, 0, 0, 0};
   char path[600];
   snprintf(path, sizeof path, "%s/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, 1, NULL, 0), RF_OK);
@@ -202,7 +202,7 @@ static void test_write_fail(void **state) {
   (void)state;
   rf_worker_stats pw[1];
   memset(pw, 0, sizeof pw);
-  rf_run_info run = {"shm", "rayfront", 1, 1, 1, 16, 1, 1, 1, 0, 0};
+  rf_run_info run = {"shm", "rayfront", 1, 1, 1, 16, 1, 1, 1, 0, 0, 0, 0};
   char path[600], e[256] = "";
   snprintf(path, sizeof path, "%s/missing/s.json", rft_dir);
   assert_int_equal(rf_stats_write_json(path, &run, pw, 1, e, sizeof e), RF_EWRITE);

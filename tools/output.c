@@ -456,6 +456,8 @@ void rf_out_run_info(rf_run_info *run, const rf_render_opts *o, const rf_grid *g
   run->width = o->settings.width;
   run->height = o->settings.height;
   run->level = o->hints.level;
+  run->shadow_res = o->settings.shadow_res > 0 ? o->settings.shadow_res : RF_SHADOW_RES_DEFAULT;
+  run->shadow_level = o->settings.shadow_level;
 }
 
 static void frame_path(const rf_render_opts *o, int f, char *path) {

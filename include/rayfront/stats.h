@@ -58,6 +58,8 @@ typedef struct rf_run_info {
   int width, height;
   double wall_s;
   int level;              /* the resolution level rendered (0 = full) */
+  int shadow_res;         /* with shadows: the light grid's spacing R in voxels, */
+  int shadow_level;       /* and the level the light came from (written in "light") */
 } rf_run_info;
 
 /* Write the stats JSON: the run info and the totals at the top level
