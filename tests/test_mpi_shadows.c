@@ -195,6 +195,34 @@ static void workers_must_be_the_ranks(const char *path, const rf_volume *vol, co
   if (g_rank == 0) printf("workers other than the ranks: refused at every rank\n");
 }
 
+/* The mpi provider serves level 0 only: the light from a coarser level is
+ * refused (RF_ENOTSUP) at every rank before any load, and no rank waits
+ * for another. */
+static void no_coarser_level(const char *path, const rf_volume *vol, const rf_tf *tf) {
+  rf_mpi_settings ms;
+  rf_mpi *m = NULL;
+  char err[256] = "";
+  rft_mpi_raw_settings(&ms, path, vol, CELL);
+  CHECK(rf_mpi_create(&m, &ms, err, sizeof err) == RF_OK);
+  if (!m) return;
+  rf_render_settings s;
+  settings_for(&cases[0], tf, &s);
+  s.shadow_level = 1;
+  s.shadow_res = 4;
+  rf_mpi_config cfg = {.mpi = m};
+  rf_provider *p = NULL;
+  rf_image *img = NULL;
+  rf_worker_stats ws;
+  CHECK(rf_provider_open(&p, &rf_mpi_methods, &cfg) == RF_OK);
+  CHECK(rf_image_create(&img, s.width, s.height, s.frames) == RF_OK);
+  CHECK(rf_worker_render(&s, p, g_rank, img, &ws) == RF_ENOTSUP);
+  CHECK(ws.light_fetches == 0 && ws.fetches == 0);
+  rf_provider_close(&p);
+  rf_image_close(&img);
+  rf_mpi_close(&m);
+  if (g_rank == 0) printf("the light from level 1: refused at every rank\n");
+}
+
 int main(int argc, char **argv) {
   rft_mpi_init(&argc, &argv);
   char path[256] = "";
@@ -215,6 +243,7 @@ int main(int argc, char **argv) {
   MPI_Bcast(path, sizeof path, MPI_CHAR, 0, MPI_COMM_WORLD);
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) run_case(&cases[i], path, vol, tf);
   workers_must_be_the_ranks(path, vol, tf);
+  no_coarser_level(path, vol, tf);
   rf_tf_close(&tf);
   rf_volume_close(&vol);
   const char *files[] = {path};
