@@ -5,7 +5,7 @@
 #include <stdlib.h>
 
 #include "engine.h"
-#include "store/store_internal.h"
+#include "rayfront/store.h"
 
 typedef struct refvol {
   const float *v;
@@ -95,50 +95,22 @@ static rf_status to_floats(const rf_volume *vol, float **out) {
 }
 
 /* Level L of a volume (the store's pyramid filter, L times), as floats. */
-typedef struct contig {
-  const unsigned char *in;
-  unsigned char *out;
-  size_t in_plane, out_plane;
-} contig;
-
-static void contig_get(void *u, int64_t z, void *buf) {
-  contig *c = u;
-  memcpy(buf, c->in + (size_t)z * c->in_plane, c->in_plane);
-}
-
-static void contig_put(void *u, int64_t z, const void *plane) {
-  contig *c = u;
-  memcpy(c->out + (size_t)z * c->out_plane, plane, c->out_plane);
-}
-
 static rf_status level_floats(const rf_volume *vol, int L, float **out, int64_t dims[3]) {
   const rf_volume_info *in = rf_volume_get_info(vol);
-  const size_t vs = rf_dtype_size(in->dtype);
-  const unsigned char *cur = rf_volume_cdata(vol);
-  unsigned char *own = NULL;
-  rf_status st = RF_OK;
-  for (int a = 0; a < 3; a++) dims[a] = in->dims[a];
-  for (int l = 0; st == RF_OK && l < L; l++) {
-    const int64_t nd[3] = {(dims[0] + 1) / 2, (dims[1] + 1) / 2, (dims[2] + 1) / 2};
-    contig c = {cur, malloc((size_t)(nd[0] * nd[1] * nd[2]) * vs),
-                (size_t)(dims[0] * dims[1]) * vs, (size_t)(nd[0] * nd[1]) * vs};
-    st = c.out ? rf__level_planes(in->dtype, dims, contig_get, contig_put, &c) : RF_ENOMEM;
-    free(own);
-    cur = own = c.out;
-    for (int a = 0; a < 3; a++) dims[a] = nd[a];
-  }
-  const size_t n = (size_t)(dims[0] * dims[1] * dims[2]);
+  void *lv = NULL;
+  rf_status st = rf_level_volume(in->dtype, rf_volume_cdata(vol), in->dims, L, &lv, dims);
+  const size_t n = st == RF_OK ? (size_t)(dims[0] * dims[1] * dims[2]) : 0;
   float *f = st == RF_OK ? malloc(n * sizeof *f) : NULL;
   if (st == RF_OK && !f) st = RF_ENOMEM;
   for (size_t i = 0; st == RF_OK && i < n; i++) {
     switch (in->dtype) {
-    case RF_DTYPE_UINT8: f[i] = ((const uint8_t *)cur)[i]; break;
-    case RF_DTYPE_UINT16: f[i] = ((const uint16_t *)cur)[i]; break;
-    case RF_DTYPE_INT16: f[i] = ((const int16_t *)cur)[i]; break;
-    default: f[i] = ((const float *)cur)[i]; break;
+    case RF_DTYPE_UINT8: f[i] = ((const uint8_t *)lv)[i]; break;
+    case RF_DTYPE_UINT16: f[i] = ((const uint16_t *)lv)[i]; break;
+    case RF_DTYPE_INT16: f[i] = ((const int16_t *)lv)[i]; break;
+    default: f[i] = ((const float *)lv)[i]; break;
     }
   }
-  free(own);
+  free(lv);
   *out = f;
   return st;
 }

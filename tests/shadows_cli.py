@@ -249,6 +249,23 @@ def mpi_mode(mpirun, rf_render, rf_gen, np):
             print("case %d (%s): %d frames identical at %d ranks, counts equal to shm's, "
                   "%d eye + %d light fetches, no refetch" %
                   (i, name, sj["frames"], np, mj["fetches"], mj["light"]["fetches"]))
+        # the light from level 2: every rank makes its cells' part; its cells are local copies
+        opts = [rf_render, "--volume=" + vols["head"], "--cell=8", "--quiet", "--size=61x47",
+                "--shading", "--tf=head", "--frames=2", "--rotate=90", "--shadows",
+                "--shadow-level=2", "--shadow-res=8", "--cache=2"]
+        ref = os.path.join(tmp, "lv-shm-%02d.png")
+        sj = render(opts + ["--provider=shm", "--workers=%d" % np], ref, os.path.join(tmp, "lv.json"))
+        pat = os.path.join(tmp, "lv-mpi-%02d.png")
+        mj = render([mpirun, "--oversubscribe", "-np", str(np)] + opts + ["--provider=mpi"], pat,
+                    os.path.join(tmp, "lv-mpi.json"))
+        assert light_of(mj) == (8, 2) and light_of(sj) == (8, 2), (mj["light"], sj["light"])
+        same_frames(0, "light from level 2", "mpi np %d" % np, ref, pat, 2)
+        for x, y in zip(sj["per_worker"], mj["per_worker"]):  # a rank may own no slab
+            lx, ly = x.get("light", {}), y.get("light", {})
+            assert [lx.get(k) for k in LIGHT] == [ly.get(k) for k in LIGHT], ("level 2", lx, ly)
+        assert mj["messages"] == 2 * mj["fetches"], (mj["messages"], mj["fetches"])
+        print("light from level 2: %d ranks write shm's frames, light counts equal, its %d level "
+              "cells copied locally (no message)" % (np, mj["light"]["fetches"]))
 
 
 def light_of(stats):

@@ -6,7 +6,9 @@
  * spacings 1 to 4, shaded, unshaded and perspective. Every rank's eye and
  * light counts equal the shm worker's, both sweeps never refetch, the light
  * sweep loads no cell it does not sample, and MPI carries one request and
- * one reply per load of either sweep. Each case is checked to be shadowed
+ * one reply per load of either sweep, the light from a coarser level
+ * (levels 1 to 3, made by each rank from its own cells and shared) giving
+ * the same bits with its cells copied locally, without a message. Each case is checked to be shadowed
  * (it differs from the same render without shadows). On a difference rank
  * 0 prints the case, the frame and the first differing pixels. */
 #include <stdio.h>
@@ -25,22 +27,28 @@
 typedef struct scase {
   const char *name;
   rf_projection proj;
-  int width, height, frames, cache, shading, res;
+  int width, height, frames, cache, shading, res, level;
   double az, el, rotate, light_az, light_el;
 } scase;
 
 static const scase cases[] = {
-    {"axis cameras, light -y", RF_PROJECTION_PARALLEL, 97, 61, 4, 1, 1, 4, 0, 0, 90, 0, 0},
-    {"axis cameras, light +x, unshaded", RF_PROJECTION_PARALLEL, 61, 97, 4, 3, 0, 3, 90, 0, 90,
-     90, 0},
-    {"camera el 89, light straight down", RF_PROJECTION_PARALLEL, 97, 61, 2, 1, 1, 2, 180, 89,
+    {"axis cameras, light -y", RF_PROJECTION_PARALLEL, 97, 61, 4, 1, 1, 4, 0, 0, 0, 90, 0, 0},
+    {"axis cameras, light +x, unshaded", RF_PROJECTION_PARALLEL, 61, 97, 4, 3, 0, 3, 0, 90, 0,
+     90, 90, 0},
+    {"camera el 89, light straight down", RF_PROJECTION_PARALLEL, 97, 61, 2, 1, 1, 2, 0, 180, 89,
      90, 0, 90},
-    {"camera el -89, light straight up", RF_PROJECTION_PARALLEL, 61, 97, 2, 3, 1, 1, 270, -89,
+    {"camera el -89, light straight up", RF_PROJECTION_PARALLEL, 61, 97, 2, 3, 1, 1, 0, 270, -89,
      90, 180, -90},
-    {"perspective, light el 89", RF_PROJECTION_PERSPECTIVE, 97, 61, 3, 3, 1, 3, 0, 0, 90, 270,
+    {"perspective, light el 89", RF_PROJECTION_PERSPECTIVE, 97, 61, 3, 3, 1, 3, 0, 0, 0, 90, 270,
      89},
-    {"light el -89, across octants", RF_PROJECTION_PARALLEL, 97, 61, 3, 1, 0, 4, 45, -30, 135,
+    {"light el -89, across octants", RF_PROJECTION_PARALLEL, 97, 61, 3, 1, 0, 4, 0, 45, -30, 135,
      270, -89},
+    /* the light from a coarser level, each rank making its cells' part */
+    {"light from level 1", RF_PROJECTION_PARALLEL, 61, 47, 2, 1, 1, 2, 1, 30, 20, 90, -60, 45},
+    {"light from level 2 along +x, unshaded", RF_PROJECTION_PARALLEL, 47, 61, 2, 3, 0, 4, 2, 90,
+     0, 90, 90, 0},
+    {"light from level 3, perspective, el 89", RF_PROJECTION_PERSPECTIVE, 61, 47, 2, 1, 1, 8, 3,
+     0, 0, 90, 270, 89},
 };
 
 static void settings_for(const scase *c, const rf_tf *tf, rf_render_settings *s) {
@@ -65,6 +73,7 @@ static void settings_for(const scase *c, const rf_tf *tf, rf_render_settings *s)
   s->light_azimuth = c->light_az;
   s->light_elevation = c->light_el;
   s->shadow_res = c->res;
+  s->shadow_level = c->level;
 }
 
 /* The first differing pixels of frame f, printed on rank 0. */
@@ -87,10 +96,15 @@ static void report(const scase *c, const char *what, const rf_image *want, const
   }
 }
 
-static int64_t nodes(int res) {
+/* Light-grid nodes: level L's dims, R / 2^L of its voxels apart. */
+static int64_t nodes(int res, int level) {
   const int d[3] = {NX, NY, NZ};
   int64_t n = 1;
-  for (int a = 0; a < 3; a++) n *= (d[a] - 1 + res - 1) / res + 1;
+  for (int a = 0; a < 3; a++) {
+    int64_t k = d[a];
+    for (int l = 0; l < level; l++) k = (k + 1) / 2;
+    n *= (k - 1 + (res >> level) - 1) / (res >> level) + 1;
+  }
   return n;
 }
 
@@ -128,11 +142,12 @@ static void compare(const scase *c, const rf_image *got, const rf_worker_stats *
     rays += p->light_rays;
     CHECK(p->fetches == p->cells_needed + p->wasted_fetches + p->refetches);
     msgs += p->messages;
-    loads += p->fetches + p->light_fetches;
+    /* a coarser level's cells are local copies: no message */
+    loads += p->fetches + (c->level ? 0 : p->light_fetches);
     light_loads += p->light_fetches;
   }
   CHECK(msgs == 2 * loads);
-  CHECK(rays == (uint64_t)nodes(c->res)); /* the ranks split the nodes, one ray each */
+  CHECK(rays == (uint64_t)nodes(c->res, c->level)); /* the ranks split the nodes, one ray each */
   if (g_size > 1) CHECK(light_loads > 0);
   rf_image_close(&shm);
   rf_image_close(&ref);
@@ -195,34 +210,6 @@ static void workers_must_be_the_ranks(const char *path, const rf_volume *vol, co
   if (g_rank == 0) printf("workers other than the ranks: refused at every rank\n");
 }
 
-/* The mpi provider serves level 0 only: the light from a coarser level is
- * refused (RF_ENOTSUP) at every rank before any load, and no rank waits
- * for another. */
-static void no_coarser_level(const char *path, const rf_volume *vol, const rf_tf *tf) {
-  rf_mpi_settings ms;
-  rf_mpi *m = NULL;
-  char err[256] = "";
-  rft_mpi_raw_settings(&ms, path, vol, CELL);
-  CHECK(rf_mpi_create(&m, &ms, err, sizeof err) == RF_OK);
-  if (!m) return;
-  rf_render_settings s;
-  settings_for(&cases[0], tf, &s);
-  s.shadow_level = 1;
-  s.shadow_res = 4;
-  rf_mpi_config cfg = {.mpi = m};
-  rf_provider *p = NULL;
-  rf_image *img = NULL;
-  rf_worker_stats ws;
-  CHECK(rf_provider_open(&p, &rf_mpi_methods, &cfg) == RF_OK);
-  CHECK(rf_image_create(&img, s.width, s.height, s.frames) == RF_OK);
-  CHECK(rf_worker_render(&s, p, g_rank, img, &ws) == RF_ENOTSUP);
-  CHECK(ws.light_fetches == 0 && ws.fetches == 0);
-  rf_provider_close(&p);
-  rf_image_close(&img);
-  rf_mpi_close(&m);
-  if (g_rank == 0) printf("the light from level 1: refused at every rank\n");
-}
-
 int main(int argc, char **argv) {
   rft_mpi_init(&argc, &argv);
   char path[256] = "";
@@ -243,7 +230,6 @@ int main(int argc, char **argv) {
   MPI_Bcast(path, sizeof path, MPI_CHAR, 0, MPI_COMM_WORLD);
   for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) run_case(&cases[i], path, vol, tf);
   workers_must_be_the_ranks(path, vol, tf);
-  no_coarser_level(path, vol, tf);
   rf_tf_close(&tf);
   rf_volume_close(&vol);
   const char *files[] = {path};

@@ -400,7 +400,8 @@ static void cli_options(void **state) {
                                        {"--shadow-level=1", "--shadow-level"},
                                        {"--shadows --shadow-level=3", "--shadow-level"},
                                        {"--shadows --shadow-level=11", "--shadow-level"},
-                                       {"--shadows --shadow-level=1 --provider=mpi", "mpi"}};
+                                       {"--shadows --shadow-level=3 --shadow-res=8 --cell=12 "
+                                        "--provider=mpi", "--cell"}};
   for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
     char args[256];
     snprintf(args, sizeof args, "--volume=D/none.nrrd %s", bad[i][0]);

@@ -614,11 +614,11 @@ static int finish(rf_render_opts *o, char *err) {
              1 << L, R);
     return -1;
   }
-  if (L > 0 && strcmp(o->provider, "mpi") == 0) {
+  if (L > 0 && strcmp(o->provider, "mpi") == 0 && o->cell % (1 << L) != 0) {
     snprintf(err, ERRLEN,
-             "--shadow-level=%d: the mpi provider serves the volume's own level only "
-             "(use --provider=shm or --provider=disk)",
-             L);
+             "--shadow-level=%d: under --provider=mpi each rank makes the level from its own "
+             "cells, so --cell must be a multiple of %d (it is %d)",
+             L, 1 << L, o->cell);
     return -1;
   }
   o->settings.cache_cells = o->cache;

@@ -63,8 +63,9 @@ void rf_tool_shadow_levels(rf_render_opts *o, const rf_grid *g) {
   int want = 0;
   while (want < RF_SHADOW_LEVEL_MAX && (m + (1 << want) - 1) >> want > 512) want++;
   int below = RF_SHADOW_LEVEL_MAX;
-  if (strcmp(o->provider, "mpi") == 0) {
+  if (strcmp(o->provider, "mpi") == 0) { /* each rank makes it from its cells: 2^L | E */
     below = 0;
+    while (below < RF_SHADOW_LEVEL_MAX && g->cell % (2 << below) == 0) below++;
   } else if (strcmp(o->provider, "disk") == 0) {
     rf_volume_info lv[RF_STORE_MAX_LEVELS];
     int n = rf_input_levels(o->volume, &o->hints, lv, RF_STORE_MAX_LEVELS, NULL, 0);

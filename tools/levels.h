@@ -29,7 +29,8 @@ void rf_tool_default_step(rf_render_opts *o, const rf_grid *g);
  * light comes from level L, the first whose largest axis is at most 512
  * voxels (0 for volumes up to 512 a side, 2 at 2048), but no coarser than
  * the provider can serve (disk: the levels the store has below the one
- * rendered; mpi: none; shm computes any), and without --shadow-res the
+ * rendered; mpi: those whose 2^L divides the cell edge; shm computes any),
+ * and without --shadow-res the
  * light grid spacing is 4 x 2^L voxels (about 129 nodes a side). Then
  * rf_tool_shadow_apply. */
 void rf_tool_shadow_levels(rf_render_opts *o, const rf_grid *g);

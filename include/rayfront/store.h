@@ -254,6 +254,14 @@ RF_API void rf_store_last_error(rf_store *d, char *buf, size_t len);
  * is negative or past RF_STORE_MAX_LEVELS, or its spacing leaves the readers'
  * [RF_SPACING_MIN, RF_SPACING_MAX]. */
 RF_API rf_status rf_level_info(const rf_volume_info *level0, int level, rf_volume_info *out);
+/* The filter above applied `levels` times (>= 0) to a volume held whole
+ * (dims, x fastest, type t): *out (the caller frees it) receives that
+ * level's voxels, out_dims its dims. A block of a larger volume gives the
+ * larger volume's voxels over it where its origin is a multiple of
+ * 2^levels and it ends at a multiple of 2^levels or at the volume's end.
+ * RF_EINVAL, RF_ENOMEM. */
+RF_API rf_status rf_level_volume(rf_dtype t, const void *in, const int64_t dims[3], int levels,
+                                 void **out, int64_t out_dims[3]);
 /* Levels (level 0 included) down to the first whose largest axis is at most
  * one cell of edge `cell`: 1 when the volume fits a cell already. */
 RF_API int rf_levels_auto(const int64_t dims[3], int cell);

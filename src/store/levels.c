@@ -144,6 +144,55 @@ rf_status rf__level_planes(rf_dtype t, const int64_t dims[3], rf__plane_get get,
   return st;
 }
 
+typedef struct contig {
+  const unsigned char *in;
+  unsigned char *out;
+  size_t in_plane, out_plane;
+} contig;
+
+static void contig_get(void *u, int64_t z, void *buf) {
+  contig *c = u;
+  memcpy(buf, c->in + (size_t)z * c->in_plane, c->in_plane);
+}
+
+static void contig_put(void *u, int64_t z, const void *plane) {
+  contig *c = u;
+  memcpy(c->out + (size_t)z * c->out_plane, plane, c->out_plane);
+}
+
+rf_status rf_level_volume(rf_dtype t, const void *in, const int64_t dims[3], int levels,
+                          void **out, int64_t out_dims[3]) {
+  const size_t vs = rf_dtype_size(t);
+  if (!in || !out || !out_dims || !dims || vs == 0 || levels < 0) return RF_EINVAL;
+  *out = NULL;
+  int64_t d[3];
+  for (int a = 0; a < 3; a++) {
+    if (dims[a] < 1) return RF_EINVAL;
+    d[a] = dims[a];
+  }
+  size_t n = (size_t)(d[0] * d[1] * d[2]) * vs;
+  unsigned char *cur = rf__malloc(n);
+  if (!cur) return RF_ENOMEM;
+  memcpy(cur, in, n);
+  rf_status st = RF_OK;
+  for (int l = 0; st == RF_OK && l < levels; l++) {
+    const int64_t nd[3] = {(d[0] + 1) / 2, (d[1] + 1) / 2, (d[2] + 1) / 2};
+    contig c = {cur, rf__malloc((size_t)(nd[0] * nd[1] * nd[2]) * vs),
+                (size_t)(d[0] * d[1]) * vs, (size_t)(nd[0] * nd[1]) * vs};
+    st = c.out ? rf__level_planes(t, d, contig_get, contig_put, &c) : RF_ENOMEM;
+    free(cur);
+    cur = c.out;
+    for (int a = 0; a < 3; a++) d[a] = nd[a];
+  }
+  if (st != RF_OK) {
+    free(cur);
+    return st;
+  }
+  for (int a = 0; a < 3; a++) out_dims[a] = d[a];
+  *out = cur;
+  return RF_OK;
+}
+
 /* ---- the levels of an input ------------------------------------------ */
 
 static int has_file(const char *dir, const char *name) {

@@ -2,7 +2,7 @@
 # (rf_mpi.h). Built over librayfront's public API, with its own pkg-config
 # file; only a program that uses it links OpenMPI.
 rf_mpi_src = files('mpi_load.c', 'mpi_fetch.c', 'mpi_provider.c', 'mpi_render.c',
-  'mpi_store.c')
+  'mpi_store.c', 'mpi_levels.c')
 # The shared library links librayfront.so and carries its own copy of the
 # two helpers of src/base.c. The static one links nothing: a program that
 # links it links librayfront too (its .pc says so, and the tools do), so a

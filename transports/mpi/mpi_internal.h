@@ -39,6 +39,14 @@ typedef struct rf__mpi_fetch {
   MPI_Request sreq;    /* the request message's send */
 } rf__mpi_fetch;
 
+/* A coarser level of the volume, whole at every rank (mpi_levels.c). */
+typedef struct rf__mpi_lvl {
+  int ready;
+  rf_grid grid;
+  void *data;          /* the level's voxels, x fastest, in the volume's type */
+  float *lo, *hi;      /* its cells' value ranges */
+} rf__mpi_lvl;
+
 struct rf_mpi {
   MPI_Comm comm;       /* our duplicate */
   int rank, size;
@@ -78,6 +86,7 @@ struct rf_mpi {
   double peer_timeout_s; /* 0: none */
   int peer_dead;         /* a peer timed out: no collective may be entered */
   char peer_msg[256];    /* which, for rf_mpi_render's errbuf */
+  rf__mpi_lvl lv[RF_SHADOW_LEVEL_MAX + 1]; /* the light's levels, built on demand */
 };
 
 /* mpi_load.c: rf_mpi_agree over m's communicator, with the failing rank's
@@ -103,5 +112,11 @@ const void *rf__mpi_home_data(const rf_mpi *m, int64_t cell);
 rf_status rf__mpi_poll(rf_mpi *m, int *slots, int max, int *n);
 rf_status rf__mpi_wait(rf_mpi *m, int *slots, int max, int *n);
 void rf__mpi_free_fetch(rf_mpi *m);
+/* RF_PROVIDER_CTL_LEVEL: level q->level built (collectively, the first
+ * time) and checked against q->grid; its cells' ranges into q->lo, q->hi. */
+rf_status rf__mpi_level(rf_mpi *m, rf_provider_level *q);
+/* A cell of a built level, packed with its ghosts, into dst. */
+rf_status rf__mpi_level_cell(const rf_mpi *m, int level, int64_t cell, void *dst);
+void rf__mpi_level_free(rf__mpi_lvl *lv);
 
 #endif

@@ -6,6 +6,7 @@
  * holds no cell memory beyond the engine's slots: replies land straight in
  * them and are served straight from the resident home cells. */
 #include <limits.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "mpi/mpi_internal.h"
@@ -13,6 +14,8 @@
 typedef struct mpi_state {
   rf_mpi *m;
   uint64_t messages0, bytes0; /* the rank's counters when this render began */
+  int *ready;                 /* slots of coarser-level cells, copied, not yet reported */
+  int nready, cap;
 } mpi_state;
 
 static rf_status mpi_open(void *state, const void *config) {
@@ -25,7 +28,34 @@ static rf_status mpi_open(void *state, const void *config) {
   return RF_OK;
 }
 
-static void mpi_close(void *state) { (void)state; }
+static void mpi_close(void *state) { free(((mpi_state *)state)->ready); }
+
+/* A coarser level's cell: a local copy (every rank holds the level),
+ * reported at the next poll or wait. */
+static rf_status level_fetch(mpi_state *st, rf_cell_request *req) {
+  const rf_mpi *m = st->m;
+  if (st->nready == st->cap) {
+    int cap = st->cap ? 2 * st->cap : 16;
+    int *r = realloc(st->ready, (size_t)cap * sizeof *r);
+    if (!r) return RF_ENOMEM;
+    st->ready = r;
+    st->cap = cap;
+  }
+  rf_status s = rf__mpi_level_cell(m, req->level, req->cell, req->buf);
+  if (s != RF_OK) return s;
+  st->ready[st->nready++] = req->slot;
+  return RF_OK;
+}
+
+/* The copied cells first: they are ready at once. */
+static int drain_ready(mpi_state *st, int *slots, int max) {
+  int k = st->nready < max ? st->nready : max;
+  if (k <= 0) return 0;
+  memcpy(slots, st->ready, (size_t)k * sizeof *slots);
+  memmove(st->ready, st->ready + k, (size_t)(st->nready - k) * sizeof *slots);
+  st->nready -= k;
+  return k;
+}
 
 static rf_status mpi_describe(void *state, rf_grid *grid) {
   *grid = ((mpi_state *)state)->m->grid;
@@ -66,14 +96,16 @@ static rf_status mpi_request(void *state, int64_t cell, int slot, float *dst) {
 static rf_status mpi_fetch(void *state, rf_cell_request *req) {
   const rf_mpi *m = ((mpi_state *)state)->m;
   if (!req || !req->buf) return RF_EINVAL;
-  if (req->cell < 0 || req->cell >= m->grid.cells_total) return RF_EINVAL;
-  if (req->channel != RF_CHANNEL_DATA || req->level != 0) return RF_ENOTSUP;
+  if (req->channel != RF_CHANNEL_DATA || req->level < 0 || req->level > RF_SHADOW_LEVEL_MAX)
+    return RF_ENOTSUP;
   if (req->buf_bytes < m->cell_bytes) return RF_EINVAL;
   memset(&req->ref, 0, sizeof req->ref);
   req->ref.data = req->buf;
   req->ref.dtype = m->dtype;
   req->ref.row_stride = m->grid.cell_dim;
   req->ref.plane_stride = (int64_t)m->grid.cell_dim * m->grid.cell_dim;
+  if (req->level > 0) return level_fetch(state, req);
+  if (req->cell < 0 || req->cell >= m->grid.cells_total) return RF_EINVAL;
   return rf__mpi_request(((mpi_state *)state)->m, req->cell, req->slot, req->buf, NULL);
 }
 
@@ -82,12 +114,27 @@ static rf_status mpi_cell_type(void *state, rf_dtype *out) {
   return RF_OK;
 }
 
+/* The copied cells, then a poll for the rest (which serves peers), if
+ * there is room left for it. */
+static rf_status poll_after(mpi_state *st, int k, int *slots, int max, int *n) {
+  rf_status s = RF_OK;
+  *n = 0;
+  if (max - k > 0) s = rf__mpi_poll(st->m, slots + k, max - k, n);
+  *n += k;
+  return s;
+}
+
 static rf_status mpi_poll(void *state, int *slots, int max, int *n) {
-  return rf__mpi_poll(((mpi_state *)state)->m, slots, max, n);
+  mpi_state *st = state;
+  if (max < 1) return rf__mpi_poll(st->m, slots, max, n);
+  return poll_after(st, drain_ready(st, slots, max), slots, max, n);
 }
 
 static rf_status mpi_wait(void *state, int *slots, int max, int *n) {
-  return rf__mpi_wait(((mpi_state *)state)->m, slots, max, n);
+  mpi_state *st = state;
+  const int k = max > 0 ? drain_ready(st, slots, max) : 0;
+  if (k > 0) return poll_after(st, k, slots, max, n);
+  return rf__mpi_wait(st->m, slots, max, n);
 }
 
 static rf_status mpi_finish(void *state) { return rf_mpi_finish(((mpi_state *)state)->m); }
@@ -123,6 +170,7 @@ static rf_status mpi_sum(rf_mpi *m, rf_provider_sum *sum) {
 static rf_status mpi_control(void *state, int op, void *arg) {
   rf_mpi *m = ((mpi_state *)state)->m;
   if (op == RF_PROVIDER_CTL_SUM_FLOATS) return mpi_sum(m, arg);
+  if (op == RF_PROVIDER_CTL_LEVEL) return rf__mpi_level(m, arg);
   if (op != RF_PROVIDER_CTL_LATENCY_MS) return RF_ENOTSUP;
   const double *ms = arg;
   if (!ms || !(*ms >= 0.0) || *ms > 1e6) return RF_ERANGE;
