@@ -124,7 +124,8 @@ enum {
  * but 0. Nothing of such a level is home: every cell is fetched. The engine
  * asks it before a light sweep at rf_render_settings.shadow_level
  * (docs/design.md, "The light from a coarser level"); shm computes the
- * level, disk reads it from the store. */
+ * level, disk reads it from the store, mpi ranks make it from their home
+ * cells and share it. */
 typedef struct rf_provider_level {
   int level;              /* in, >= 1 */
   rf_grid grid;           /* in */

@@ -110,7 +110,7 @@ typedef struct rf_render_settings {
    * level"), 8^L times fewer voxels to read; shadow_res must then be a
    * multiple of 2^L. The provider must serve that level
    * (RF_PROVIDER_CTL_LEVEL): shm computes it, disk reads it from the
-   * store. */
+   * store, mpi ranks make it from their home cells. */
   double light_azimuth, light_elevation;
   int light;
   int shadows;
