@@ -166,6 +166,11 @@ SETTINGS = [
      'azimuth': '180', 'elevation': '89'},
     {'light': '-90,0', 'shadows': '0', 'size': '61x47'},
 ]
+# shm computes any level; the test's store has one, so these run under shm only
+LEVEL_SETTINGS = [
+    {'tf': 'head', 'shading': '1', 'shadows': '1', 'shadow-level': '1'},
+    {'tf': 'head', 'shadows': '1', 'shadow-level': '2', 'shadow-res': '8', 'azimuth': '90'},
+]
 
 
 def case_bytes():
@@ -175,7 +180,7 @@ def case_bytes():
         s = Server(vol, *extra)
         info = s.info()
         check(info['provider'] == ('disk' if vol == rfb else 'shm'), 'provider in /info')
-        for i, p in enumerate(SETTINGS):
+        for i, p in enumerate(SETTINGS + (LEVEL_SETTINGS if vol == nrrd else [])):
             st, body, h = s.get('/render.png', p)
             check(st == 200 and h.get('Content-Type') == 'image/png', 'render %r: %d %r' % (p, st, body[:200]))
             ref = rf_render_png(info['command'], p, os.path.join(d, 'ref-%d.png' % i))
@@ -227,6 +232,9 @@ BAD = [
     ({'light': 'a,b'}, '--light'),
     ({'shadow-res': '0'}, '--shadow-res'),
     ({'shadow-res': '1025'}, '--shadow-res'),
+    ({'shadow-level': '11'}, '--shadow-level'),
+    ({'shadow-level': 'x'}, '--shadow-level'),
+    ({'shadows': '1', 'shadow-level': '3'}, 'multiple'),
     ({'tf': 'file:/etc/passwd'}, 'never names a file'),
     ({'tf': '/tmp/x.json'}, 'never names a file'),
     ({'tf': 'ramp:0.9,0.1,1'}, '--tf'),
