@@ -687,8 +687,9 @@ static rf_status level_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid
   if (st == RF_OK) w->x.lgrid = wl.x.lgrid;
   if (st == RF_OK && w->st->light_s > 0) w->st->light_s = rf__now() - t0; /* the level's set-up too */
   if (wl.peak_slots > w->peak_slots) w->peak_slots = wl.peak_slots;
-  /* No load is out: the sweep waits for each before it goes on, and a
-   * back-end reports a failure only once its running loads are done. */
+  /* No load is out: a sweep that fails first lets its loads requested
+   * ahead land, and a back-end reports a failure only once its running
+   * loads are done. */
   rf__held_free(&lh);
   free(wl.home);
   free(wl.x.empty);
@@ -702,6 +703,83 @@ rf_status rf__light_run(rf__worker *w, rf__light_keep *keep, rf__lgrid **grid_ou
   return w->x.s->shadow_level > 0 ? level_run(w, keep, grid_out) : light_run(w, keep, grid_out);
 }
 
+/* The light sweep's state at one worker. */
+typedef struct lsweep {
+  rf__worker *w;
+  const uint8_t *mine;
+  float *seg;
+  int32_t *first;
+  uint8_t *loads, *nopin;
+  int64_t *layer[3];
+  int *arrived;
+  rf__ftbl ft;
+  lpool pool;
+  rf__raydir rd;
+} lsweep;
+
+/* The light rays of the nodes of the cell at FTBL position p (those the
+ * worker owns), each linked to the first cell where it samples: that cell
+ * or a later one in the order. */
+static rf_status start_rays(lsweep *L, int64_t p) {
+  rf__worker *w = L->w;
+  rf__ctx *x = &w->x;
+  const int64_t c = L->ft.cells[p];
+  const int32_t cc[3] = {(int32_t)(c % x->g.ncells[0]),
+                         (int32_t)((c / x->g.ncells[0]) % x->g.ncells[1]),
+                         (int32_t)(c / (x->g.ncells[0] * x->g.ncells[1]))};
+  if (L->mine && !L->mine[c]) return RF_OK;
+  int64_t node[3];
+  for (node[2] = L->layer[2][cc[2]]; node[2] < L->layer[2][cc[2] + 1]; node[2]++)
+    for (node[1] = L->layer[1][cc[1]]; node[1] < L->layer[1][cc[1] + 1]; node[1]++)
+      for (node[0] = L->layer[0][cc[0]]; node[0] < L->layer[0][cc[0] + 1]; node[0]++) {
+        const int64_t id = node[0] + x->ln[0] * (node[1] + x->ln[1] * node[2]);
+        double v[3];
+        w->st->light_rays++;
+        L->seg[id] = 1.0f;
+        if (rf__light_upstream(x, node, v) && seg_in_empty(x, node)) continue;
+        int32_t ir = lpool_get(&L->pool);
+        if (ir < 0) return RF_ENOMEM;
+        rf__ray *r = &L->pool.rays[ir];
+        if (rf__light_start(x, &L->rd, node, r) && rf__ray_seek_fast(x, r)) {
+          int64_t cn = rf__ray_cell(x, r);
+          if (L->ft.pos[cn] < p) return RF_EPROVIDER; /* FTBL broken */
+          L->pool.node[ir] = (int32_t)id;
+          L->pool.next[ir] = L->first[cn];
+          L->first[cn] = ir;
+        } else {
+          L->pool.free[L->pool.nfree++] = ir;
+        }
+      }
+  return RF_OK;
+}
+
+/* Request-ahead: the non-home cells at positions (a, a + K] that light
+ * rays already wait for (so the sweep will sample them), into free slots or
+ * slots of cells the sweep is done with, pinned until they are active.
+ * Each is needed and loaded once, so the counters keep their meaning. */
+static rf_status request_ahead(lsweep *L, int64_t a, int K) {
+  rf__worker *w = L->w;
+  rf__held *h = w->held;
+  for (int64_t p = a + 1; p <= a + K && p < L->ft.n; p++) {
+    const int64_t c = L->ft.cells[p];
+    if (L->first[c] < 0 || w->home[c] || h->slot_of[c] >= 0) continue;
+    int s = rf__held_victim(h, L->nopin, L->ft.pos, a + 1);
+    if (s < 0) return RF_OK; /* every slot pinned: the rest load when active */
+    if (h->state[s] == RF__SLOT_FREE) {
+      if (++w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
+    } else {
+      h->slot_of[h->cell[s]] = -1;
+    }
+    w->st->light_fetches++;
+    if (L->loads[c]++) w->st->light_refetches++;
+    L->nopin[s] = 1;
+    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, w->x.on_light_level ? w->x.s->shadow_level : 0,
+                                  s, c);
+    if (st != RF_OK) return st;
+  }
+  return RF_OK;
+}
+
 /* The segments of the nodes of the cells mine[] marks (NULL: every cell)
  * into seg[], by the light's ray-front; the other nodes' entries are left
  * as they are. */
@@ -709,17 +787,23 @@ static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg) {
   rf__ctx *x = &w->x;
   rf_worker_stats *st = w->st;
   const int64_t cells = x->g.cells_total;
-  int32_t *first = rf__malloc((size_t)cells * sizeof *first);
-  uint8_t *mark = rf__malloc((size_t)cells), *loads = rf__calloc((size_t)cells, 1);
-  int64_t *layer[3] = {node_layers(x, 0), node_layers(x, 1), node_layers(x, 2)};
-  int C = x->s->cache_cells;
-  uint8_t *nopin = rf__calloc((size_t)C, 1);
-  int *arrived = rf__calloc((size_t)C, sizeof *arrived);
-  rf__ftbl ft = {0};
-  lpool pool = {0};
-  rf__raydir rd;
-  rf__ray_dir(x, x->light_dir, &rd);
-  rf_status s = first && mark && loads && layer[0] && layer[1] && layer[2] && nopin && arrived
+  lsweep L;
+  memset(&L, 0, sizeof L);
+  L.w = w;
+  L.mine = mine;
+  L.seg = seg;
+  L.first = rf__malloc((size_t)cells * sizeof *L.first);
+  uint8_t *mark = rf__malloc((size_t)cells);
+  L.loads = rf__calloc((size_t)cells, 1);
+  for (int a = 0; a < 3; a++) L.layer[a] = node_layers(x, a);
+  const int C = x->s->cache_cells;
+  /* Slots beyond the active cell's hold cells requested ahead, at most 16. */
+  const int K = C - 1 < 16 ? C - 1 : 16;
+  L.nopin = rf__calloc((size_t)C, 1);
+  L.arrived = rf__calloc((size_t)C, sizeof *L.arrived);
+  rf__ray_dir(x, x->light_dir, &L.rd);
+  rf_status s = L.first && mark && L.loads && L.layer[0] && L.layer[1] && L.layer[2] &&
+                        L.nopin && L.arrived
                     ? RF_OK
                     : RF_ENOMEM;
   if (s == RF_OK) s = rf__held_bind(w->held, w->prov, &x->g, C, w->ct);
@@ -728,106 +812,92 @@ static rf_status light_sweep(rf__worker *w, const uint8_t *mine, float *seg) {
     if (w->slots_in_use > w->peak_slots) w->peak_slots = w->slots_in_use;
     rf__keyfn kf;
     memset(&kf, 0, sizeof kf);
-    for (int a = 0; a < 3; a++) kf.sign[a] = rd.d[a] < 0 ? -1 : 1;
+    for (int a = 0; a < 3; a++) kf.sign[a] = L.rd.d[a] < 0 ? -1 : 1;
     /* Every cell has a place in the order: a node's ray starts when the
      * node's cell comes, skipped or not. */
     for (int64_t c = 0; c < cells; c++) {
-      first[c] = -1;
+      L.first[c] = -1;
       mark[c] = 1;
     }
-    s = rf__ftbl_build(&ft, &x->g, &kf, mark);
+    s = rf__ftbl_build(&L.ft, &x->g, &kf, mark);
   }
-  /* One active cell at a time, in the light's FTBL order. A node's ray is
-   * started when the node's cell comes: its first sample is in that cell or
-   * one later in the order (the ray only moves on, and a cell of a node
-   * outside the box is the one its ray enters by). Only the rays between
-   * their start and their end are alive. */
-  for (int64_t a = 0; s == RF_OK && a < ft.n; a++) {
-    int64_t c = ft.cells[a];
-    const int32_t cc[3] = {(int32_t)(c % x->g.ncells[0]),
-                           (int32_t)((c / x->g.ncells[0]) % x->g.ncells[1]),
-                           (int32_t)(c / (x->g.ncells[0] * x->g.ncells[1]))};
-    int64_t node[3];
-    const int64_t nz1 = mine && !mine[c] ? layer[2][cc[2]] : layer[2][cc[2] + 1];
-    for (node[2] = layer[2][cc[2]]; s == RF_OK && node[2] < nz1; node[2]++)
-      for (node[1] = layer[1][cc[1]]; s == RF_OK && node[1] < layer[1][cc[1] + 1]; node[1]++)
-        for (node[0] = layer[0][cc[0]]; node[0] < layer[0][cc[0] + 1]; node[0]++) {
-          const int64_t id = node[0] + x->ln[0] * (node[1] + x->ln[1] * node[2]);
-          double v[3];
-          st->light_rays++;
-          seg[id] = 1.0f;
-          if (rf__light_upstream(x, node, v) && seg_in_empty(x, node)) continue;
-          int32_t ir = lpool_get(&pool);
-          if (ir < 0) {
-            s = RF_ENOMEM;
-            break;
-          }
-          rf__ray *r = &pool.rays[ir];
-          if (rf__light_start(x, &rd, node, r) && rf__ray_seek_fast(x, r)) {
-            int64_t cn = rf__ray_cell(x, r);
-            if (ft.pos[cn] < a) {
-              s = RF_EPROVIDER; /* FTBL broken */
-              break;
-            }
-            pool.node[ir] = (int32_t)id;
-            pool.next[ir] = first[cn];
-            first[cn] = ir;
-          } else {
-            pool.free[pool.nfree++] = ir;
-          }
-        }
-    if (s != RF_OK || first[c] < 0) continue;
+  /* One active cell at a time, in the light's FTBL order. The rays of the
+   * nodes of the cells up to K positions ahead are started (only the rays
+   * between their start and their end are alive), so that the cells they
+   * wait for can be requested ahead; the active cell has every ray that
+   * will sample it, since a ray only moves on in the order. */
+  int64_t started = 0;
+  for (int64_t a = 0; s == RF_OK && a < L.ft.n; a++) {
+    for (; s == RF_OK && started < L.ft.n && started <= a + K; started++) s = start_rays(&L, started);
+    const int64_t c = L.ft.cells[a];
+    if (s != RF_OK || L.first[c] < 0) continue;
     if (rf__cancelled(w)) {
       s = RF_EABORT;
       break;
     }
     rf_cell_ref data;
     int slot = -1;
-    s = cell_data(w, c, &ft, a, nopin, arrived, loads, &data, &slot);
+    s = cell_data(w, c, &L.ft, a, L.nopin, L.arrived, L.loads, &data, &slot);
     if (s == RF_OK && !w->home[c]) st->light_cells_needed++;
     /* The cell's light rays through the kernel's light batch, then each
      * relinked in list order. */
-    rf__ray **batch = pool.batch;
+    rf__ray **batch = L.pool.batch;
     int64_t nb = 0;
-    for (int32_t idr = first[c]; idr >= 0; idr = pool.next[idr]) batch[nb++] = &pool.rays[idr];
-    first[c] = -1;
-    if (s == RF_OK) st->light_samples += rf__light_rays(x, &data, batch, nb, pool.done);
+    for (int32_t idr = L.first[c]; idr >= 0; idr = L.pool.next[idr]) batch[nb++] = &L.pool.rays[idr];
+    L.first[c] = -1;
+    if (s == RF_OK) st->light_samples += rf__light_rays(x, &data, batch, nb, L.pool.done);
     for (int64_t b = 0; s == RF_OK && b < nb; b++) {
       rf__ray *r = batch[b];
-      const int32_t idr = (int32_t)(r - pool.rays);
-      const int done = pool.done[b];
-      if (!done && rf__ray_advance(x, r)) {
+      const int32_t idr = (int32_t)(r - L.pool.rays);
+      if (!L.pool.done[b] && rf__ray_advance(x, r)) {
         int64_t cn = rf__ray_cell(x, r);
-        if (ft.pos[cn] <= a) {
+        if (L.ft.pos[cn] <= a) {
           s = RF_EPROVIDER; /* FTBL broken */
           break;
         }
-        pool.next[idr] = first[cn];
-        first[cn] = idr;
+        L.pool.next[idr] = L.first[cn];
+        L.first[cn] = idr;
       } else {
-        seg[pool.node[idr]] = r->rgba[0];
-        pool.free[pool.nfree++] = idr;
+        seg[L.pool.node[idr]] = r->rgba[0];
+        L.pool.free[L.pool.nfree++] = idr;
       }
     }
     if (slot >= 0) {
       rf__prov_release(w->prov, slot);
       w->held->used[slot] = ++w->held->clock;
+      L.nopin[slot] = 0;
     }
+    if (s == RF_OK && K > 0) s = request_ahead(&L, a, K);
     if (s == RF_OK) { /* let the provider serve its peers */
       int n = 0;
-      s = rf__prov_poll(w->prov, arrived, C, &n);
+      s = rf__prov_poll(w->prov, L.arrived, C, &n);
       for (int i = 0; s == RF_OK && i < n; i++)
-        if (arrived[i] >= 0 && arrived[i] < C) w->held->state[arrived[i]] = RF__SLOT_READY;
+        if (L.arrived[i] >= 0 && L.arrived[i] < C) w->held->state[L.arrived[i]] = RF__SLOT_READY;
     }
   }
-  if (s != RF_OK && w->held->C) rf__held_flush(w->held);
-  rf__ftbl_free(&ft);
-  lpool_free(&pool);
-  for (int a = 0; a < 3; a++) free(layer[a]);
-  free(first);
+  if (s != RF_OK && w->held->C && L.arrived) {
+    /* Loads requested ahead may still be out: let them land before the
+     * slots can be freed (a back-end that fails has finished its running
+     * loads before it says so). */
+    for (int i = 0; i < C; i++) {
+      rf__held *h = w->held;
+      while (h->state[i] == RF__SLOT_INFLIGHT) {
+        int n = 0;
+        if (rf__prov_wait(w->prov, L.arrived, C, &n) != RF_OK) break;
+        for (int j = 0; j < n; j++)
+          if (L.arrived[j] >= 0 && L.arrived[j] < C) h->state[L.arrived[j]] = RF__SLOT_READY;
+      }
+      if (h->state[i] == RF__SLOT_INFLIGHT) break;
+    }
+    rf__held_flush(w->held);
+  }
+  rf__ftbl_free(&L.ft);
+  lpool_free(&L.pool);
+  for (int a = 0; a < 3; a++) free(L.layer[a]);
+  free(L.first);
   free(mark);
-  free(loads);
-  free(nopin);
-  free(arrived);
+  free(L.loads);
+  free(L.nopin);
+  free(L.arrived);
   return s;
 }
