@@ -315,6 +315,12 @@ static rf_status await(rf__worker *w, int slot, int *arrived) {
   return s;
 }
 
+/* The resolution level the worker's light sweep reads: L in the light
+ * context of a coarser level, else 0. */
+static int sweep_level(const rf__worker *w) {
+  return w->x.on_light_level ? w->x.s->shadow_level : 0;
+}
+
 /* The stored cell c for the active position: home in place, else held from
  * before, else loaded now into a slot of the worker's (a cell the sweep is
  * done with goes first). *slot is the slot to release, or -1. */
@@ -335,7 +341,7 @@ static rf_status cell_data(rf__worker *w, int64_t c, const rf__ftbl *ft, int64_t
     }
     w->st->light_fetches++;
     if (loads[c]++) w->st->light_refetches++;
-    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, w->x.on_light_level ? w->x.s->shadow_level : 0, s, c);
+    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, sweep_level(w), s, c);
     if (st != RF_OK) return st;
   }
   *slot = s;
@@ -445,7 +451,7 @@ static void key_of(const rf__worker *w, rf__light_key *k) {
   memset(k, 0, sizeof *k);
   k->prov = w->prov;
   k->lres = x->lres;
-  k->level = x->on_light_level ? x->s->shadow_level : 0;
+  k->level = sweep_level(w);
   k->dt = x->dt;
   k->tf_lo = x->tf_lo;
   k->tf_inv = x->tf_inv;
@@ -773,8 +779,7 @@ static rf_status request_ahead(lsweep *L, int64_t a, int K) {
     w->st->light_fetches++;
     if (L->loads[c]++) w->st->light_refetches++;
     L->nopin[s] = 1;
-    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, w->x.on_light_level ? w->x.s->shadow_level : 0,
-                                  s, c);
+    rf_status st = rf__held_fetch(h, w->prov, &w->x.g, sweep_level(w), s, c);
     if (st != RF_OK) return st;
   }
   return RF_OK;
