@@ -8,9 +8,10 @@
  * sweep loads no cell it does not sample, and MPI carries one request and
  * one reply per load of either sweep, the light from a coarser level
  * (levels 1 to 3, made by each rank from its own cells and shared) giving
- * the same bits with its cells copied locally, without a message. Each case is checked to be shadowed
- * (it differs from the same render without shadows). On a difference rank
- * 0 prints the case, the frame and the first differing pixels. */
+ * the same bits with its cells copied locally, without a message. Each
+ * case is checked to be shadowed (it differs from the same render without
+ * shadows). On a difference rank 0 prints the case, the frame and the
+ * first differing pixels. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

@@ -240,7 +240,7 @@ static int load(mpi_run *r, rf_render_opts *o) {
   rf_status st = rf_mpi_create(&r->m, &ms, e, sizeof e);
   if (st != RF_OK) return agreed_fail(r, st, e);
   rf_tool_default_step(o, rf_mpi_grid(r->m)); /* the step follows the level loaded */
-  rf_tool_shadow_levels(o, rf_mpi_grid(r->m)); /* level 0, the spacing by the size */
+  rf_tool_shadow_levels(o, rf_mpi_grid(r->m)); /* the light's level: size and cell edge */
   return build_tf(r, o);
 }
 

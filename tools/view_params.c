@@ -9,8 +9,8 @@
 
 static const char *const render_names[] = {
     "azimuth", "elevation", "zoom", "projection", "fov", "size", "tf", "range", "shading",
-    "light", "shadows", "shadow-res", "shadow-level", "step", "opacity-threshold", "no-skip", "traversal",
-    "stripe", NULL};
+    "light", "shadows", "shadow-res", "shadow-level", "step", "opacity-threshold", "no-skip",
+    "traversal", "stripe", NULL};
 
 static const char *const fixed_names[] = {"volume", "provider", "dims", "dtype", "spacing",
                                           "cell", "cache", "workers", "seed", "io-threads",

@@ -348,7 +348,7 @@ static rf_status p_fetch(void *st, rf_cell_request *req) {
 static rf_status p_control(void *st, int op, void *arg) {
   shm_state *s = st;
   if (op != RF_PROVIDER_CTL_LEVEL) return RF_ENOTSUP;
-  const rf_provider_level *q = arg;
+  rf_provider_level *q = arg;
   if (!q || q->level < 1) return RF_EINVAL;
   if (q->level > RF_SHADOW_LEVEL_MAX) return RF_ERANGE;
   rf_shm *m = (rf_shm *)s->m; /* the levels alone change, under their lock */
@@ -361,7 +361,7 @@ static rf_status p_control(void *st, int op, void *arg) {
   if (q->lo && q->hi) {
     memcpy(q->lo, m->lvlo[q->level], (size_t)g->cells_total * sizeof *q->lo);
     memcpy(q->hi, m->lvhi[q->level], (size_t)g->cells_total * sizeof *q->hi);
-    ((rf_provider_level *)q)->ranges = 1;
+    q->ranges = 1;
   }
   if (q->level > s->levels) s->levels = q->level;
   return RF_OK;
