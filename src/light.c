@@ -28,6 +28,7 @@
 
 #include "engine.h"
 #include "rayfront/store.h"
+#include "store/store_internal.h"
 
 #define RF__LIGHT_DEG (3.14159265358979323846 / 180.0)
 
@@ -58,7 +59,7 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   if (s->shadows && s->shadow_level > 0) {
     x->lres >>= s->shadow_level;
     if (!x->on_light_level) {
-      rf_status st = rf__light_level_grid(&x->g, s->shadow_level, &lg);
+      rf_status st = rf__level_grid(&x->g, s->shadow_level, &lg);
       if (st != RF_OK) return st;
       x->llevel = s->shadow_level;
       for (int a = 0; a < 3; a++) x->lscale[a] = (double)lg.dims[a] / (double)x->g.dims[a];
@@ -94,23 +95,11 @@ rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s) {
   return RF_OK;
 }
 
-rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out) {
-  rf_volume_info i0, il;
-  memset(&i0, 0, sizeof i0);
-  for (int a = 0; a < 3; a++) {
-    i0.dims[a] = g0->dims[a];
-    i0.spacing[a] = g0->spacing[a];
-  }
-  i0.dtype = RF_DTYPE_UINT8; /* the geometry alone */
-  rf_status st = rf_level_info(&i0, level, &il);
-  return st != RF_OK ? st : rf_grid_init(out, &il, g0->cell);
-}
-
 rf_status rf__light_level_ctx(rf__ctx *xl, const rf_grid *g0, const rf_render_settings *s) {
   const int L = s->shadow_level;
   memset(xl, 0, sizeof *xl);
   xl->on_light_level = 1;
-  rf_status st = rf__light_level_grid(g0, L, &xl->g);
+  rf_status st = rf__level_grid(g0, L, &xl->g);
   if (st == RF_OK) st = rf__ctx_init(xl, s);
   float *tab = st == RF_OK ? rf__malloc((size_t)RF_TF_TABLE * 4 * sizeof *tab) : NULL;
   if (st == RF_OK && !tab) st = RF_ENOMEM;

@@ -127,9 +127,6 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s);
  * size from the settings (x->g set first); the grid itself is the light
  * sweep's (rf__light_run) or the reference's. */
 rf_status rf__light_setup(rf__ctx *x, const rf_render_settings *s);
-/* Level L's grid from level 0's (rf_level_info), cut with the same cell
- * edge. */
-rf_status rf__light_level_grid(const rf_grid *g0, int level, rf_grid *out);
 /* The light sweep's context at shadow_level L > 0: level L's grid, and its
  * own step, 2^L times the eye's (half a voxel of the level at the default
  * step), with every opacity of the table corrected for it. Shared by the

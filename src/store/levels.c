@@ -28,6 +28,18 @@ rf_status rf_level_info(const rf_volume_info *level0, int level, rf_volume_info 
   return rf_volume_info_check(out) == RF_OK ? RF_OK : RF_ERANGE;
 }
 
+rf_status rf__level_grid(const rf_grid *g0, int level, rf_grid *out) {
+  rf_volume_info i0, il;
+  memset(&i0, 0, sizeof i0);
+  for (int a = 0; a < 3; a++) {
+    i0.dims[a] = g0->dims[a];
+    i0.spacing[a] = g0->spacing[a];
+  }
+  i0.dtype = RF_DTYPE_UINT8; /* the geometry alone */
+  rf_status st = rf_level_info(&i0, level, &il);
+  return st != RF_OK ? st : rf_grid_init(out, &il, g0->cell);
+}
+
 static int64_t largest(const int64_t dims[3]) {
   int64_t m = dims[0];
   if (dims[1] > m) m = dims[1];

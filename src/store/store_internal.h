@@ -72,6 +72,9 @@ int rf__store_same_float(float a, float b);
 /* levels.c: one plane of the next level from planes a and b (nx x ny voxels
  * of type t, native order) into out ((nx+1)/2 x (ny+1)/2): the 2x2x2 box
  * mean, indices past the end clamped. */
+/* Level L's grid from level 0's (rf_level_info), cut with the same cell
+ * edge (the light's coarser levels). */
+rf_status rf__level_grid(const rf_grid *g0, int level, rf_grid *out);
 /* The next level of a volume plane by plane (levels.c): get copies this
  * level's plane z (dims[0] x dims[1] voxels) into buf, put takes the next
  * level's plane z, in ascending z. RF_ENOMEM if three planes do not fit. */

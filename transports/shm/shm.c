@@ -188,19 +188,11 @@ static void level_put(void *u, int64_t z, const void *plane) {
 
 /* Levels 1..L, each from the one before by the store's filter. */
 static rf_status shm_levels(rf_shm *m, int L) {
-  rf_volume_info i0, il;
-  memset(&i0, 0, sizeof i0);
-  for (int a = 0; a < 3; a++) {
-    i0.dims[a] = m->grid.dims[a];
-    i0.spacing[a] = m->grid.spacing[a];
-  }
-  i0.dtype = m->vol.dtype;
   rf_status st = RF_OK;
   pthread_mutex_lock(&m->lvlock);
   while (st == RF_OK && m->nlv < L) {
     const int l = m->nlv + 1;
-    st = rf_level_info(&i0, l, &il);
-    if (st == RF_OK) st = rf_grid_init(&m->lvg[l], &il, m->grid.cell);
+    st = rf__level_grid(&m->grid, l, &m->lvg[l]);
     if (st == RF_OK) st = rf__padded_init(&m->lv[l], &m->lvg[l], m->vol.dtype);
     if (st == RF_OK) {
       level_io q = {l == 1 ? &m->vol : &m->lv[l - 1], l == 1 ? &m->grid : &m->lvg[l - 1],
