@@ -83,6 +83,15 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
   return RF_OK;
 }
 
+int rf_shadow_level_for(const int64_t dims[3]) {
+  int64_t m = 0;
+  for (int a = 0; dims && a < 3; a++)
+    if (dims[a] > m) m = dims[a];
+  int L = 0;
+  while (L < RF_SHADOW_LEVEL_MAX && (m + ((int64_t)1 << L) - 1) >> L > 512) L++;
+  return L;
+}
+
 /* Auto stripes: at least four per worker where the image is tall enough
  * (at 32 workers and 256 rows the busiest worker took 2.4x the mean samples
  * with 8-row stripes, 1.04x with 2), and no more than 8 rows, today's

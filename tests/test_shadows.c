@@ -359,6 +359,23 @@ static void shadows_darken(void **state) {
   rf_image_close(&plain2);
 }
 
+/* The auto light level by the largest axis: 0 up to 512 voxels, then one
+ * level per doubling, capped. */
+static void auto_level_by_size(void **state) {
+  (void)state;
+  static const struct {
+    int64_t d[3];
+    int level;
+  } cases[] = {{{1, 1, 1}, 0},       {{512, 512, 512}, 0},   {{513, 2, 2}, 1},
+               {{2, 1024, 2}, 1},    {{2, 2, 1025}, 2},      {{2048, 2048, 2048}, 2},
+               {{2049, 1, 1}, 3},    {{197, 233, 189}, 0},   {{(int64_t)1 << 40, 1, 1}, 10}};
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
+    if (rf_shadow_level_for(cases[i].d) != cases[i].level)
+      fail_msg("%lld x %lld x %lld: level %d, not %d", (long long)cases[i].d[0],
+               (long long)cases[i].d[1], (long long)cases[i].d[2],
+               rf_shadow_level_for(cases[i].d), cases[i].level);
+}
+
 static void settings_checked(void **state) {
   (void)state;
   rf_render_settings s;
@@ -512,6 +529,7 @@ int main(void) {
       cmocka_unit_test(light_thrashless_cache_one), cmocka_unit_test(disk_equals_shm),
       cmocka_unit_test(coarse_levels_everywhere), cmocka_unit_test(coarse_levels_disk),
       cmocka_unit_test(shadows_darken),      cmocka_unit_test(settings_checked),
+      cmocka_unit_test(auto_level_by_size),
       cmocka_unit_test(cli_options),         cmocka_unit_test(light_kept_between_renders),
   };
   return cmocka_run_group_tests(tests, setup, teardown);

@@ -57,11 +57,7 @@ int rf_tool_resolve_level_as(rf_render_opts *o, const char *tool) {
 
 void rf_tool_shadow_levels(rf_render_opts *o, const rf_grid *g) {
   if (!o->shadow_level_auto || !g) return;
-  int64_t m = g->dims[0];
-  for (int a = 1; a < 3; a++)
-    if (g->dims[a] > m) m = g->dims[a];
-  int want = 0;
-  while (want < RF_SHADOW_LEVEL_MAX && (m + (1 << want) - 1) >> want > 512) want++;
+  const int want = rf_shadow_level_for(g->dims);
   int below = RF_SHADOW_LEVEL_MAX;
   if (strcmp(o->provider, "mpi") == 0) { /* each rank makes it from its cells: 2^L | E */
     below = 0;

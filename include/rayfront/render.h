@@ -120,6 +120,12 @@ typedef struct rf_render_settings {
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);
+/* The light level a volume of dims voxels asks for (rf-render's
+ * --shadow-level=auto, before the provider's limit): the first level whose
+ * largest axis, halved L times rounding up, is at most 512 voxels (0 up to
+ * 512 a side, 2 at 2048), at most RF_SHADOW_LEVEL_MAX. Without an explicit
+ * spacing the auto light grid is RF_SHADOW_RES_DEFAULT << L voxels apart. */
+RF_API int rf_shadow_level_for(const int64_t dims[3]);
 /* Validate settings (RF_EINVAL / RF_ERANGE), naming the field in errbuf. */
 RF_API rf_status rf_render_settings_check(const rf_render_settings *s, char *errbuf,
                                           size_t errlen);
