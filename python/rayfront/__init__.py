@@ -173,9 +173,16 @@ _VIEW_DEFAULTS = {
     "traversal": "rayfront",
     "skip": True,
     "opacity_threshold": 0.99,
+    "light": None,
+    "shadows": False,
+    "shadow_res": "auto",
+    "shadow_level": "auto",
     "stats": False,
     "progress": None,
 }
+#: The coarsest light level (RF_SHADOW_LEVEL_MAX) and the default light grid
+#: spacing at level 0 (RF_SHADOW_RES_DEFAULT).
+_SHADOW_LEVEL_MAX, _SHADOW_RES = 10, 4
 _OPEN_OPTIONS = ("provider", "cell", "workers", "seed", "io_threads", "spacing", "dims", "dtype")
 _TRAVERSALS = ("rayfront", "scanline", "spiral", "hilbert")
 _PROJECTIONS = ("parallel", "perspective")
@@ -294,7 +301,33 @@ def _view(options):
         frames_per_phase=fpp,
         progress=progress,
         stats=_flag("stats", o["stats"]),
+        light=_light(o["light"]),
+        shadows=_flag("shadows", o["shadows"]),
+        shadow_res=_auto_or_int("shadow_res", o["shadow_res"], 1, 1024),
+        shadow_level=_auto_or_int("shadow_level", o["shadow_level"], 0, _SHADOW_LEVEL_MAX),
     )
+
+
+def _light(v):
+    """None (the headlight) or (azimuth, elevation) in degrees."""
+    if v is None:
+        return None
+    try:
+        az, el = v
+    except (TypeError, ValueError):
+        raise _bad(f"light: {v!r} is not (azimuth, elevation) or None") from None
+    return (
+        _num("light", az),
+        _num("light", el, lambda x: -90 <= x <= 90, "an elevation in [-90, 90]"),
+    )
+
+
+def _auto_or_int(name, v, lo, hi):
+    if isinstance(v, str):
+        if v != "auto":
+            raise _bad(f"{name}: {v!r} is not 'auto' or an integer in [{lo}, {hi}]")
+        return v
+    return _int(name, v, lo, hi)
 
 
 def _level(v):
@@ -433,6 +466,14 @@ def _stats(run, per_worker, wall_s, opts):
         "samples_per_s": total["samples"] / render_s if render_s > 0 else 0.0,
         "skipped_cells": sum(w["skipped_cells"] for w in per_worker),
     }
+    lights = [w["light"] for w in per_worker if "light" in w]
+    if lights:  # the light sweep's own counters, as rf-render's "light"
+        light = {k: sum(l[k] for l in lights) for k in
+                 ("rays", "samples", "cells_needed", "fetches", "refetches")}  # fmt: skip
+        light["light_s"] = max(l["light_s"] for l in lights)
+        light["shadow_res"] = opts["shadow_res"] or _SHADOW_RES
+        light["level"] = opts["shadow_level"]
+        d["light"] = light
     pw = []
     for w in per_worker:
         e = dict(w)
@@ -525,6 +566,28 @@ class Renderer:
                 r = self._by_level.setdefault(level, r)
         return r
 
+    def _shadow_light(self, kw, run, level):
+        """Resolve shadow_level and shadow_res 'auto' as rf-render does: the
+        light from the first level at most 512 voxels a side
+        (rf_shadow_level_for), no coarser than the provider serves (disk: the
+        store's levels below the one rendered; shm makes any), and without a
+        shadow_res a grid 4 x 2^L voxels apart for the L the size asks for."""
+        want = _rf.shadow_level_for(tuple(run["dims"]))
+        if run["provider"] == "disk":
+            cap = (1 if self._levels is None else len(self._levels)) - 1 - level
+        else:
+            cap = _SHADOW_LEVEL_MAX
+        if kw["shadow_res"] == "auto":
+            kw["shadow_res"] = _SHADOW_RES << want if kw["shadow_level"] == "auto" else 0
+        if kw["shadow_level"] == "auto":
+            L = min(want, max(cap, 0)) if kw["shadows"] else 0
+            R = kw["shadow_res"] or _SHADOW_RES
+            while L > 0 and R % (1 << L):
+                L -= 1
+            kw["shadow_level"] = L
+        elif not kw["shadows"] and kw["shadow_level"] > 0:
+            raise _bad(f"shadow_level: {kw['shadow_level']}: only with shadows=True")
+
     # -- properties
 
     @property
@@ -575,7 +638,15 @@ class Renderer:
         ``skip`` (True: exact empty-space skipping), ``opacity_threshold``
         (0.99), ``level`` (the renderer's; an int, or 'auto' for the coarsest
         level whose voxel is no larger than a pixel at this view: for
-        perspective at the depth of the volume's centre). The default
+        perspective at the depth of the volume's centre), ``light`` (None:
+        the headlight; (azimuth, elevation) in degrees: a directional light
+        fixed to the world, replacing it), ``shadows`` (False: True
+        attenuates that light, by default from (-60, 45), by the
+        transmittance a light sweep computes), ``shadow_res`` ('auto' or an
+        int: the light grid's node spacing in voxels, 1..1024) and
+        ``shadow_level`` ('auto' or 0..10: the shadows from the volume 2^L
+        times coarser; 'auto' is rf-render's rule, 0 up to 512 voxels a
+        side). The default
         ``step`` is half the smallest voxel spacing of the level rendered
         (0.5 for spacing 1); a given step is in world units.
 
@@ -594,10 +665,12 @@ class Renderer:
         merged = dict(self._defaults)
         merged.update(view)
         kw = _view(merged)
-        r = self._open_level(self._pick_level(_level(merged["level"]), kw))
+        level = self._pick_level(_level(merged["level"]), kw)
+        r = self._open_level(level)
         run = r.info()
         if kw["step"] is None:
             kw["step"] = 0.5 * min(run["spacing"])
+        self._shadow_light(kw, run, level)
         with self._lock:
             self._r, self._run = r, run
             self._running.append(r)

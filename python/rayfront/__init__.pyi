@@ -58,6 +58,10 @@ class _ViewOptions(TypedDict, total=False):
     traversal: _Traversal
     skip: bool
     opacity_threshold: float
+    light: tuple[float, float] | None
+    shadows: bool
+    shadow_res: int | Literal["auto"]
+    shadow_level: int | Literal["auto"]
     progress: _Progress | None
 
 class _Options(_ViewOptions, total=False):

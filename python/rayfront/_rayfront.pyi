@@ -47,6 +47,10 @@ class _Renderer:
         frames_per_phase: int = 0,
         progress: Callable[[int, int], object] | None = None,
         stats: bool = False,
+        light: tuple[float, float] | None = None,
+        shadows: bool = False,
+        shadow_res: int = 0,
+        shadow_level: int = 0,
     ) -> tuple[bytearray, list[dict[str, Any]] | None]: ...
     def cancel(self) -> None: ...
     def close(self) -> None: ...
@@ -85,6 +89,7 @@ def input_levels(
     dtype: str | None,
     spacing: tuple[float, float, float] | None,
 ) -> list[tuple[tuple[int, int, int], tuple[float, float, float]]] | None: ...
+def shadow_level_for(dims: tuple[int, int, int]) -> int: ...
 def level_pick(
     projection: str,
     zoom: float,

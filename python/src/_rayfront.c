@@ -592,6 +592,16 @@ static PyObject *stats_list(const rf_worker_stats *pw, int workers) {
         (unsigned long long)s->messages, "bytes_sent", (unsigned long long)s->bytes_sent,
         "skipped_cells", (unsigned long long)s->skipped_cells, "render_s", s->render_s,
         "stall_s", s->stall_s, "peak_cache_bytes", (unsigned long long)s->peak_cache_bytes);
+    if (d && s->light_rays) { /* the light sweep's own counters, as rf-render's "light" */
+      PyObject *l = Py_BuildValue(
+          "{s:K,s:K,s:K,s:K,s:K,s:d}", "rays", (unsigned long long)s->light_rays, "samples",
+          (unsigned long long)s->light_samples, "cells_needed",
+          (unsigned long long)s->light_cells_needed, "fetches",
+          (unsigned long long)s->light_fetches, "refetches",
+          (unsigned long long)s->light_refetches, "light_s", s->light_s);
+      if (!l || PyDict_SetItemString(d, "light", l) != 0) Py_CLEAR(d);
+      Py_XDECREF(l);
+    }
     if (!d) {
       Py_DECREF(list);
       return NULL;
@@ -603,23 +613,26 @@ static PyObject *stats_list(const rf_worker_stats *pw, int workers) {
 
 /* render(width, height, frames, projection, azimuth, elevation, zoom, fov,
  *        rotate, step, tf, range, shading, skip, opacity_threshold,
- *        traversal, cache, stripe, frames_per_phase, progress, stats)
+ *        traversal, cache, stripe, frames_per_phase, progress, stats,
+ *        light, shadows, shadow_res, shadow_level)
  * -> (bytearray of frames*height*width*4 RGBA8, per-worker stats or None) */
 static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
   static char *kwlist[] = {"width", "height", "frames", "projection", "azimuth", "elevation",
                            "zoom", "fov", "rotate", "step", "tf", "range", "shading", "skip",
                            "opacity_threshold", "traversal", "cache", "stripe",
-                           "frames_per_phase", "progress", "stats", NULL};
+                           "frames_per_phase", "progress", "stats", "light", "shadows",
+                           "shadow_res", "shadow_level", NULL};
   RendererObject *self = (RendererObject *)o;
   int width, height, frames, shading = 0, skip = 1, cache = 64, stripe = 0, fpp = 0,
-                                 want_stats = 0;
+                                 want_stats = 0, shadows = 0, shadow_res = 0, shadow_level = 0;
   const char *projection = "parallel", *spec = "ramp:0.1,0.9,1", *traversal = "rayfront";
   double az = 30, el = 20, zoom = 1, fov = 30, rotate = 1, step = 0.5, threshold = 0.99;
-  PyObject *range = Py_None, *progress = Py_None;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "iii|sddddddsOppdsiiiOp", kwlist, &width, &height,
-                                   &frames, &projection, &az, &el, &zoom, &fov, &rotate, &step,
-                                   &spec, &range, &shading, &skip, &threshold, &traversal,
-                                   &cache, &stripe, &fpp, &progress, &want_stats))
+  PyObject *range = Py_None, *progress = Py_None, *light = Py_None;
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "iii|sddddddsOppdsiiiOpOpii", kwlist, &width,
+                                   &height, &frames, &projection, &az, &el, &zoom, &fov, &rotate,
+                                   &step, &spec, &range, &shading, &skip, &threshold, &traversal,
+                                   &cache, &stripe, &fpp, &progress, &want_stats, &light,
+                                   &shadows, &shadow_res, &shadow_level))
     return NULL;
   if (renderer_check_open(self) != 0) return NULL;
   if (progress != Py_None && !PyCallable_Check(progress)) {
@@ -653,6 +666,13 @@ static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
   s.frames_per_phase = fpp;
   s.workers = self->workers;
   s.seed = self->seed;
+  /* None: the headlight (or, with shadows, the default light direction) */
+  if (light != Py_None && !PyArg_ParseTuple(light, "dd", &s.light_azimuth, &s.light_elevation))
+    return NULL;
+  s.light = light != Py_None || shadows;
+  s.shadows = shadows;
+  s.shadow_res = shadow_res;
+  s.shadow_level = shadow_level;
   double rng[2] = {0, 0};
   int have_range = range != Py_None;
   if (have_range && !PyArg_ParseTuple(range, "dd", &rng[0], &rng[1])) return NULL;
@@ -976,6 +996,15 @@ static PyObject *input_levels(PyObject *self, PyObject *args) {
   return list;
 }
 
+/* shadow_level_for((x, y, z)) -> the light level the size asks for */
+static PyObject *shadow_level_for(PyObject *self, PyObject *args) {
+  long long d[3];
+  (void)self;
+  if (!PyArg_ParseTuple(args, "(LLL)", &d[0], &d[1], &d[2])) return NULL;
+  const int64_t dims[3] = {d[0], d[1], d[2]};
+  return PyLong_FromLong(rf_shadow_level_for(dims));
+}
+
 /* level_pick(projection, zoom, fov, width, height, extent, [spacing]) -> level */
 static PyObject *level_pick(PyObject *self, PyObject *args) {
   const char *projection;
@@ -1224,6 +1253,8 @@ static PyMethodDef module_methods[] = {
      "input_levels(path, dims, dtype, spacing) -> [((x, y, z), spacing)] or None"},
     {"level_pick", level_pick, METH_VARARGS,
      "level_pick(projection, zoom, fov, width, height, extent, spacings) -> level"},
+    {"shadow_level_for", shadow_level_for, METH_VARARGS,
+     "shadow_level_for((x, y, z)) -> the light level rf-render's --shadow-level=auto asks for"},
     {"cores", cores, METH_NOARGS, "online cores (rf-render's default worker count)"},
     {"providers", providers, METH_NOARGS, "[(name, summary, runs_in_process)]"},
     {NULL, NULL, 0, NULL}};
