@@ -266,6 +266,21 @@ def mpi_mode(mpirun, rf_render, rf_gen, np):
         assert mj["messages"] == 2 * mj["fetches"], (mj["messages"], mj["fetches"])
         print("light from level 2: %d ranks write shm's frames, light counts equal, its %d level "
               "cells copied locally (no message)" % (np, mj["light"]["fetches"]))
+        # the auto level under mpi: 600 voxels a side asks for level 1 (R 8), which the
+        # cell edge 8 allows; the ranks render shm's frames with it
+        wide = os.path.join(tmp, "wide.nrrd")
+        run([rf_gen, "spheres", "--size=600,12,10", "-o", wide])
+        opts = [rf_render, "--volume=" + wide, "--cell=8", "--quiet", "--size=64x16", "--shading",
+                "--tf=spheres", "--shadows"]
+        ref = os.path.join(tmp, "wa-shm-%02d.png")
+        sj = render(opts + ["--workers=%d" % np], ref, os.path.join(tmp, "wa.json"))
+        pat = os.path.join(tmp, "wa-mpi-%02d.png")
+        mj = render([mpirun, "--oversubscribe", "-np", str(np)] + opts + ["--provider=mpi"], pat,
+                    os.path.join(tmp, "wa-mpi.json"))
+        assert light_of(sj) == (8, 1) and light_of(mj) == (8, 1), (sj["light"], mj["light"])
+        same_frames(0, "auto level", "mpi np %d" % np, ref, pat, 1)
+        assert sj["light"]["rays"] == mj["light"]["rays"], (sj["light"], mj["light"])
+        print("--shadow-level=auto at 600 voxels: level 1 (R 8) at %d ranks, shm's frame" % np)
 
 
 def light_of(stats):

@@ -326,7 +326,9 @@ int rf_tool_run_ranks(const rf_render_opts *o, const rf_provider_entry *e) {
   }
   rc = load(&r, &opts);
   o = &opts;
-  s.step = opts.settings.step;
+  s.step = opts.settings.step; /* what load chose for the grid loaded */
+  s.shadow_res = opts.settings.shadow_res;
+  s.shadow_level = opts.settings.shadow_level;
   if (rc == 0) rc = plan_memory(&r, o, &s);
   if (rc == 0) rc = render(&r, o, &s);
   if (rc == 0) rc = results(&r, o, t0);
