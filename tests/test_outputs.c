@@ -363,6 +363,28 @@ static void test_memory(void **state) {
     unlink(rft_path(c));
   }
   unlink(rft_path("c.json"));
+  /* With shadows the light grid (16^3 nodes at --shadow-res=1, 4 bytes
+   * each, one per process) and each worker's light slots (the 8 cells of
+   * 12^3 floats) count too, to the byte: one frame of 64^2 at zoom 4. */
+  const uint64_t need1 = 2 * (8 * 1728 * 4 + 32 * 64 * per_ray) + 64 * 64 * 16;
+  const uint64_t light = 16 * 16 * 16 * 4 + 2 * (8 * 1728 * 4);
+  const char *const sh[] = {"", "--shadows --shadow-res=1 ", "--shadows --shadow-res=1 "};
+  const uint64_t lim[] = {need1, need1 + light - 1, need1 + light};
+  for (int i = 0; i < 3; i++) {
+    snprintf(args, sizeof args, VOL "--size=64 --zoom=4 %s--output=D/l.png --memory=%llu", sh[i],
+             (unsigned long long)lim[i]);
+    render(args);
+    if (i == 1) {
+      if (r.rc != 1 || !strstr(r.err, " + the light grid of 16.0 KiB and 54.0 KiB of light slots "
+                                      "a worker), more than ") ||
+          !strstr(r.err, "--size, raise --shadow-res or --shadow-level, or raise --memory\n"))
+        fail_msg("rc %d: %s", r.rc, r.err);
+      assert_int_equal(kind("l.png"), 0);
+    } else {
+      expect_err(0, "");
+      unlink(rft_path("l.png"));
+    }
+  }
 }
 
 /* Start a tool, wait until a file whose name holds `mark` appears in the

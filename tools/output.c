@@ -136,23 +136,43 @@ uint64_t rf_out_default_memory(void) {
 }
 
 /* Bytes for a phase of k frames: every local worker's slots and rays, and the
- * frames held (two phases of a streamed image, else all). */
+ * frames held (two phases of a streamed image, else all), and with shadows
+ * the light grid (one per process) and each worker's light-sweep slots. */
 typedef struct mem_plan {
-  uint64_t slots, rays_per_frame, fixed, frame_bytes;
+  uint64_t slots, rays_per_frame, fixed, frame_bytes, light_grid, light_slots;
   int workers, frames, streamed;
 } mem_plan;
 
 static uint64_t mem_need(const mem_plan *m, int k) {
   uint64_t held = m->streamed ? (uint64_t)(2 * k < m->frames ? 2 * k : m->frames) : (uint64_t)m->frames;
-  double need = (double)m->workers * ((double)m->slots + (double)m->fixed +
+  double need = (double)m->workers * ((double)m->slots + (double)m->light_slots + (double)m->fixed +
                                       (double)k * (double)m->rays_per_frame) +
-                (double)held * (double)m->frame_bytes;
+                (double)held * (double)m->frame_bytes + (double)m->light_grid;
   return need > 1.8e19 ? UINT64_MAX : (uint64_t)need;
+}
+
+/* With shadows: the light grid's nodes (level L's dims, a node every
+ * R / 2^L of its voxels; 4 bytes a node at the peak of the combine) and the
+ * cells of level L, which the light sweep's own slots hold. */
+static void light_plan(const rf_render_settings *s, const rf_grid *g, mem_plan *m) {
+  if (!s->shadows) return;
+  const int L = s->shadow_level, E = g->cell;
+  const int64_t r = (s->shadow_res > 0 ? s->shadow_res : RF_SHADOW_RES_DEFAULT) >> L;
+  double nodes = 1, cells = 1;
+  for (int a = 0; a < 3; a++) {
+    const int64_t d = (g->dims[a] + ((int64_t)1 << L) - 1) >> L;
+    nodes *= (double)((d - 1 + r - 1) / r + 1);
+    cells *= (double)((d + E - 1) / E);
+  }
+  const double slots = (double)s->cache_cells < cells ? (double)s->cache_cells : cells;
+  m->light_grid = nodes * 4 > 1.8e19 ? UINT64_MAX : (uint64_t)(nodes * 4);
+  m->light_slots = (uint64_t)(slots * (double)g->cell_values * sizeof(float));
 }
 
 int rf_out_plan_memory(const rf_render_opts *o, rf_render_settings *s, const rf_grid *g,
                        int local_workers, int streamed, uint64_t limit) {
   mem_plan m = {0};
+  light_plan(s, g, &m);
   uint64_t slots = (uint64_t)s->cache_cells < (uint64_t)g->cells_total ? (uint64_t)s->cache_cells
                                                                         : (uint64_t)g->cells_total;
   int rows = 0;
@@ -203,7 +223,14 @@ int rf_out_plan_memory(const rf_render_opts *o, rf_render_settings *s, const rf_
     }
     k = 1;
   }
-  char need[32], lim[32], slot[32], ray[32], frame[32];
+  char need[32], lim[32], slot[32], ray[32], frame[32], light[160] = "";
+  if (s->shadows) {
+    char gb[32], sb[32];
+    human(m.light_grid, gb, sizeof gb);
+    human(m.light_slots, sb, sizeof sb);
+    snprintf(light, sizeof light, " + the light grid of %s and %s of light slots a worker", gb,
+             sb);
+  }
   human(mem_need(&m, k), need, sizeof need);
   human(limit, lim, sizeof lim);
   human((uint64_t)g->cell_values * sizeof(float), slot, sizeof slot);
@@ -211,13 +238,14 @@ int rf_out_plan_memory(const rf_render_opts *o, rf_render_settings *s, const rf_
   human(m.frame_bytes, frame, sizeof frame);
   uint64_t held = streamed ? (uint64_t)(2 * k < s->frames ? 2 * k : s->frames) : (uint64_t)s->frames;
   return rf_out_fail("--memory: the render needs %s (%d worker%s x (%llu cache slot%s of %s + rays "
-                     "%s) + %llu frame%s of %s), more than %s%s; lower --cache, --workers%s or --size, "
-                     "or raise --memory",
+                     "%s) + %llu frame%s of %s%s), more than %s%s; lower --cache, --workers%s or "
+                     "--size%s, or raise --memory",
                      need, local_workers, local_workers == 1 ? "" : "s", (unsigned long long)slots,
                      slots == 1 ? "" : "s", slot, ray, (unsigned long long)held,
-                     held == 1 ? "" : "s", frame, lim,
+                     held == 1 ? "" : "s", frame, light, lim,
                      o->memory ? " allowed" : ", the default (half the RAM)",
-                     s->frames_per_phase > 0 ? ", --frames-per-phase" : "");
+                     s->frames_per_phase > 0 ? ", --frames-per-phase" : "",
+                     s->shadows ? ", raise --shadow-res or --shadow-level" : "");
 }
 
 /* ---- transfer function ---- */
