@@ -111,12 +111,19 @@ rf_status rf_cell_extract_native(const rf_grid *g, rf_dtype dtype, const void *s
   size_t nx = (size_t)g->dims[0], nxy = nx * (size_t)g->dims[1];
   const char *src = slab;
   char *out = dst;
+  /* Each row: the run inside the volume in one copy, the ghosts beyond its
+   * ends the edge voxel repeated (the clamp, as rf_cell_extract). */
+  const int64_t in0 = b[0] < 0 ? -b[0] : 0;
+  const int64_t in1 = g->dims[0] - b[0] < D ? g->dims[0] - b[0] : D;
+  const size_t left = (size_t)in0 * vs, run = (size_t)(in1 - in0) * vs;
   for (int k = 0; k < D; k++) {
     size_t zk = (size_t)(clamp64(b[2] + k, 0, g->dims[2] - 1) - z0);
-    for (int j = 0; j < D; j++) {
+    for (int j = 0; j < D; j++, out += (size_t)D * vs) {
       const char *row = src + (zk * nxy + (size_t)clamp64(b[1] + j, 0, g->dims[1] - 1) * nx) * vs;
-      for (int i = 0; i < D; i++, out += vs)
-        memcpy(out, row + (size_t)clamp64(b[0] + i, 0, g->dims[0] - 1) * vs, vs);
+      for (size_t i = 0; i < left; i += vs) memcpy(out + i, row, vs);
+      memcpy(out + left, row + (size_t)(b[0] + in0) * vs, run);
+      for (size_t i = left + run; i < (size_t)D * vs; i += vs)
+        memcpy(out + i, row + (nx - 1) * vs, vs);
     }
   }
   return RF_OK;
@@ -126,14 +133,14 @@ rf_status rf_cell_extract_native(const rf_grid *g, rf_dtype dtype, const void *s
 
 /* One row's range in its own type: a loop per type (the integer ones
  * vectorise), NaNs ignored for floats. */
-#define RF__ROW_MINMAX(T, row, D, a, b)       \
-  do {                                        \
-    const T *p_ = (const T *)(row);           \
-    for (int i_ = 0; i_ < (D); i_++) {        \
-      float v_ = (float)p_[i_];               \
-      a = v_ < a ? v_ : a;                    \
-      b = v_ > b ? v_ : b;                    \
-    }                                         \
+#define RF__ROW_MINMAX(T, row, D, a, b)                 \
+  do {                                                  \
+    const T *p_ = (const T *)(row);                     \
+    for (int64_t i_ = 0; i_ < (int64_t)(D); i_++) {     \
+      float v_ = (float)p_[i_];                         \
+      a = v_ < a ? v_ : a;                              \
+      b = v_ > b ? v_ : b;                              \
+    }                                                   \
   } while (0)
 
 void rf__cell_minmax(const rf_cell_ref *c, int D, float *lo, float *hi) {
@@ -250,10 +257,11 @@ rf_cell_ref rf__padded_cell(const rf__padded *p, const rf_grid *g, int64_t cell)
 
 void rf_values_minmax_native(rf_dtype t, const void *v, size_t n, float *lo, float *hi) {
   float a = INFINITY, b = -INFINITY;
-  for (size_t i = 0; i < n; i++) {
-    float x = voxel_float(t, v, i);
-    if (x < a) a = x;
-    if (x > b) b = x;
+  switch (t) { /* a loop per type (RF__ROW_MINMAX: NaNs ignored) */
+  case RF_DTYPE_UINT8: RF__ROW_MINMAX(uint8_t, v, n, a, b); break;
+  case RF_DTYPE_UINT16: RF__ROW_MINMAX(uint16_t, v, n, a, b); break;
+  case RF_DTYPE_INT16: RF__ROW_MINMAX(int16_t, v, n, a, b); break;
+  case RF_DTYPE_FLOAT32: RF__ROW_MINMAX(float, v, n, a, b); break;
   }
   if (a > b) a = b = 0.0f; /* empty or all NaN */
   *lo = a;
