@@ -115,29 +115,30 @@ static rf_status check_cell_arg(const rf_store *d, int64_t cell, char *errbuf, s
   return RF_OK;
 }
 
-rf_status rf_store_read_cell(rf_store *d, int64_t cell, float *dst, char *errbuf, size_t errlen) {
-  rf__store_scratch s;
+/* One cell read with the store's kept scratch (a zstd context and the
+ * frame buffer: making them per read cost more than the read), or with one
+ * made for this read if another thread holds that. */
+static rf_status read_one(rf_store *d, int64_t cell, float *dst, void *ndst, char *errbuf,
+                          size_t errlen) {
   rf_status st = check_cell_arg(d, cell, errbuf, errlen);
   if (st != RF_OK) return st;
-  if (!dst) return rf__errf(errbuf, errlen, RF_EINVAL, "no destination");
-  if ((st = rf__store_scratch_init(d, &s)) != RF_OK)
+  if (!dst && !ndst) return rf__errf(errbuf, errlen, RF_EINVAL, "no destination");
+  rf__store_scratch own, *s = rf__store_take_scratch(d);
+  if (!s && (st = rf__store_scratch_init(d, &own)) != RF_OK)
     return rf__errf(errbuf, errlen, st, "out of memory");
-  st = rf__store_load_cell(d, &s, cell, dst, NULL, NULL, NULL, NULL, errbuf, errlen);
-  rf__store_scratch_free(&s);
+  st = load_cell(d, s ? s : &own, cell, dst, ndst, NULL, NULL, NULL, NULL, errbuf, errlen);
+  if (s) rf__store_give_scratch(d);
+  else rf__store_scratch_free(&own);
   return st;
+}
+
+rf_status rf_store_read_cell(rf_store *d, int64_t cell, float *dst, char *errbuf, size_t errlen) {
+  return read_one(d, cell, dst, NULL, errbuf, errlen);
 }
 
 rf_status rf_store_read_cell_native(rf_store *d, int64_t cell, void *dst, char *errbuf,
                                     size_t errlen) {
-  rf__store_scratch s;
-  rf_status st = check_cell_arg(d, cell, errbuf, errlen);
-  if (st != RF_OK) return st;
-  if (!dst) return rf__errf(errbuf, errlen, RF_EINVAL, "no destination");
-  if ((st = rf__store_scratch_init(d, &s)) != RF_OK)
-    return rf__errf(errbuf, errlen, st, "out of memory");
-  st = load_cell(d, &s, cell, NULL, dst, NULL, NULL, NULL, NULL, errbuf, errlen);
-  rf__store_scratch_free(&s);
-  return st;
+  return read_one(d, cell, NULL, dst, errbuf, errlen);
 }
 
 /* ---- verify: every frame, then every ghost against its owner ------------- */

@@ -42,6 +42,11 @@ struct rf_store {
   rf_store_info summary;
   pthread_mutex_t lock;
   int lock_ok;
+  /* The one-cell reads' scratch (rf__store_take_scratch): made at the first
+   * read, kept until close; a read while another holds it makes its own. */
+  pthread_mutex_t one_lock;
+  int one_lock_ok, one_ready;
+  rf__store_scratch one;
   char last_err[512];
   /* Other levels of the same file, opened once on demand and shared
    * (rf__store_sibling), closed with this one. */
@@ -354,7 +359,11 @@ static rf_status open_level(rf_store **out, const char *path, int level,
   d->fd = -1;
   rf__store_io_resolve(set ? set->io : NULL, &d->io);
   d->lock_ok = pthread_mutex_init(&d->lock, NULL) == 0;
-  if (!d->lock_ok) { s = rf__errf(errbuf, errlen, RF_ETHREAD, "mutex"); goto fail; }
+  d->one_lock_ok = pthread_mutex_init(&d->one_lock, NULL) == 0;
+  if (!d->lock_ok || !d->one_lock_ok) {
+    s = rf__errf(errbuf, errlen, RF_ETHREAD, "mutex");
+    goto fail;
+  }
   if ((s = open_file(d, &e)) != RF_OK || (s = read_header(d, &e)) != RF_OK ||
       (s = check_header(d, &e)) != RF_OK || (s = check_size(d, &e)) != RF_OK ||
       (s = pick_level(d, level, &e)) != RF_OK || (with_index && (s = read_index(d, &e)) != RF_OK))
@@ -379,6 +388,8 @@ void rf_store_close(rf_store **dp) {
   if (d->fd >= 0) d->io.close(d->fd);
   for (int l = 0; l < RF_STORE_MAX_LEVELS; l++) rf_store_close(&d->sib[l]);
   if (d->lock_ok) pthread_mutex_destroy(&d->lock);
+  if (d->one_ready) rf__store_scratch_free(&d->one);
+  if (d->one_lock_ok) pthread_mutex_destroy(&d->one_lock);
   free(d->index);
   free(d->path);
   free(d);
@@ -393,6 +404,16 @@ rf_status rf_store_get_level_info(const rf_store *d, int level, rf_store_level_i
   *out = d->lv[level].sum;
   return RF_OK;
 }
+rf__store_scratch *rf__store_take_scratch(rf_store *d) {
+  if (!d->one_lock_ok || pthread_mutex_trylock(&d->one_lock) != 0) return NULL;
+  if (!d->one_ready) d->one_ready = rf__store_scratch_init(d, &d->one) == RF_OK;
+  if (d->one_ready) return &d->one;
+  pthread_mutex_unlock(&d->one_lock);
+  return NULL;
+}
+
+void rf__store_give_scratch(rf_store *d) { pthread_mutex_unlock(&d->one_lock); }
+
 const rf_grid *rf_store_grid(const rf_store *d) { return &d->grid; }
 const char *rf_store_path(const rf_store *d) { return d->path; }
 int rf__store_fd(const rf_store *d) { return d->fd; }
@@ -412,8 +433,10 @@ static rf_status open_sibling(rf_store *p, int level, rf_store **out, err_ctx *e
   memset(d->sib, 0, sizeof d->sib);
   memset(&d->summary, 0, sizeof d->summary);
   d->path = strdup(p->path);
+  d->one_ready = 0;
   d->lock_ok = d->path && pthread_mutex_init(&d->lock, NULL) == 0;
-  rf_status s = d->lock_ok ? RF_OK : rf__errf(e->buf, e->len, RF_ENOMEM, "out of memory");
+  d->one_lock_ok = d->lock_ok && pthread_mutex_init(&d->one_lock, NULL) == 0;
+  rf_status s = d->one_lock_ok ? RF_OK : rf__errf(e->buf, e->len, RF_ENOMEM, "out of memory");
   if (s == RF_OK) s = open_file(d, e);
   if (s == RF_OK && d->file_size != p->file_size)
     s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: the file changed size since it was opened",

@@ -105,6 +105,11 @@ typedef struct rf__store_scratch {
 
 rf_status rf__store_scratch_init(const rf_store *d, rf__store_scratch *s);
 void rf__store_scratch_free(rf__store_scratch *s);
+/* The store's own scratch for a one-cell read, held until given back; NULL
+ * when another read holds it (or it cannot be made): use a scratch of your
+ * own then. */
+rf__store_scratch *rf__store_take_scratch(rf_store *d);
+void rf__store_give_scratch(rf_store *d);
 /* Read, check and decode a cell into dst. calls and bytes count I/O. errbuf
  * receives the line on failure. io_s and decode_s (may be NULL) receive the
  * time spent. */
