@@ -266,6 +266,20 @@ def mpi_mode(mpirun, rf_render, rf_gen, np):
         assert mj["messages"] == 2 * mj["fetches"], (mj["messages"], mj["fetches"])
         print("light from level 2: %d ranks write shm's frames, light counts equal, its %d level "
               "cells copied locally (no message)" % (np, mj["light"]["fetches"]))
+        # from a brick store: the ranks read level 2 from its pyramid; from a store
+        # without levels each rank makes its cells' part, as from the file
+        rf_brick = os.path.join(os.path.dirname(rf_render), "rf-brick")
+        for tag, extra in (("levels", ["--levels=auto"]), ("flat", [])):
+            store = os.path.join(tmp, "head-%s.rfb" % tag)
+            run([rf_brick, "build", vols["head"], "-o", store, "--cell=8"] + extra)
+            sopts = [a if not a.startswith("--volume=") else "--volume=" + store for a in opts]
+            pat = os.path.join(tmp, "lv-%s-mpi-%%02d.png" % tag)
+            mj = render([mpirun, "--oversubscribe", "-np", str(np)] + sopts + ["--provider=mpi"],
+                        pat, os.path.join(tmp, "lv-%s.json" % tag))
+            assert light_of(mj) == (8, 2), (tag, mj["light"])
+            same_frames(0, "light from level 2, %s store" % tag, "mpi np %d" % np, ref, pat, 2)
+            assert mj["light"]["fetches"] == sj["light"]["fetches"], (tag, mj["light"], sj["light"])
+        print("light from level 2 of a store, with levels and without: shm's frames")
         # the auto level under mpi: 600 voxels a side asks for level 1 (R 8), which the
         # cell edge 8 allows; the ranks render shm's frames with it
         wide = os.path.join(tmp, "wide.nrrd")

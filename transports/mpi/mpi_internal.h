@@ -87,6 +87,8 @@ struct rf_mpi {
   int peer_dead;         /* a peer timed out: no collective may be entered */
   char peer_msg[256];    /* which, for rf_mpi_render's errbuf */
   rf__mpi_lvl lv[RF_SHADOW_LEVEL_MAX + 1]; /* the light's levels, built on demand */
+  char *store_path;    /* the volume is this brick store's level store_level (its */
+  int store_level;     /* coarser levels are read from it), else NULL */
 };
 
 /* mpi_load.c: rf_mpi_agree over m's communicator, with the failing rank's

@@ -60,6 +60,78 @@ static rf_status own_part(rf_mpi *m, int L, unsigned char *dense, const int64_t 
   return st;
 }
 
+/* n voxels of integer type t, all v (a value of the type). */
+static void fill_native(rf_dtype t, void *p, size_t n, float v) {
+  switch (t) {
+  case RF_DTYPE_UINT8: memset(p, (int)v, n); break;
+  case RF_DTYPE_UINT16:
+    for (size_t i = 0; i < n; i++) ((uint16_t *)p)[i] = (uint16_t)v;
+    break;
+  case RF_DTYPE_INT16:
+    for (size_t i = 0; i < n; i++) ((int16_t *)p)[i] = (int16_t)v;
+    break;
+  case RF_DTYPE_FLOAT32: break; /* not used for floats */
+  }
+}
+
+/* Level L from the brick store the volume came from, where it has that
+ * level (level store_level + L of the same file, the same filter's bits):
+ * every cell's own voxels into dense and every cell's range from the index,
+ * with no filtering and no exchange. *used 0 (and RF_OK) where the volume is
+ * no store or the store lacks the level. */
+static rf_status from_store(rf_mpi *m, int L, rf__mpi_lvl *lv, const int64_t ld[3], int *used) {
+  *used = 0;
+  if (!m->store_path) return RF_OK;
+  rf_store *d = NULL;
+  rf_store_info in;
+  char err[256];
+  if (rf_store_open_level(&d, m->store_path, m->store_level + L, NULL, err, sizeof err) != RF_OK)
+    return RF_OK; /* no such level: the ranks make it */
+  rf_store_get_info(d, &in);
+  const rf_grid *g = rf_store_grid(d);
+  int same = in.volume.dtype == m->dtype && g->cell == lv->grid.cell && g->ghost == lv->grid.ghost;
+  for (int a = 0; a < 3; a++) same = same && g->dims[a] == ld[a];
+  rf_status st = RF_OK;
+  const size_t vs = rf_dtype_size(m->dtype);
+  const int E = g->cell, G = g->ghost, D = g->cell_dim;
+  unsigned char *cell = same ? malloc(lv->grid.cell_values * vs) : NULL;
+  if (same && !cell) st = RF_ENOMEM;
+  /* An integer cell whose range is one value holds only that value (its
+   * ghosts too): written without a read. (Not floats: -0 and 0 compare
+   * equal but differ in their bits.) */
+  const int integer = m->dtype != RF_DTYPE_FLOAT32;
+  for (int64_t c = 0; same && st == RF_OK && c < g->cells_total; c++) {
+    rf_store_cell_range(d, c, &lv->lo[c], &lv->hi[c]);
+    const int constant = integer && lv->lo[c] == lv->hi[c];
+    if (constant) fill_native(m->dtype, cell, lv->grid.cell_values, lv->lo[c]);
+    else st = rf_store_read_cell_native(d, c, cell, err, sizeof err);
+    if (st != RF_OK) break;
+    int cc[3];
+    int64_t o[3], e[3];
+    rf_grid_cell_coords(g, c, cc);
+    for (int a = 0; a < 3; a++) {
+      o[a] = (int64_t)cc[a] * E;
+      e[a] = ld[a] - o[a] < E ? ld[a] - o[a] : E;
+    }
+    for (int64_t z = 0; z < e[2]; z++)
+      for (int64_t y = 0; y < e[1]; y++)
+        memcpy((unsigned char *)lv->data + (size_t)(((o[2] + z) * ld[1] + o[1] + y) * ld[0] + o[0]) * vs,
+               cell + (size_t)(((z + G) * D + (y + G)) * D + G) * vs, (size_t)e[0] * vs);
+  }
+  free(cell);
+  rf_store_close(&d);
+  *used = same && st == RF_OK;
+  return st;
+}
+
+/* *stored becomes 1 only where every rank read the level from the store. */
+static rf_status all_stored(rf_mpi *m, int *stored) {
+  MPI_Request req;
+  if (MPI_Iallreduce(MPI_IN_PLACE, stored, 1, MPI_INT, MPI_MIN, m->comm, &req) != MPI_SUCCESS)
+    return RF_EPEER;
+  return rf_mpi_wait_serving(m, &req);
+}
+
 /* OR over the ranks, in pieces MPI's int counts can hold, serving peers. */
 static rf_status or_ranks(rf_mpi *m, unsigned char *p, size_t n) {
   for (size_t at = 0; at < n;) {
@@ -92,13 +164,21 @@ static rf_status build(rf_mpi *m, int L) {
   if (st == RF_OK && (!(lv->data = calloc(n, 1)) || !(lv->lo = malloc(nc * sizeof(float))) ||
                       !(lv->hi = malloc(nc * sizeof(float)))))
     st = RF_ENOMEM;
-  if (st == RF_OK) st = own_part(m, L, lv->data, il.dims);
+  int stored = 0;
+  if (st == RF_OK) st = from_store(m, L, lv, il.dims, &stored);
+  /* every rank the same status, then the same way: read by all, or made */
+  st = rf_mpi_agree(m->comm, st, NULL, 0);
+  if (st == RF_OK) st = all_stored(m, &stored);
+  if (st == RF_OK && !stored) {
+    memset(lv->data, 0, n); /* a rank that read the level before another failed */
+    st = own_part(m, L, lv->data, il.dims);
+  }
   /* every rank goes into the OR, or none does */
   st = rf_mpi_agree(m->comm, st, NULL, 0);
-  if (st == RF_OK) st = or_ranks(m, lv->data, n);
-  void *cell = st == RF_OK ? malloc(lv->grid.cell_values * vs) : NULL;
-  if (st == RF_OK && !cell) st = RF_ENOMEM;
-  for (size_t c = 0; st == RF_OK && c < nc; c++) { /* the cells' ranges, as a load sees them */
+  if (st == RF_OK && !stored) st = or_ranks(m, lv->data, n);
+  void *cell = st == RF_OK && !stored ? malloc(lv->grid.cell_values * vs) : NULL;
+  if (st == RF_OK && !stored && !cell) st = RF_ENOMEM;
+  for (size_t c = 0; st == RF_OK && !stored && c < nc; c++) { /* the ranges, as a load sees them */
     st = rf_cell_extract_native(&lv->grid, m->dtype, lv->data, 0, il.dims[2], (int64_t)c, cell);
     if (st == RF_OK)
       rf_values_minmax_native(m->dtype, cell, lv->grid.cell_values, &lv->lo[c], &lv->hi[c]);

@@ -259,6 +259,8 @@ static rf_status open_comm(rf_mpi *m, MPI_Comm comm) {
 static void free_state(rf_mpi *m) {
   rf__mpi_free_fetch(m);
   for (int l = 0; l <= RF_SHADOW_LEVEL_MAX; l++) rf__mpi_level_free(&m->lv[l]);
+  free(m->store_path);
+  m->store_path = NULL;
   free(m->home);
   free(m->local);
   free(m->store);

@@ -53,6 +53,11 @@ rf_status rf__mpi_load_store(rf_mpi *m, const rf_mpi_settings *s, uint64_t dims[
     goto done;
   }
   st = read_home(m, d, errbuf, errlen);
+  if (st == RF_OK) { /* the light's coarser levels come from the same file */
+    m->store_path = strdup(s->volume);
+    m->store_level = (int)s->hints.level;
+    if (!m->store_path) st = rf__errf(errbuf, errlen, RF_ENOMEM, "%s: out of memory", s->volume);
+  }
 done:
   rf_store_close(&d);
   return st;
