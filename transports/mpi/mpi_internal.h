@@ -43,7 +43,8 @@ typedef struct rf__mpi_fetch {
 typedef struct rf__mpi_lvl {
   int ready;
   rf_grid grid;
-  void *data;          /* the level's voxels, x fastest, in the volume's type */
+  void *data;          /* the level's voxels, x fastest, in the volume's type, */
+  struct rf_store *store; /* or the store level its cells are read from */
   float *lo, *hi;      /* its cells' value ranges */
 } rf__mpi_lvl;
 

@@ -60,25 +60,13 @@ static rf_status own_part(rf_mpi *m, int L, unsigned char *dense, const int64_t 
   return st;
 }
 
-/* n voxels of integer type t, all v (a value of the type). */
-static void fill_native(rf_dtype t, void *p, size_t n, float v) {
-  switch (t) {
-  case RF_DTYPE_UINT8: memset(p, (int)v, n); break;
-  case RF_DTYPE_UINT16:
-    for (size_t i = 0; i < n; i++) ((uint16_t *)p)[i] = (uint16_t)v;
-    break;
-  case RF_DTYPE_INT16:
-    for (size_t i = 0; i < n; i++) ((int16_t *)p)[i] = (int16_t)v;
-    break;
-  case RF_DTYPE_FLOAT32: break; /* not used for floats */
-  }
-}
-
 /* Level L from the brick store the volume came from, where it has that
  * level (level store_level + L of the same file, the same filter's bits):
- * every cell's own voxels into dense and every cell's range from the index,
- * with no filtering and no exchange. *used 0 (and RF_OK) where the volume is
- * no store or the store lacks the level. */
+ * the level kept open, its cells' ranges from the index, and each cell the
+ * light sweep fetches read from it then (as the disk provider does), so a
+ * rank decodes only the cells its slabs need, with no filtering and no
+ * exchange. *used 0 (and RF_OK) where the volume is no store or the store
+ * lacks the level. */
 static rf_status from_store(rf_mpi *m, int L, rf__mpi_lvl *lv, const int64_t ld[3], int *used) {
   *used = 0;
   if (!m->store_path) return RF_OK;
@@ -91,37 +79,14 @@ static rf_status from_store(rf_mpi *m, int L, rf__mpi_lvl *lv, const int64_t ld[
   const rf_grid *g = rf_store_grid(d);
   int same = in.volume.dtype == m->dtype && g->cell == lv->grid.cell && g->ghost == lv->grid.ghost;
   for (int a = 0; a < 3; a++) same = same && g->dims[a] == ld[a];
-  rf_status st = RF_OK;
-  const size_t vs = rf_dtype_size(m->dtype);
-  const int E = g->cell, G = g->ghost, D = g->cell_dim;
-  unsigned char *cell = same ? malloc(lv->grid.cell_values * vs) : NULL;
-  if (same && !cell) st = RF_ENOMEM;
-  /* An integer cell whose range is one value holds only that value (its
-   * ghosts too): written without a read. (Not floats: -0 and 0 compare
-   * equal but differ in their bits.) */
-  const int integer = m->dtype != RF_DTYPE_FLOAT32;
-  for (int64_t c = 0; same && st == RF_OK && c < g->cells_total; c++) {
-    rf_store_cell_range(d, c, &lv->lo[c], &lv->hi[c]);
-    const int constant = integer && lv->lo[c] == lv->hi[c];
-    if (constant) fill_native(m->dtype, cell, lv->grid.cell_values, lv->lo[c]);
-    else st = rf_store_read_cell_native(d, c, cell, err, sizeof err);
-    if (st != RF_OK) break;
-    int cc[3];
-    int64_t o[3], e[3];
-    rf_grid_cell_coords(g, c, cc);
-    for (int a = 0; a < 3; a++) {
-      o[a] = (int64_t)cc[a] * E;
-      e[a] = ld[a] - o[a] < E ? ld[a] - o[a] : E;
-    }
-    for (int64_t z = 0; z < e[2]; z++)
-      for (int64_t y = 0; y < e[1]; y++)
-        memcpy((unsigned char *)lv->data + (size_t)(((o[2] + z) * ld[1] + o[1] + y) * ld[0] + o[0]) * vs,
-               cell + (size_t)(((z + G) * D + (y + G)) * D + G) * vs, (size_t)e[0] * vs);
+  if (!same) {
+    rf_store_close(&d);
+    return RF_OK;
   }
-  free(cell);
-  rf_store_close(&d);
-  *used = same && st == RF_OK;
-  return st;
+  for (int64_t c = 0; c < g->cells_total; c++) rf_store_cell_range(d, c, &lv->lo[c], &lv->hi[c]);
+  lv->store = d;
+  *used = 1;
+  return RF_OK;
 }
 
 /* *stored becomes 1 only where every rank read the level from the store. */
@@ -161,7 +126,7 @@ static rf_status build(rf_mpi *m, int L) {
   const size_t vs = rf_dtype_size(m->dtype);
   const size_t n = st == RF_OK ? (size_t)(il.dims[0] * il.dims[1] * il.dims[2]) * vs : 0;
   const size_t nc = st == RF_OK ? (size_t)lv->grid.cells_total : 0;
-  if (st == RF_OK && (!(lv->data = calloc(n, 1)) || !(lv->lo = malloc(nc * sizeof(float))) ||
+  if (st == RF_OK && (!(lv->lo = malloc(nc * sizeof(float))) ||
                       !(lv->hi = malloc(nc * sizeof(float)))))
     st = RF_ENOMEM;
   int stored = 0;
@@ -170,8 +135,8 @@ static rf_status build(rf_mpi *m, int L) {
   st = rf_mpi_agree(m->comm, st, NULL, 0);
   if (st == RF_OK) st = all_stored(m, &stored);
   if (st == RF_OK && !stored) {
-    memset(lv->data, 0, n); /* a rank that read the level before another failed */
-    st = own_part(m, L, lv->data, il.dims);
+    rf_store_close(&lv->store); /* a rank that opened the level where another could not */
+    st = (lv->data = calloc(n, 1)) ? own_part(m, L, lv->data, il.dims) : RF_ENOMEM;
   }
   /* every rank goes into the OR, or none does */
   st = rf_mpi_agree(m->comm, st, NULL, 0);
@@ -216,10 +181,12 @@ rf_status rf__mpi_level_cell(const rf_mpi *m, int L, int64_t cell, void *dst) {
   const rf__mpi_lvl *lv = &m->lv[L];
   if (L < 1 || L > RF_SHADOW_LEVEL_MAX || !lv->ready) return RF_ENOTSUP;
   if (cell < 0 || cell >= lv->grid.cells_total) return RF_EINVAL;
+  if (lv->store) return rf_store_read_cell_native(lv->store, cell, dst, NULL, 0);
   return rf_cell_extract_native(&lv->grid, m->dtype, lv->data, 0, lv->grid.dims[2], cell, dst);
 }
 
 void rf__mpi_level_free(rf__mpi_lvl *lv) {
+  rf_store_close(&lv->store);
   free(lv->data);
   free(lv->lo);
   free(lv->hi);
