@@ -169,6 +169,8 @@ size_t rf_shm_bytes(const rf_shm *m) { return m->vol.bytes; }
 
 /* ---- coarser levels ---- */
 
+enum { RF__SHM_LEVEL_THREADS = 16 }; /* at most, building a level */
+
 typedef struct level_io {
   const rf__padded *src;
   const rf_grid *sg;
@@ -186,6 +188,59 @@ static void level_put(void *u, int64_t z, const void *plane) {
   rf__padded_put(q->dst, q->dg, plane, z, 1);
 }
 
+/* One thread's share of a level: output planes [z0, z1) from input planes
+ * [2 z0, 2 z1) (clamped at the volume's end, where the filter clamps), then
+ * the value ranges of cells [c0, c1). The filter makes each output plane
+ * from its two input planes alone, so the shares give the whole level's
+ * bits. */
+typedef struct level_job {
+  level_io q;
+  rf_dtype t;
+  int64_t z0, z1, c0, c1;
+  float *lo, *hi;
+  rf_status st;
+} level_job;
+
+static void job_get(void *u, int64_t z, void *buf) {
+  level_job *j = u;
+  level_get(&j->q, z + 2 * j->z0, buf);
+}
+
+static void job_put(void *u, int64_t z, const void *plane) {
+  level_job *j = u;
+  level_put(&j->q, z + j->z0, plane);
+}
+
+static void *job_planes(void *u) {
+  level_job *j = u;
+  const int64_t *d = j->q.sg->dims, top = 2 * j->z1 < d[2] ? 2 * j->z1 : d[2];
+  const int64_t sub[3] = {d[0], d[1], top - 2 * j->z0};
+  j->st = sub[2] > 0 ? rf__level_planes(j->t, sub, job_get, job_put, j) : RF_OK;
+  return NULL;
+}
+
+static void *job_ranges(void *u) {
+  level_job *j = u;
+  for (int64_t c = j->c0; c < j->c1; c++) {
+    rf_cell_ref r = rf__padded_cell(j->q.dst, j->q.dg, c);
+    rf__cell_minmax(&r, j->q.dg->cell_dim, &j->lo[c], &j->hi[c]);
+  }
+  return NULL;
+}
+
+/* fn over the n jobs: n - 1 threads and this one (a thread that cannot be
+ * started runs its job here). */
+static void run_jobs(level_job *jobs, int n, void *(*fn)(void *)) {
+  pthread_t tid[RF__SHM_LEVEL_THREADS];
+  int started[RF__SHM_LEVEL_THREADS] = {0};
+  for (int i = 1; i < n; i++) started[i] = pthread_create(&tid[i], NULL, fn, &jobs[i]) == 0;
+  fn(&jobs[0]);
+  for (int i = 1; i < n; i++) {
+    if (started[i]) pthread_join(tid[i], NULL);
+    else fn(&jobs[i]);
+  }
+}
+
 /* Levels 1..L, each from the one before by the store's filter. */
 static rf_status shm_levels(rf_shm *m, int L) {
   rf_status st = RF_OK;
@@ -194,15 +249,31 @@ static rf_status shm_levels(rf_shm *m, int L) {
     const int l = m->nlv + 1;
     st = rf__level_grid(&m->grid, l, &m->lvg[l]);
     if (st == RF_OK) st = rf__padded_init(&m->lv[l], &m->lvg[l], m->vol.dtype);
-    if (st == RF_OK) {
-      level_io q = {l == 1 ? &m->vol : &m->lv[l - 1], l == 1 ? &m->grid : &m->lvg[l - 1],
-                    &m->lv[l], &m->lvg[l]};
-      st = rf__level_planes(m->vol.dtype, q.sg->dims, level_get, level_put, &q);
-    }
     const size_t n = (size_t)m->lvg[l].cells_total;
     m->lvlo[l] = st == RF_OK ? rf__malloc(n * sizeof(float)) : NULL;
     m->lvhi[l] = st == RF_OK ? rf__malloc(n * sizeof(float)) : NULL;
     if (st == RF_OK && (!m->lvlo[l] || !m->lvhi[l])) st = RF_ENOMEM;
+    /* split between as many threads as the workers (who wait for it) */
+    level_job jobs[RF__SHM_LEVEL_THREADS];
+    const int64_t nz = st == RF_OK ? m->lvg[l].dims[2] : 0;
+    int T = m->workers < RF__SHM_LEVEL_THREADS ? m->workers : RF__SHM_LEVEL_THREADS;
+    if (T > nz) T = nz > 0 ? (int)nz : 1;
+    for (int i = 0; st == RF_OK && i < T; i++) {
+      level_job *j = &jobs[i];
+      j->q = (level_io){l == 1 ? &m->vol : &m->lv[l - 1], l == 1 ? &m->grid : &m->lvg[l - 1],
+                        &m->lv[l], &m->lvg[l]};
+      j->t = m->vol.dtype;
+      j->z0 = nz * i / T;
+      j->z1 = nz * (i + 1) / T;
+      j->c0 = (int64_t)n * i / T;
+      j->c1 = (int64_t)n * (i + 1) / T;
+      j->lo = m->lvlo[l];
+      j->hi = m->lvhi[l];
+      j->st = RF_OK;
+    }
+    if (st == RF_OK) run_jobs(jobs, T, job_planes);
+    for (int i = 0; st == RF_OK && i < T; i++)
+      if (jobs[i].st != RF_OK) st = jobs[i].st;
     if (st != RF_OK) {
       rf__padded_free(&m->lv[l]);
       free(m->lvlo[l]);
@@ -210,10 +281,7 @@ static rf_status shm_levels(rf_shm *m, int L) {
       break;
     }
     rf__padded_finish(&m->lv[l], &m->lvg[l]);
-    for (size_t c = 0; c < n; c++) {
-      rf_cell_ref r = rf__padded_cell(&m->lv[l], &m->lvg[l], (int64_t)c);
-      rf__cell_minmax(&r, m->lvg[l].cell_dim, &m->lvlo[l][c], &m->lvhi[l][c]);
-    }
+    run_jobs(jobs, T, job_ranges);
     m->nlv = l;
   }
   pthread_mutex_unlock(&m->lvlock);
