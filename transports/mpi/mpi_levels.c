@@ -11,7 +11,9 @@
  * gives exactly the level's voxels over that cell (rf_level_volume). Each
  * rank writes its cells' part into a zeroed array and a bitwise OR over
  * the ranks (one rank contributes every voxel) gives every rank the level,
- * the same bits shm and the store's pyramid hold. Built once per level,
+ * the same bits shm and the store's pyramid hold. Where the volume is a
+ * brick store that has the level, every rank reads the cells it fetches
+ * from that level of the store instead (from_store). Built once per level,
  * collectively, the first time a render asks for it: every rank asks at the
  * same point of the same render. */
 #include <limits.h>
