@@ -158,6 +158,11 @@ typedef struct rf__padded {
   int G;
 } rf__padded;
 rf_status rf__padded_init(rf__padded *p, const rf_grid *g, rf_dtype t);
+/* shm: the volume came from this input at this level; where it is a brick
+ * store whose pyramid has a coarser level in shm's cells, the light reads
+ * that level from it instead of filtering the volume. */
+struct rf_shm;
+rf_status rf__shm_level_store(struct rf_shm *m, const char *path, int level);
 void rf__padded_free(rf__padded *p);
 /* Volume planes [z0, z0 + nz) (dims g->dims, x fastest) into the array. */
 void rf__padded_put(rf__padded *p, const rf_grid *g, const void *planes, int64_t z0, int64_t nz);

@@ -324,6 +324,13 @@ def levels_checks(rf_render, rf_gen, rf_brick, tmp, vols):
                 check_worker(tag + " disk", w, True)
             coarse = ",".join(str(-(-int(d) // 2 ** level)) for d in VOLUMES["head"].split(","))
             check_split(tag + " disk", dj["per_worker"], nodes(coarse, res >> level))
+        # shm from the store reads the level from its pyramid: the same frames
+        pat = os.path.join(tmp, "lv%d-%d-shmstore-%%02d.png" % (level, res))
+        mj = render(base + opts + ["--volume=" + store, "--workers=2"], pat,
+                    os.path.join(tmp, "lv-shmstore.json"))
+        same_frames(0, tag, "shm from the store", ref, pat, 2)
+        assert mj["light"] == {**sj["light"], "light_s": mj["light"]["light_s"]}, (
+            tag, mj["light"], sj["light"])
         print("%s: disk at C=1 and C=4 writes shm's frames, the light in level-%d cells" %
               (tag, level))
     # the auto level: by the volume's size and what the provider can serve

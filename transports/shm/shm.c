@@ -27,6 +27,15 @@ struct rf_shm {
   rf_grid lvg[RF_SHADOW_LEVEL_MAX + 1];
   rf__padded lv[RF_SHADOW_LEVEL_MAX + 1];
   float *lvlo[RF_SHADOW_LEVEL_MAX + 1], *lvhi[RF_SHADOW_LEVEL_MAX + 1];
+  /* Or, where the volume came from a brick store that has the level (level
+   * store_level + l of store_path) in shm's cells: that level, open, its
+   * cells read when fetched (stg, stlo, sthi its grid and ranges). */
+  char *store_path;
+  int store_level;
+  uint8_t st_tried[RF_SHADOW_LEVEL_MAX + 1];
+  rf_store *st[RF_SHADOW_LEVEL_MAX + 1];
+  rf_grid stg[RF_SHADOW_LEVEL_MAX + 1];
+  float *stlo[RF_SHADOW_LEVEL_MAX + 1], *sthi[RF_SHADOW_LEVEL_MAX + 1];
   float *lo, *hi; /* per-cell value range, ghosts included */
   int32_t *home;
   double vlo, vhi; /* the volume's value range */
@@ -150,6 +159,12 @@ void rf_shm_close(rf_shm **mp) {
     free(m->lvlo[l]);
     free(m->lvhi[l]);
   }
+  for (int l = 1; l <= RF_SHADOW_LEVEL_MAX; l++) {
+    rf_store_close(&m->st[l]);
+    free(m->stlo[l]);
+    free(m->sthi[l]);
+  }
+  free(m->store_path);
   if (m->lvlock_ok) pthread_mutex_destroy(&m->lvlock);
   free(m->lo);
   free(m->hi);
@@ -239,6 +254,45 @@ static void run_jobs(level_job *jobs, int n, void *(*fn)(void *)) {
     if (started[i]) pthread_join(tid[i], NULL);
     else fn(&jobs[i]);
   }
+}
+
+rf_status rf__shm_level_store(rf_shm *m, const char *path, int level) {
+  free(m->store_path);
+  m->store_path = path ? strdup(path) : NULL;
+  m->store_level = level;
+  return !path || m->store_path ? RF_OK : RF_ENOMEM;
+}
+
+/* Level L from the store the volume came from (under lvlock): 1 if it is
+ * there, in shm's cells and type, and open now; tried once per level. */
+static int open_store_level(rf_shm *m, int L) {
+  if (m->st[L]) return 1;
+  if (!m->store_path || m->st_tried[L]) return 0;
+  m->st_tried[L] = 1;
+  rf_store *d = NULL;
+  rf_grid want;
+  rf_store_info in;
+  if (rf__level_grid(&m->grid, L, &want) != RF_OK ||
+      rf_store_open_level(&d, m->store_path, m->store_level + L, NULL, NULL, 0) != RF_OK)
+    return 0;
+  rf_store_get_info(d, &in);
+  const rf_grid *g = rf_store_grid(d);
+  int same = in.volume.dtype == m->vol.dtype && g->cell == want.cell && g->ghost == want.ghost;
+  for (int a = 0; a < 3; a++) same = same && g->dims[a] == want.dims[a];
+  const size_t n = (size_t)g->cells_total;
+  float *lo = same ? rf__malloc(n * sizeof *lo) : NULL, *hi = same ? rf__malloc(n * sizeof *hi) : NULL;
+  if (!lo || !hi) {
+    free(lo);
+    free(hi);
+    rf_store_close(&d);
+    return 0;
+  }
+  for (size_t c = 0; c < n; c++) rf_store_cell_range(d, (int64_t)c, &lo[c], &hi[c]);
+  m->stg[L] = *g;
+  m->stlo[L] = lo;
+  m->sthi[L] = hi;
+  m->st[L] = d;
+  return 1;
 }
 
 /* Levels 1..L, each from the one before by the store's filter. */
@@ -397,8 +451,21 @@ static rf_status p_fetch(void *st, rf_cell_request *req) {
   if (req->channel != RF_CHANNEL_DATA || req->level < 0 || req->level > s->levels)
     return RF_ENOTSUP;
   const int l = req->level;
-  const rf_grid *g = l ? &s->m->lvg[l] : &s->m->grid;
+  rf_store *d = l ? s->m->st[l] : NULL; /* set before this instance heard of level l */
+  const rf_grid *g = d ? &s->m->stg[l] : l ? &s->m->lvg[l] : &s->m->grid;
   if (req->cell < 0 || req->cell >= g->cells_total) return RF_EINVAL;
+  if (d) { /* read from the store's level into the slot */
+    if (!req->buf || req->buf_bytes < g->cell_values * rf_dtype_size(s->m->vol.dtype))
+      return RF_EINVAL;
+    rf_status e = rf_store_read_cell_native(d, req->cell, req->buf, NULL, 0);
+    if (e != RF_OK) return e;
+    memset(&req->ref, 0, sizeof req->ref);
+    req->ref.data = req->buf;
+    req->ref.dtype = s->m->vol.dtype;
+    req->ref.row_stride = g->cell_dim;
+    req->ref.plane_stride = (int64_t)g->cell_dim * g->cell_dim;
+    return queue_ready(s, req->slot);
+  }
   rf_status e = queue_ready(s, req->slot);
   if (e != RF_OK) return e;
   req->ref = rf__padded_cell(l ? &s->m->lv[l] : &s->m->vol, g, req->cell);
@@ -412,15 +479,20 @@ static rf_status p_control(void *st, int op, void *arg) {
   if (!q || q->level < 1) return RF_EINVAL;
   if (q->level > RF_SHADOW_LEVEL_MAX) return RF_ERANGE;
   rf_shm *m = (rf_shm *)s->m; /* the levels alone change, under their lock */
-  rf_status e = shm_levels(m, q->level);
+  pthread_mutex_lock(&m->lvlock);
+  const int stored = open_store_level(m, q->level);
+  pthread_mutex_unlock(&m->lvlock);
+  rf_status e = stored ? RF_OK : shm_levels(m, q->level);
   if (e != RF_OK) return e;
-  const rf_grid *g = &m->lvg[q->level];
+  const rf_grid *g = stored ? &m->stg[q->level] : &m->lvg[q->level];
   for (int a = 0; a < 3; a++)
     if (g->dims[a] != q->grid.dims[a]) return RF_EINVAL;
   if (g->cell != q->grid.cell || g->cells_total != q->grid.cells_total) return RF_EINVAL;
   if (q->lo && q->hi) {
-    memcpy(q->lo, m->lvlo[q->level], (size_t)g->cells_total * sizeof *q->lo);
-    memcpy(q->hi, m->lvhi[q->level], (size_t)g->cells_total * sizeof *q->hi);
+    memcpy(q->lo, stored ? m->stlo[q->level] : m->lvlo[q->level],
+           (size_t)g->cells_total * sizeof *q->lo);
+    memcpy(q->hi, stored ? m->sthi[q->level] : m->lvhi[q->level],
+           (size_t)g->cells_total * sizeof *q->hi);
     q->ranges = 1;
   }
   if (q->level > s->levels) s->levels = q->level;

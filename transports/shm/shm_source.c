@@ -39,6 +39,9 @@ static rf_status shm_source_open(rf_source *out, const rf_source_settings *s, ch
     st = rf_volume_slabs_open(s->volume, &s->hints, &in, eb, el);
     if (st == RF_OK) st = rf_shm_create_slabs(&p->shm, in, s->cell, s->workers, s->seed, eb, el);
     rf_volume_slabs_close(&in);
+    /* a store's pyramid can serve the light's coarser levels (shm.c) */
+    if (st == RF_OK && rf_input_may_have_levels(s->volume))
+      st = rf__shm_level_store(p->shm, s->volume, (int)s->hints.level);
     if (st != RF_OK) {
       if (eb && el && !eb[0]) rf__errf(eb, el, st, "%s: %s", s->volume, rf_strerror(st));
       return st;
