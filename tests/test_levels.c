@@ -331,6 +331,81 @@ static void bad_levels_are_refused(void **state) {
   rf_volume_close(&v);
 }
 
+/* ---- a level from its own slice of the index ---------------------------- */
+
+/* index_slice: each level opened from its slice of the index alone is the
+ * level a full open gives (summary, identity, every cell). A bad entry in
+ * the slice is refused in one line naming the level and cell; a bad entry
+ * in another level, which the full open's checksum refuses, is not read. */
+static void a_level_slice_is_the_level(void **state) {
+  (void)state;
+  char err[512], want[700];
+  rf_volume *v = rft_volume(23, 12, 9, RF_DTYPE_UINT16, 0.75);
+  const char *path = rft_path("slice.rfb");
+  assert_int_equal(write_store(path, v, 4, 4, 1, 0, err), RF_OK);
+  rf_store_open_settings os;
+  rf_store_open_settings_default(&os);
+  os.index_slice = 1;
+  int64_t first[4], at = 0;
+  for (int l = 0; l < 4; l++) {
+    rf_store *f = NULL, *p = NULL;
+    assert_int_equal(rf_store_open_level(&f, path, l, NULL, err, sizeof err), RF_OK);
+    assert_int_equal(rf_store_open_level(&p, path, l, &os, err, sizeof err), RF_OK);
+    assert_memory_equal(rf_store_grid(f), rf_store_grid(p), sizeof(rf_grid));
+    rf_store_info a, b;
+    rf_store_get_info(f, &a);
+    rf_store_get_info(p, &b);
+    assert_int_equal(a.level, l);
+    assert_int_equal(b.level, l);
+    assert_int_equal(a.levels, b.levels);
+    assert_int_equal(a.cells_total, b.cells_total);
+    assert_true(a.compressed_bytes == b.compressed_bytes && a.raw_bytes == b.raw_bytes);
+    assert_true(a.max_frame_bytes == b.max_frame_bytes && a.constant_cells == b.constant_cells);
+    assert_true(a.value_lo == b.value_lo && a.value_hi == b.value_hi);
+    uint8_t ia[32], ib[32];
+    rf_store_identity(f, ia);
+    rf_store_identity(p, ib);
+    assert_memory_equal(ia, ib, sizeof ia);
+    const rf_grid *g = rf_store_grid(f);
+    const size_t n = g->cell_values * sizeof(uint16_t);
+    uint8_t *ca = malloc(n), *cb = malloc(n);
+    for (int64_t c = 0; c < g->cells_total; c++) {
+      assert_int_equal(rf_store_read_cell_native(f, c, ca, err, sizeof err), RF_OK);
+      assert_int_equal(rf_store_read_cell_native(p, c, cb, err, sizeof err), RF_OK);
+      assert_memory_equal(ca, cb, n);
+    }
+    free(ca);
+    free(cb);
+    first[l] = at;
+    at += g->cells_total;
+    rf_store_close(&f);
+    rf_store_close(&p);
+  }
+  /* Level 1's first entry made unreadable (no raw size is all ones). */
+  int fd = open(path, O_WRONLY);
+  assert_true(fd >= 0);
+  uint8_t junk[RF__STORE_ENTRY_SIZE];
+  memset(junk, 0xff, sizeof junk);
+  assert_int_equal(pwrite(fd, junk, sizeof junk,
+                          (off_t)(RF__STORE_HEADER_SIZE + first[1] * RF__STORE_ENTRY_SIZE)),
+                   (ssize_t)sizeof junk);
+  close(fd);
+  rf_store *d = NULL;
+  assert_int_equal(rf_store_open_level(&d, path, 1, &os, err, sizeof err), RF_ECORRUPT);
+  snprintf(want, sizeof want, "%s: level 1 cell 0: bad index entry", path);
+  assert_string_equal(err, want);
+  assert_null(d);
+  assert_int_equal(rf_store_open_level(&d, path, 2, NULL, err, sizeof err), RF_ECORRUPT);
+  assert_non_null(strstr(err, "index (offset 128"));
+  assert_non_null(strstr(err, "checksum mismatch"));
+  assert_int_equal(rf_store_open_level(&d, path, 2, &os, err, sizeof err), RF_OK);
+  uint16_t cell[8 * 8 * 8]; /* 4 voxels and 2 ghosts a side */
+  assert_int_equal((size_t)rf_store_grid(d)->cell_values, sizeof cell / sizeof cell[0]);
+  assert_int_equal(rf_store_read_cell_native(d, 0, cell, err, sizeof err), RF_OK);
+  rf_store_close(&d);
+  rf_volume_close(&v);
+}
+
 /* ---- version 1 ---------------------------------------------------------- */
 
 /* The old writer path makes the version-1 layout: byte for byte a one-level
@@ -783,6 +858,7 @@ int main(void) {
       cmocka_unit_test(verify_filter_finds_a_wrong_mean),
       cmocka_unit_test(level_counts),
       cmocka_unit_test(bad_levels_are_refused),
+      cmocka_unit_test(a_level_slice_is_the_level),
       cmocka_unit_test(version_1_still_opens_and_renders_the_same),
       cmocka_unit_test(a_level_renders_the_same_everywhere),
       cmocka_unit_test(auto_picks_the_coarsest_level_that_fits_a_pixel),

@@ -133,7 +133,13 @@ typedef struct rf_store rf_store;
 
 typedef struct rf_store_open_settings {
   const rf_store_io *io;  /* NULL = POSIX; borrowed, must outlive the store */
-  char reserved[32];
+  /* 1: read only the opened level's slice of the index, each entry checked
+   * on its own (its frame inside the file), without the whole index's
+   * checksum and tiling walk. For a file a full open in this process has
+   * already checked: a volume's other levels (the light's), where the
+   * full check would read every level's entries again. */
+  int index_slice;
+  char reserved[28];
 } rf_store_open_settings;
 
 RF_API void rf_store_open_settings_default(rf_store_open_settings *s);

@@ -58,6 +58,8 @@ typedef struct err_ctx {
   size_t len;
 } err_ctx;
 
+_Static_assert(sizeof(rf_store_open_settings) == sizeof(void *) + 32,
+               "rf_store_open_settings keeps its size");
 void rf_store_open_settings_default(rf_store_open_settings *s) { memset(s, 0, sizeof *s); }
 
 static rf_status open_file(rf_store *d, err_ctx *e) {
@@ -334,6 +336,7 @@ rf_status rf_store_open(rf_store **out, const char *path, const rf_store_open_se
 static rf_status open_level(rf_store **out, const char *path, int level,
                             const rf_store_open_settings *set, int with_index, char *errbuf,
                             size_t errlen);
+static rf_status read_slice(rf_store *d, err_ctx *e);
 
 rf_status rf_store_open_level(rf_store **out, const char *path, int level,
                              const rf_store_open_settings *set, char *errbuf, size_t errlen) {
@@ -366,7 +369,10 @@ static rf_status open_level(rf_store **out, const char *path, int level,
   }
   if ((s = open_file(d, &e)) != RF_OK || (s = read_header(d, &e)) != RF_OK ||
       (s = check_header(d, &e)) != RF_OK || (s = check_size(d, &e)) != RF_OK ||
-      (s = pick_level(d, level, &e)) != RF_OK || (with_index && (s = read_index(d, &e)) != RF_OK))
+      (s = pick_level(d, level, &e)) != RF_OK)
+    goto fail;
+  if (with_index &&
+      (s = set && set->index_slice ? read_slice(d, &e) : read_index(d, &e)) != RF_OK)
     goto fail;
   if (!with_index) { /* the header's geometry alone */
     fill_info(d);
@@ -418,11 +424,41 @@ const rf_grid *rf_store_grid(const rf_store *d) { return &d->grid; }
 const char *rf_store_path(const rf_store *d) { return d->path; }
 int rf__store_fd(const rf_store *d) { return d->fd; }
 
+/* Only the opened level's slice of the index, each entry checked on its
+ * own (its frame inside the file and one cell raw), with no CRC over the
+ * whole index and no tiling walk: for a file whose full open has checked
+ * those. It costs the level's entries, not the whole index again. The
+ * index's stored CRC is read as it stands (rf_store_identity names it). */
+static rf_status read_slice(rf_store *d, err_ctx *e) {
+  const int64_t n = d->grid.cells_total, first = d->lv[d->level].first;
+  uint8_t *b = NULL, t[4];
+  rf_status s = read_at(d, t, 4, RF__STORE_HEADER_SIZE + rf__store_index_bytes(d->h.cells_total) - 4,
+                        "the index", e);
+  if (s != RF_OK) return s;
+  d->index_crc = (uint32_t)t[0] | (uint32_t)t[1] << 8 | (uint32_t)t[2] << 16 | (uint32_t)t[3] << 24;
+  if (!(b = rf__malloc((size_t)n * RF__STORE_ENTRY_SIZE)) ||
+      !(d->index = rf__calloc((size_t)n, sizeof *d->index)))
+    s = rf__errf(e->buf, e->len, RF_ENOMEM, "%s: no memory for the index", d->path);
+  if (s == RF_OK)
+    s = read_at(d, b, (size_t)n * RF__STORE_ENTRY_SIZE,
+                RF__STORE_HEADER_SIZE + (uint64_t)first * RF__STORE_ENTRY_SIZE, "the index", e);
+  for (int64_t c = 0; s == RF_OK && c < n; c++) {
+    rf__store_entry *x = &d->index[c];
+    rf__store_entry_decode(b + c * RF__STORE_ENTRY_SIZE, x);
+    if (x->rsize != d->rsize || x->flags != 0 || x->csize == 0 ||
+        x->csize > ZSTD_compressBound(d->rsize) || x->offset < d->data_offset ||
+        x->offset > d->h.file_size || x->csize > d->h.file_size - x->offset)
+      s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: level %d cell %lld: bad index entry",
+                   d->path, d->level, (long long)c);
+  }
+  free(b);
+  return s;
+}
+
 /* Level `level` of p's file, from what p's open already checked (the
  * header, the whole index's CRC and tiling): its own descriptor, and only
- * that level's slice of the index read, each entry checked on its own, so
- * the open costs the level's entries, not the whole index again. The file
- * must still be the size p saw. */
+ * that level's slice of the index read (read_slice). The file must still be
+ * the size p saw. */
 static rf_status open_sibling(rf_store *p, int level, rf_store **out, err_ctx *e) {
   rf_store *d = rf__malloc(sizeof *d);
   if (!d) return rf__errf(e->buf, e->len, RF_ENOMEM, "out of memory");
@@ -442,24 +478,7 @@ static rf_status open_sibling(rf_store *p, int level, rf_store **out, err_ctx *e
     s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: the file changed size since it was opened",
                  d->path);
   if (s == RF_OK) s = pick_level(d, level, e);
-  const int64_t n = d->grid.cells_total, first = d->lv[level].first;
-  uint8_t *b = NULL;
-  if (s == RF_OK && (!(b = rf__malloc((size_t)n * RF__STORE_ENTRY_SIZE)) ||
-                     !(d->index = rf__calloc((size_t)n, sizeof *d->index))))
-    s = rf__errf(e->buf, e->len, RF_ENOMEM, "%s: no memory for the index", d->path);
-  if (s == RF_OK)
-    s = read_at(d, b, (size_t)n * RF__STORE_ENTRY_SIZE,
-                RF__STORE_HEADER_SIZE + (uint64_t)first * RF__STORE_ENTRY_SIZE, "the index", e);
-  for (int64_t c = 0; s == RF_OK && c < n; c++) {
-    rf__store_entry *x = &d->index[c];
-    rf__store_entry_decode(b + c * RF__STORE_ENTRY_SIZE, x);
-    if (x->rsize != d->rsize || x->flags != 0 || x->csize == 0 ||
-        x->csize > ZSTD_compressBound(d->rsize) || x->offset < d->data_offset ||
-        x->offset > d->h.file_size || x->csize > d->h.file_size - x->offset)
-      s = rf__errf(e->buf, e->len, RF_ECORRUPT, "%s: level %d cell %lld: bad index entry",
-                   d->path, level, (long long)c);
-  }
-  free(b);
+  if (s == RF_OK) s = read_slice(d, e);
   if (s != RF_OK) {
     rf_store_close(&d);
     return s;

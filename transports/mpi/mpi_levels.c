@@ -75,7 +75,10 @@ static rf_status from_store(rf_mpi *m, int L, rf__mpi_lvl *lv, const int64_t ld[
   rf_store *d = NULL;
   rf_store_info in;
   char err[256];
-  if (rf_store_open_level(&d, m->store_path, m->store_level + L, NULL, err, sizeof err) != RF_OK)
+  rf_store_open_settings os;
+  rf_store_open_settings_default(&os);
+  os.index_slice = 1; /* the volume's load checked the whole index */
+  if (rf_store_open_level(&d, m->store_path, m->store_level + L, &os, err, sizeof err) != RF_OK)
     return RF_OK; /* no such level: the ranks make it */
   rf_store_get_info(d, &in);
   const rf_grid *g = rf_store_grid(d);

@@ -272,8 +272,11 @@ static int open_store_level(rf_shm *m, int L) {
   rf_store *d = NULL;
   rf_grid want;
   rf_store_info in;
+  rf_store_open_settings os;
+  rf_store_open_settings_default(&os);
+  os.index_slice = 1; /* the volume's load checked the whole index */
   if (rf__level_grid(&m->grid, L, &want) != RF_OK ||
-      rf_store_open_level(&d, m->store_path, m->store_level + L, NULL, NULL, 0) != RF_OK)
+      rf_store_open_level(&d, m->store_path, m->store_level + L, &os, NULL, 0) != RF_OK)
     return 0;
   rf_store_get_info(d, &in);
   const rf_grid *g = rf_store_grid(d);
