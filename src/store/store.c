@@ -432,8 +432,8 @@ int rf__store_fd(const rf_store *d) { return d->fd; }
 static rf_status read_slice(rf_store *d, err_ctx *e) {
   const int64_t n = d->grid.cells_total, first = d->lv[d->level].first;
   uint8_t *b = NULL, t[4];
-  rf_status s = read_at(d, t, 4, RF__STORE_HEADER_SIZE + rf__store_index_bytes(d->h.cells_total) - 4,
-                        "the index", e);
+  const uint64_t crc_at = RF__STORE_HEADER_SIZE + rf__store_index_bytes(d->h.cells_total) - 4;
+  rf_status s = read_at(d, t, 4, crc_at, "the index", e);
   if (s != RF_OK) return s;
   d->index_crc = (uint32_t)t[0] | (uint32_t)t[1] << 8 | (uint32_t)t[2] << 16 | (uint32_t)t[3] << 24;
   if (!(b = rf__malloc((size_t)n * RF__STORE_ENTRY_SIZE)) ||
