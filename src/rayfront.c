@@ -23,7 +23,15 @@
  * pass: a random branch per cell, but half the stops at two workers, each
  * a cursor line read again at the next decision). The decisions are those
  * of a cursor stopping at every cell: a ray live when a non-home cell is
- * decided was live at every decision before, so its cursor got there. */
+ * decided was live at every decision before, so its cursor got there.
+ *
+ * Where a fetch is complete when it returns (shm hands over a view of the
+ * resident cell: RF_PROVIDER_CTL_IMMEDIATE), requesting ahead hides no
+ * latency, and the cursors' walk is pure cost (docs/design.md, "Fetching on
+ * activation"). Then, and whenever rf_render_settings.fetch_ahead says
+ * never, the sweep keeps no cursors and fetches the active cell when it
+ * becomes active, if a ray waits in it: exactly the cells a ray samples, so
+ * no fetch is wasted, and the same rays take the same samples. */
 #include <stdlib.h>
 #include <sys/mman.h>
 
@@ -85,6 +93,7 @@ typedef struct sweep {
   rf__ray **batch_tmp; /* the batch sorted by samples left (swapped with batch) */
   int *batch_done;
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
+  int on_act;         /* fetch on activation: no cursors, no window */
 } sweep;
 
 static void sweep_free(sweep *sw) {
@@ -147,7 +156,7 @@ static void cursor_start(sweep *sw, int64_t id, const rf__raydir *fd) {
   const rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
   sw->live[id] = 1;
-  if (!sw->w->remote_cells) return;
+  if (!sw->w->remote_cells || sw->on_act) return;
   cursor *u = &sw->cur[id];
   memcpy(u->c, r->c, sizeof r->c);
   memcpy(u->o, r->o, sizeof r->o);
@@ -203,12 +212,12 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
     sw->batch_tmp = malloc(cap * sizeof *sw->batch_tmp);
     sw->batch_done = malloc(cap * sizeof *sw->batch_done);
     /* cursors only where a decision is ever asked for (cursor_start) */
-    sw->cur = w->remote_cells ? cursors_map(cap) : NULL;
+    sw->cur = w->remote_cells && !sw->on_act ? cursors_map(cap) : NULL;
     sw->live = malloc(cap);
     sw->next_ray = malloc(cap * sizeof *sw->next_ray);
     sw->ray_cap = cap;
     if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done ||
-        (w->remote_cells && !sw->cur) || !sw->live || !sw->next_ray)
+        (w->remote_cells && !sw->on_act && !sw->cur) || !sw->live || !sw->next_ray)
       return RF_ENOMEM; /* sweep_free frees what was allocated (ray_cap long) */
   }
   if (nf > sw->fdir_cap) {
@@ -375,6 +384,34 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   return s;
 }
 
+/* On activation: the cell at FTBL position a is needed iff a ray waits in
+ * it now (every ray that will sample it is linked there by now, as rays
+ * only move on in the order). Load it, or take it held from an earlier
+ * sweep (released when it was first served), serve it, and keep it held. */
+static rf_status activate_now(sweep *sw, int64_t a, int64_t c) {
+  rf__worker *w = sw->w;
+  if (sw->first_ray[c] < 0) return RF_OK;
+  int slot = sw->held->slot_of[c];
+  const int load = slot < 0;
+  rf_status s = RF_OK;
+  if (load) {
+    sw->next_req = a + 1; /* the victim: a cell this sweep is done with first */
+    s = fetch(sw, c);
+    if (s != RF_OK) return s;
+    slot = sw->held->slot_of[c];
+  } else {
+    pin(sw, slot);
+    w->st->cache_hits++;
+  }
+  s = await_slot(sw, slot);
+  if (s == RF_OK) s = serve_cell(sw, a, &sw->held->req[slot].ref);
+  if (load) rf__prov_release(w->prov, slot);
+  sw->pin[slot] = 0;
+  sw->npinned--;
+  sw->held->used[slot] = ++sw->held->clock;
+  return s;
+}
+
 static rf_status activate(sweep *sw, int64_t a) {
   rf__worker *w = sw->w;
   int64_t c = sw->ftbl.cells[a];
@@ -385,6 +422,7 @@ static rf_status activate(sweep *sw, int64_t a) {
     s = rf__prov_home_ref(w->prov, w->x.g.cell_dim, c, &data);
     return s != RF_OK ? s : serve_cell(sw, a, &data);
   }
+  if (sw->on_act) return activate_now(sw, a, c);
   int slot = sw->held->slot_of[c];
   if (slot < 0 || !sw->pin[slot]) /* not needed: no ray could reach it */
     return sw->first_ray[c] < 0 ? RF_OK : RF_EPROVIDER;
@@ -416,6 +454,11 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   int64_t n = w->x.g.cells_total;
   sw->w = w;
   sw->C = w->x.s->cache_cells;
+  sw->on_act = w->x.s->fetch_ahead == RF_FETCH_AHEAD_NEVER;
+  if (w->x.s->fetch_ahead == RF_FETCH_AHEAD_AUTO) {
+    int now = 0;
+    sw->on_act = rf_provider_control(w->prov, RF_PROVIDER_CTL_IMMEDIATE, &now) == RF_OK && now == 1;
+  }
   sw->held = w->held;
   /* fl(t/dt) is within 2^-52 t/dt of t/dt: below 2^33 steps, t_out - t_in >
    * dt (1 + 2^-16) puts the two quotients more than 1 apart. */
@@ -468,7 +511,7 @@ static rf_status rayfront_phase(sweep *sw, int phase, int f0, int nf) {
   for (int64_t a = 0; s == RF_OK && a < sw->ftbl.n; a++) {
     if (rf__cancelled(w)) s = RF_EABORT;
     if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, sw->ftbl.key[a] - kmin, layers);
-    if (s == RF_OK) s = request_ahead(sw);
+    if (s == RF_OK && !sw->on_act) s = request_ahead(sw);
     if (s == RF_OK) s = activate(sw, a);
   }
   if (s == RF_OK) s = layer_hooks(w, phase, f0, &next_layer, layers, layers);

@@ -65,6 +65,9 @@ rf_status rf_render_settings_check(const rf_render_settings *s, char *eb, size_t
   if (!(s->opacity_threshold > 0.0f) || s->opacity_threshold > 1.0f)
     return rf__errf(eb, el, RF_ERANGE, "opacity threshold must be in (0, 1]");
   if (!rf_traversal_name(s->traversal)) return rf__errf(eb, el, RF_EINVAL, "unknown traversal");
+  if ((unsigned)s->fetch_ahead > RF_FETCH_AHEAD_NEVER)
+    return rf__errf(eb, el, RF_EINVAL, "unknown fetch-ahead mode %d (0 auto, 1 always, 2 never)",
+                    (int)s->fetch_ahead);
   if (s->cache_cells < 1) return rf__errf(eb, el, RF_ERANGE, "cache must hold at least 1 cell");
   if (s->stripe < 0) return rf__errf(eb, el, RF_ERANGE, "stripe must be at least 1 row (0: auto)");
   if (s->workers < 1) return rf__errf(eb, el, RF_ERANGE, "workers must be at least 1");

@@ -57,6 +57,8 @@ CASES = [
     ["--cell=8", "--cache=2", "--projection=perspective", "--azimuth=200",
      "--elevation=35", "--frames=2", "--stripe=3"],
     ["--cell=6", "--cache=3", "--frames=3", "--rotate=40", "--azimuth=80"],
+    # both on activation: mpi waits for each active cell, serving its peers
+    ["--cell=8", "--cache=4", "--frames=3", "--rotate=2", "--stripe=4", "--fetch-ahead=never"],
 ]
 
 COUNTS = ["rays", "samples", "cells_needed", "fetches", "wasted_fetches", "refetches", "phases"]
@@ -73,7 +75,11 @@ def render_pair(mpirun, rf_render, vol, tmp, np, extra, tag, mpi_vol=None):
         if tag == "c0":
             args.append("--wave=" + os.path.join(tmp, "wave-%s-%%04d.png" % prov))
         if prov == "shm":
-            run(args + ["--workers=%d" % np])
+            # mpi's fetches are not immediate, so by default it fetches ahead:
+            # shm does too when told (its own default is on activation)
+            given = any(a.startswith("--fetch-ahead") for a in extra)
+            ahead = [] if given else ["--fetch-ahead=always"]
+            run(args + ["--workers=%d" % np] + ahead)
         else:
             run(mpi(mpirun, np, *args))
         with open(stats) as f:
@@ -108,6 +114,8 @@ def images(mpirun, rf_render, rf_gen, np):
                 for k in COUNTS:
                     assert x[k] == y[k], "case %d rank %d %s: shm %s mpi %s" % (i, w, k, x[k], y[k])
                 assert y["refetches"] == 0
+                if "--fetch-ahead=never" in extra:  # exactly the cells sampled
+                    assert y["wasted_fetches"] == 0 and y["fetches"] == y["cells_needed"], y
             fetches = sum(w["fetches"] for w in mj["per_worker"])
             assert mj["messages"] == 2 * fetches, (mj["messages"], fetches)
             if np > 1:

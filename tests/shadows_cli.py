@@ -196,7 +196,9 @@ def shm_reference(rf_render, vols, tmp, i, case, workers):
     name, vol, cell, opts = case
     common = [rf_render, "--volume=" + vols[vol], "--cell=%d" % cell, "--quiet"] + opts
     pat = os.path.join(tmp, "c%d-shm-%%02d.png" % i)
-    sj = render(common + ["--provider=shm", "--workers=%d" % workers, "--shadows"], pat,
+    # mpi fetches ahead (its fetches are not immediate); shm does too when told
+    sj = render(common + ["--provider=shm", "--workers=%d" % workers, "--shadows",
+                          "--fetch-ahead=always"], pat,
                 os.path.join(tmp, "c%d-shm.json" % i))
     lit = os.path.join(tmp, "c%d-lit-%%02d.png" % i)
     render(common + ["--provider=shm", "--workers=%d" % workers], lit,

@@ -239,6 +239,15 @@ static void test_spellings(void **state) {
   assert_int_equal(r.rc, RF_ARGS_RUN);
   assert_int_equal(o.hints.dtype, RF_DTYPE_FLOAT32);
   assert_int_equal(o.settings.traversal, RF_TRAVERSAL_SPIRAL);
+  assert_int_equal(o.settings.fetch_ahead, RF_FETCH_AHEAD_AUTO);
+  const char *modes[] = {"auto", "always", "never"};
+  for (int m = 0; m < 3; m++) {
+    char line[64];
+    snprintf(line, sizeof line, "--volume=v --fetch-ahead=%s", modes[m]);
+    parse(line, &o, &r);
+    assert_int_equal(r.rc, RF_ARGS_RUN);
+    assert_int_equal(o.settings.fetch_ahead, (rf_fetch_ahead)m);
+  }
 }
 
 static void test_help_version(void **state) {
@@ -361,6 +370,8 @@ static const struct {
     {"--frames-per-phase=Auto", "--frames-per-phase: 'Auto' is not 'auto' or an integer in [1, 100000]"},
     {"--traversal=zigzag", "--traversal: 'zigzag' is not one of rayfront, scanline, spiral, hilbert"},
     {"--projection=ortho", "--projection: 'ortho' is not one of parallel, perspective"},
+    {"--fetch-ahead=sometimes", "--fetch-ahead: 'sometimes' is not one of auto, always, never"},
+    {"--fetch-ahead=", "--fetch-ahead: '' is not one of auto, always, never"},
     {"--provider=tcp", "--provider: 'tcp' is not one of shm, disk, mpi"},
     {"--tf=ramp:1,0,1", "--tf: transfer function 'ramp:1,0,1': want 0 <= A < B <= 1"},
     {"--tf=ramp:0.1,0.9,nan", "--tf: transfer function 'ramp:0.1,0.9,nan': K is not a finite number"},

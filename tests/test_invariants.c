@@ -77,16 +77,21 @@ static void matrix(const rf_volume *vol, rf_render_settings *s, int combos) {
     t.cache_cells = caches[rf__splitmix64(&rng) % 4];
     t.frames_per_phase = (int)(rf__splitmix64(&rng) % 3); /* 0 = auto, 1, 2 */
     t.skip_empty = (int)(rf__splitmix64(&rng) % 2);
+    t.fetch_ahead = (rf_fetch_ahead)((i / 7) % 3); /* shm: on activation, ahead, on activation */
     rf_image *img = NULL;
     rf_worker_stats pw[3];
     assert_int_equal(rft_render_shm(vol, &t, cell, &img, pw, NULL), RF_OK);
     if (!rft_same_image(img, ref))
-      fail_msg("image differs: traversal %d cell %d workers %d stripe %d cache %d fpp %d skip %d",
-               t.traversal, cell, t.workers, t.stripe, t.cache_cells, t.frames_per_phase,
-               t.skip_empty);
+      fail_msg("image differs: traversal %d cell %d workers %d stripe %d cache %d fpp %d skip %d "
+               "fetch-ahead %d", t.traversal, cell, t.workers, t.stripe, t.cache_cells,
+               t.frames_per_phase, t.skip_empty, (int)t.fetch_ahead);
     check_identity(pw, t.workers);
     if (t.traversal == RF_TRAVERSAL_RAYFRONT)
-      for (int w = 0; w < t.workers; w++) assert_int_equal(pw[w].refetches, 0);
+      for (int w = 0; w < t.workers; w++) {
+        assert_int_equal(pw[w].refetches, 0);
+        if (t.fetch_ahead != RF_FETCH_AHEAD_ALWAYS) /* on activation: only cells sampled */
+          assert_int_equal(pw[w].wasted_fetches, 0);
+      }
     rf_image_close(&img);
   }
   rf_image_close(&ref);
@@ -373,12 +378,102 @@ static void test_occluded_cells_not_fetched(void **state) {
   assert_true(pw[0].wasted_fetches <= 2); /* at most the window's look-ahead */
   rf_image *ref = reference(v, &s);
   assert_true(rft_same_image(img, ref));
+  /* on activation: the same cells in front, none behind, none wasted */
+  s.fetch_ahead = RF_FETCH_AHEAD_NEVER;
+  uint8_t *req2 = calloc((size_t)g->cells_total, 1);
+  rf_image_close(&img);
+  assert_int_equal(rf_image_create(&img, s.width, s.height, 1), RF_OK);
+  assert_int_equal(render_fake(v, &s, 4, 1, 0, img, pw, held, &bad, req2), RF_OK);
+  assert_true(rft_same_image(img, ref));
+  assert_int_equal(bad, 0);
+  assert_int_equal(pw[0].wasted_fetches, 0);
+  assert_int_equal(pw[0].refetches, 0);
+  for (int64_t c = 0; c < g->cells_total; c++) {
+    int cc[3];
+    rf_grid_cell_coords(g, c, cc);
+    if (cc[1] >= 4) assert_int_equal(req2[c], 0);
+    if (req2[c]) assert_int_equal(req[c], 1); /* a subset of what ahead fetched */
+  }
+  free(req2);
   free(req);
   rf_image_close(&img);
   rf_image_close(&ref);
   rf_shm_close(&shm);
   rf_tf_close(&tf);
   rf_volume_close(&v);
+}
+
+/* Fetching on activation (rf_fetch_ahead): shm's default, since its fetches
+ * are immediate, and what never asks of any provider. The image is the
+ * same in every mode; on activation the worker fetches exactly the cells a
+ * ray samples (none wasted, none twice), with the same rays and samples as
+ * ahead. A provider whose loads arrive late and out of order (the fake, no
+ * RF_PROVIDER_CTL_IMMEDIATE) fetches ahead by default and on activation
+ * when told never, keeping the protocol and at most C slots either way; a
+ * cell behind an opaque wall is not fetched in either. */
+static void test_fetch_on_activation(void **state) {
+  fixture *f = *state;
+  rf_render_settings s;
+  base_settings(&s, f->tf);
+  s.frames = 4;
+  s.frames_per_phase = 2;
+  rf_image *ref = reference(f->vol, &s);
+  const int caches[] = {1, 3, 100000};
+  for (int ci = 0; ci < 3; ci++)
+    for (int workers = 1; workers <= 3; workers += 2) {
+      rf_worker_stats pw[3][3];
+      s.cache_cells = caches[ci];
+      s.workers = workers;
+      for (int m = 0; m < 3; m++) {
+        s.fetch_ahead = (rf_fetch_ahead)m;
+        rf_image *img = NULL;
+        assert_int_equal(rft_render_shm(f->vol, &s, 4, &img, pw[m], NULL), RF_OK);
+        if (!rft_same_image(img, ref)) fail_msg("shm, fetch-ahead %d: image differs", m);
+        rf_image_close(&img);
+        check_identity(pw[m], workers);
+      }
+      for (int w = 0; w < workers; w++) {
+        const rf_worker_stats *a = &pw[RF_FETCH_AHEAD_AUTO][w], *y = &pw[RF_FETCH_AHEAD_ALWAYS][w],
+                              *n = &pw[RF_FETCH_AHEAD_NEVER][w];
+        assert_true(a->fetches == n->fetches && a->cells_needed == n->cells_needed &&
+                    a->cache_hits == n->cache_hits);
+        assert_int_equal(a->wasted_fetches, 0);
+        assert_int_equal(a->refetches, 0);
+        assert_int_equal(a->fetches, a->cells_needed);
+        assert_true(a->rays == y->rays && a->samples == y->samples);
+        /* ahead fetches every cell on activation's list, and maybe more */
+        assert_true(y->fetches + y->cache_hits >= a->fetches + a->cache_hits);
+        if (workers > 1) assert_true(a->fetches > 0);
+      }
+    }
+  for (int m = 0; m < 3; m++) { /* late arrivals, C = 1 and 2 */
+    for (int C = 1; C <= 2; C++) {
+      s.fetch_ahead = (rf_fetch_ahead)m;
+      s.cache_cells = C;
+      s.workers = 2;
+      rf_image *img = NULL;
+      rf_worker_stats pw[2];
+      int held[2] = {0, 0}, bad = 0;
+      assert_int_equal(rf_image_create(&img, s.width, s.height, s.frames), RF_OK);
+      assert_int_equal(render_fake(f->vol, &s, 4, 6, 0, img, pw, held, &bad, NULL), RF_OK);
+      if (!rft_same_image(img, ref)) fail_msg("fake, fetch-ahead %d, C %d: image differs", m, C);
+      assert_int_equal(bad, 0);
+      check_identity(pw, 2);
+      for (int w = 0; w < 2; w++) {
+        assert_int_equal(pw[w].refetches, 0);
+        assert_true(held[w] >= 1 && held[w] <= C);
+        if (m == RF_FETCH_AHEAD_NEVER) assert_int_equal(pw[w].wasted_fetches, 0);
+      }
+      rf_image_close(&img);
+    }
+  }
+  rf_image_close(&ref);
+  char err[200];
+  s.fetch_ahead = (rf_fetch_ahead)3;
+  assert_int_equal(rf_render_settings_check(&s, err, sizeof err), RF_EINVAL);
+  assert_string_equal(err, "unknown fetch-ahead mode 3 (0 auto, 1 always, 2 never)");
+  s.fetch_ahead = (rf_fetch_ahead)-1;
+  assert_int_equal(rf_render_settings_check(&s, err, sizeof err), RF_EINVAL);
 }
 
 /* A provider that fails mid-render ends the render with its error. */
@@ -512,6 +607,7 @@ int main(void) {
       cmocka_unit_test(test_multiframe_phase),
       cmocka_unit_test(test_skipping_exact),
       cmocka_unit_test(test_occluded_cells_not_fetched),
+      cmocka_unit_test(test_fetch_on_activation),
       cmocka_unit_test(test_provider_failure),
       cmocka_unit_test(test_failure_releases_wave_hook),
       cmocka_unit_test(test_bad_settings),

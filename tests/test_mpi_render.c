@@ -4,7 +4,11 @@
  * latency, the image gathered on rank 0 is bit-identical to shm's with P
  * workers, and every rank's counts (rays, samples, cells_needed, fetches,
  * wasted, refetches) equal the shm worker's; the ray-front never refetches.
- * Rank 0 renders the shm reference in-process. */
+ * mpi's fetches are not immediate, so by default it fetches ahead, as shm
+ * does when told to (RF_FETCH_AHEAD_ALWAYS); told never, mpi fetches on
+ * activation (each fetch waited for while serving the peers), as shm does by
+ * default, and wastes no fetch. Rank 0 renders the shm reference
+ * in-process. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,20 +28,26 @@ typedef struct tcase {
   rf_traversal trav;
   int cache, frames, fpp, stripe;
   double az, el, rotate, latency_ms;
+  rf_fetch_ahead fetch; /* mpi's; the shm reference's is what mpi's resolves to */
 } tcase;
 
 static const tcase cases[] = {
     {"parallel C=4 3 frames/phase", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_RAYFRONT, 4, 3, 0, 4,
-     30, 20, 2, 0},
+     30, 20, 2, 0, RF_FETCH_AHEAD_AUTO},
     {"parallel C=1 across octants", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_RAYFRONT, 1, 4, 0, 3,
-     80, -25, 35, 0},
+     80, -25, 35, 0, RF_FETCH_AHEAD_AUTO},
     {"perspective C=1 2 frames", RF_PROJECTION_PERSPECTIVE, RF_TRAVERSAL_RAYFRONT, 1, 2, 0, 5,
-     200, 35, 1, 0},
+     200, 35, 1, 0, RF_FETCH_AHEAD_AUTO},
     {"perspective C=4 1 frame/phase", RF_PROJECTION_PERSPECTIVE, RF_TRAVERSAL_RAYFRONT, 4, 2, 1,
-     2, 10, 5, 3, 0},
-    {"scanline C=3", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_SCANLINE, 3, 2, 0, 4, 120, 10, 4, 0},
+     2, 10, 5, 3, 0, RF_FETCH_AHEAD_AUTO},
+    {"scanline C=3", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_SCANLINE, 3, 2, 0, 4, 120, 10, 4, 0,
+     RF_FETCH_AHEAD_AUTO},
     {"parallel C=4 latency 2 ms", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_RAYFRONT, 4, 1, 0, 4, 300,
-     40, 0, 2.0},
+     40, 0, 2.0, RF_FETCH_AHEAD_AUTO},
+    {"parallel C=4 3 frames/phase on activation", RF_PROJECTION_PARALLEL, RF_TRAVERSAL_RAYFRONT, 4,
+     3, 0, 4, 30, 20, 2, 0, RF_FETCH_AHEAD_NEVER},
+    {"perspective C=1 on activation, latency 1 ms", RF_PROJECTION_PERSPECTIVE,
+     RF_TRAVERSAL_RAYFRONT, 1, 2, 1, 2, 10, 5, 3, 1.0, RF_FETCH_AHEAD_NEVER},
 };
 
 static void settings_for(const tcase *c, const rf_tf *tf, rf_render_settings *s) {
@@ -58,13 +68,17 @@ static void settings_for(const tcase *c, const rf_tf *tf, rf_render_settings *s)
   s->stripe = c->stripe;
   s->workers = g_size;
   s->seed = 11;
+  s->fetch_ahead = c->fetch;
 }
 
 static void compare(const tcase *c, const rf_image *got, const rf_worker_stats *pw,
                     const rf_volume *vol, const rf_render_settings *s) {
   rf_image *ref = NULL;
   rf_worker_stats *rw = calloc((size_t)g_size, sizeof *rw);
-  CHECK(rft_render_shm(vol, s, CELL, &ref, rw, NULL) == RF_OK);
+  rf_render_settings rs = *s;
+  if (rs.fetch_ahead == RF_FETCH_AHEAD_AUTO) rs.fetch_ahead = RF_FETCH_AHEAD_ALWAYS;
+  else if (rs.fetch_ahead == RF_FETCH_AHEAD_NEVER) rs.fetch_ahead = RF_FETCH_AHEAD_AUTO;
+  CHECK(rft_render_shm(vol, &rs, CELL, &ref, rw, NULL) == RF_OK);
   CHECK(ref && rft_same_image(ref, got));
   CHECK(ref && rft_coverage(ref) > 1.0);
   uint64_t msgs = 0, fetches = 0;
@@ -74,6 +88,8 @@ static void compare(const tcase *c, const rf_image *got, const rf_worker_stats *
     CHECK(pw[w].wasted_fetches == rw[w].wasted_fetches);
     CHECK(pw[w].refetches == rw[w].refetches && pw[w].phases == rw[w].phases);
     if (c->trav == RF_TRAVERSAL_RAYFRONT) CHECK(pw[w].refetches == 0);
+    if (c->fetch == RF_FETCH_AHEAD_NEVER)
+      CHECK(pw[w].wasted_fetches == 0 && pw[w].fetches == pw[w].cells_needed);
     msgs += pw[w].messages;
     fetches += pw[w].fetches;
   }

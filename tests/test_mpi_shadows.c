@@ -113,7 +113,9 @@ static void compare(const scase *c, const rf_image *got, const rf_worker_stats *
                     const rf_volume *vol, const rf_render_settings *s) {
   rf_image *shm = NULL, *ref = NULL, *lit = NULL;
   rf_worker_stats *rw = calloc((size_t)g_size, sizeof *rw);
-  CHECK(rft_render_shm(vol, s, CELL, &shm, rw, NULL) == RF_OK);
+  rf_render_settings rs = *s; /* mpi fetches ahead (not immediate); shm does so when told */
+  rs.fetch_ahead = RF_FETCH_AHEAD_ALWAYS;
+  CHECK(rft_render_shm(vol, &rs, CELL, &shm, rw, NULL) == RF_OK);
   CHECK(rf_image_create(&ref, s->width, s->height, s->frames) == RF_OK);
   CHECK(rf_render_reference(s, vol, ref) == RF_OK);
   if (shm && !rft_same_image(shm, got)) {

@@ -167,7 +167,13 @@ static const choice traversals[] = {{"rayfront", RF_TRAVERSAL_RAYFRONT},
 static const choice projections[] = {
     {"parallel", RF_PROJECTION_PARALLEL}, {"perspective", RF_PROJECTION_PERSPECTIVE}, {NULL, 0}};
 
-_Static_assert(sizeof(rf_traversal) == sizeof(int) && sizeof(rf_projection) == sizeof(int),
+static const choice fetch_modes[] = {{"auto", RF_FETCH_AHEAD_AUTO},
+                                     {"always", RF_FETCH_AHEAD_ALWAYS},
+                                     {"never", RF_FETCH_AHEAD_NEVER},
+                                     {NULL, 0}};
+
+_Static_assert(sizeof(rf_traversal) == sizeof(int) && sizeof(rf_projection) == sizeof(int) &&
+                   sizeof(rf_fetch_ahead) == sizeof(int),
                "K_CHOICE stores an int into the enum field");
 
 /* ---- option handlers (K_FN) ---- */
@@ -445,6 +451,9 @@ static const opt options[] = {
     FN_OPT("series", fn_series, 0, 0, 0, "UID", "DICOM directory: the series to read (the only one)"),
     INT_OPT("cell", cell, 2, 1024, "N", "cell edge in voxels (16)"),
     INT_OPT("cache", cache, 1, 16777216, "CELLS", "non-home cells a worker may hold (64)"),
+    CHOICE_OPT("fetch-ahead", settings.fetch_ahead, fetch_modes, "auto|always|never",
+               "fetch cells ahead of the active one, or when active (auto: when active "
+               "where fetches are immediate, as in shm)"),
     INT_OPT("workers", workers, 1, 4096, "N", "worker threads (number of cores)"),
     FN_OPT("stripe", fn_stripe, 1, 65536, 0, "ROWS|auto",
            "rows per screen stripe (auto: height / (4 workers), 1..8)"),

@@ -110,7 +110,11 @@ enum {
   RF_PROVIDER_CTL_BACKEND_STATS = 4,   /* arg the back-end's own stats struct (out),
                                         * e.g. rf_disk_provider_stats */
   RF_PROVIDER_CTL_SUM_FLOATS = 5,      /* arg rf_provider_sum *: see below */
-  RF_PROVIDER_CTL_LEVEL = 6            /* arg rf_provider_level *: see below */
+  RF_PROVIDER_CTL_LEVEL = 6,           /* arg rf_provider_level *: see below */
+  RF_PROVIDER_CTL_IMMEDIATE = 7        /* arg int * (out): 1 if every fetch is complete when
+                                        * fetch returns (the next poll reports it), so a
+                                        * request made ahead hides nothing: the ray-front
+                                        * then fetches on activation (rf_fetch_ahead) */
 };
 
 /* RF_PROVIDER_CTL_LEVEL: get ready to serve fetches of resolution level

@@ -71,6 +71,19 @@ typedef void (*rf_progress_hook)(void *user, int worker, uint64_t done, uint64_t
 /* The coarsest light level rf_render_settings.shadow_level may name. */
 #define RF_SHADOW_LEVEL_MAX 10
 
+/* When a ray-front worker fetches its non-home cells
+ * (rf_render_settings.fetch_ahead; docs/design.md, "Fetching on
+ * activation"). Every mode renders the same bits and loads a cell at most
+ * once a sweep. */
+typedef enum rf_fetch_ahead {
+  RF_FETCH_AHEAD_AUTO = 0,   /* ahead, unless the provider's fetches are immediate
+                              * (RF_PROVIDER_CTL_IMMEDIATE: shm), then on activation */
+  RF_FETCH_AHEAD_ALWAYS = 1, /* ahead: up to C cells past the active one that a live
+                              * ray will still sample (the paper's window) */
+  RF_FETCH_AHEAD_NEVER = 2   /* on activation: the active cell, if a ray waits there
+                              * (a cell whose fetch is slow then stalls the worker) */
+} rf_fetch_ahead;
+
 typedef struct rf_render_settings {
   int width, height;        /* image size in pixels */
   int frames;               /* >= 1 */
@@ -116,7 +129,8 @@ typedef struct rf_render_settings {
   int shadows;
   int shadow_res;
   int shadow_level;
-  char reserved[16];
+  rf_fetch_ahead fetch_ahead; /* RF_FETCH_AHEAD_AUTO (the default) */
+  char reserved[12];
 } rf_render_settings;
 
 RF_API void rf_render_settings_default(rf_render_settings *s);

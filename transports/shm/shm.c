@@ -477,6 +477,11 @@ static rf_status p_fetch(void *st, rf_cell_request *req) {
 
 static rf_status p_control(void *st, int op, void *arg) {
   shm_state *s = st;
+  if (op == RF_PROVIDER_CTL_IMMEDIATE) { /* a fetch is a view, or a copy made in fetch */
+    if (!arg) return RF_EINVAL;
+    *(int *)arg = 1;
+    return RF_OK;
+  }
   if (op != RF_PROVIDER_CTL_LEVEL) return RF_ENOTSUP;
   rf_provider_level *q = arg;
   if (!q || q->level < 1) return RF_EINVAL;
