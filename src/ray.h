@@ -84,6 +84,8 @@ typedef struct rf__ctx {
   const float *tf_tab;
   float tf_lo, tf_inv;
   uint8_t *empty;      /* per cell: 1 if skipped (NULL: none) */
+  uint8_t *mixed;      /* per cell: not skipped, but its range may hold empty
+                        * blocks (rf__tf_range_may_hold_empty; NULL: none) */
   float *grad;         /* shading: a cell's gradient field, 3 D^3 (NULL: none) */
   float light_ka, light_kd, light_ks, light_shine;
   /* The directional light (light.c; docs/design.md, "Light and shadows"):

@@ -32,6 +32,7 @@
  * never, the sweep keeps no cursors and fetches the active cell when it
  * becomes active, if a ray waits in it: exactly the cells a ray samples, so
  * no fetch is wasted, and the same rays take the same samples. */
+#include <math.h>
 #include <stdlib.h>
 #include <sys/mman.h>
 
@@ -94,6 +95,12 @@ typedef struct sweep {
   int *batch_done;
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
   int on_act;         /* fetch on activation: no cursors, no window */
+  /* Skipping inside a cell (block_mask): per cell, its empty blocks, made
+   * the first time the render serves it; nb blocks a side, bwords words. */
+  uint64_t *bmask;
+  uint8_t *bdone;
+  float *btmp;        /* the passes' ranges */
+  int nb, bwords;
 } sweep;
 
 static void sweep_free(sweep *sw) {
@@ -112,6 +119,9 @@ static void sweep_free(sweep *sw) {
   free(sw->batch);
   free(sw->batch_tmp);
   free(sw->batch_done);
+  free(sw->bmask);
+  free(sw->bdone);
+  free(sw->btmp);
 }
 
 static void link_ray(sweep *sw, int64_t id) {
@@ -339,6 +349,143 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
   return poll_once(sw);
 }
 
+/* ---- skipping inside a cell ---- */
+
+enum { BLOCK = 4 }; /* block edge in voxels */
+
+/* Running min and max with a NaN sticky (a range with a NaN is not empty). */
+static inline float bmin(float a, float v) { return a != a || v != v ? NAN : v < a ? v : a; }
+static inline float bmax(float a, float v) { return a != a || v != v ? NAN : v > a ? v : a; }
+
+/* The empty blocks of cell (docs/design.md, "Skipping inside a cell"), bit
+ * bx + nb (by + nb bz) of mask. Block b of the cell box (BLOCK voxels a side
+ * from the box's corner) holds the lower corner of every sample whose
+ * footprint lies in voxels [BLOCK b, BLOCK b + BLOCK + 1) on each axis,
+ * clamped to the box as the kernels clamp; it is empty when the tf maps that
+ * range of values to zero opacity (rf_tf_range_is_empty: a sample there
+ * would add nothing and leave the ray's transmittance as it was). Three
+ * separable passes: along x per row, then y, then z. */
+static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask) {
+  const rf__ctx *x = &sw->w->x;
+  const int D = x->g.cell_dim, nb = sw->nb;
+  const ptrdiff_t RS = (ptrdiff_t)cell->row_stride, PS = (ptrdiff_t)cell->plane_stride;
+  float *xlo = sw->btmp, *xhi = xlo + (size_t)D * D * nb;
+  float *ylo = xhi + (size_t)D * D * nb, *yhi = ylo + (size_t)D * nb * nb;
+  /* along x, a loop per type (the voxels' own): the range of each voxel
+   * pair (i, i + 1) first, then a block's [4b, 4b + 5) as the pairs at 4b,
+   * 4b + 2 and 4b + 3 (or fewer at the box's end); NaN only in float32 */
+  float *plo = yhi + (size_t)D * nb * nb, *phi = plo + D;
+#define RF__BLOCK_ROWS(T, NANS)                                                              \
+  for (int z = 0; z < D; z++)                                                                \
+    for (int y = 0; y < D; y++) {                                                            \
+      const T *row = (const T *)cell->data + RS * y + PS * z;                                \
+      int nan = 0;                                                                           \
+      for (int i = 0; i + 1 < D; i++) {                                                      \
+        const float p = (float)row[i], q = (float)row[i + 1];                                \
+        plo[i] = p < q ? p : q;                                                              \
+        phi[i] = p > q ? p : q;                                                              \
+        if (NANS) nan |= p != p;                                                             \
+      }                                                                                      \
+      if (NANS) nan |= (float)row[D - 1] != (float)row[D - 1];                               \
+      float *lo = xlo + ((size_t)z * D + (size_t)y) * (size_t)nb, *hi = lo + (xhi - xlo);    \
+      for (int b = 0; b < nb; b++) {                                                         \
+        const int i0 = BLOCK * b, last = D - 2; /* pairs start at 0 .. D - 2 */             \
+        float a = plo[i0 < last ? i0 : last], h = phi[i0 < last ? i0 : last];                \
+        for (int j = i0 + 2; j <= i0 + 3 && j <= last; j++) {                                \
+          a = plo[j] < a ? plo[j] : a;                                                       \
+          h = phi[j] > h ? phi[j] : h;                                                       \
+        }                                                                                    \
+        lo[b] = nan ? NAN : a;                                                               \
+        hi[b] = nan ? NAN : h;                                                               \
+      }                                                                                      \
+    }
+  switch (cell->dtype) {
+  case RF_DTYPE_UINT8: RF__BLOCK_ROWS(uint8_t, 0) break;
+  case RF_DTYPE_UINT16: RF__BLOCK_ROWS(uint16_t, 0) break;
+  case RF_DTYPE_INT16: RF__BLOCK_ROWS(int16_t, 0) break;
+  case RF_DTYPE_FLOAT32: RF__BLOCK_ROWS(float, 1) break;
+  }
+#undef RF__BLOCK_ROWS
+  for (int z = 0; z < D; z++)
+    for (int by = 0; by < nb; by++) {
+      const int y1 = BLOCK * by + BLOCK + 1 < D ? BLOCK * by + BLOCK + 1 : D;
+      for (int bx = 0; bx < nb; bx++) {
+        float a = INFINITY, h = -INFINITY;
+        for (int y = BLOCK * by; y < y1; y++) {
+          const size_t at = ((size_t)z * D + (size_t)y) * (size_t)nb + (size_t)bx;
+          a = bmin(a, xlo[at]);
+          h = bmax(h, xhi[at]);
+        }
+        const size_t to = ((size_t)z * nb + (size_t)by) * (size_t)nb + (size_t)bx;
+        ylo[to] = a;
+        yhi[to] = h;
+      }
+    }
+  memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
+  for (int bz = 0; bz < nb; bz++) {
+    const int z1 = BLOCK * bz + BLOCK + 1 < D ? BLOCK * bz + BLOCK + 1 : D;
+    for (int by = 0; by < nb; by++)
+      for (int bx = 0; bx < nb; bx++) {
+        float a = INFINITY, h = -INFINITY;
+        for (int z = BLOCK * bz; z < z1; z++) {
+          const size_t at = ((size_t)z * nb + (size_t)by) * (size_t)nb + (size_t)bx;
+          a = bmin(a, ylo[at]);
+          h = bmax(h, yhi[at]);
+        }
+        const int b = bx + nb * (by + nb * bz);
+        if (rf_tf_range_is_empty(x->s->tf, a, h)) mask[b >> 6] |= (uint64_t)1 << (b & 63);
+      }
+  }
+}
+
+/* Move ray r on past the samples at the start of its span in the cell whose
+ * footprint's block is empty: they would add nothing, so the samples it
+ * takes, and its bits, are those it would have had. base: the cell box's
+ * corner in biased voxels. */
+static void skip_empty_blocks(const sweep *sw, const uint64_t *mask, const int64_t base[3],
+                              rf__ray *r) {
+  const int64_t D2 = sw->w->x.g.cell_dim - 2;
+  const int nb = sw->nb;
+  int32_t k = r->k;
+  const int32_t kend = r->kend;
+  uint64_t u[3], du[3];
+  for (int a = 0; a < 3; a++) {
+    u[a] = rf__fix_at(r, a, k); /* stepped by du: the same sums */
+    du[a] = (uint64_t)r->du[a];
+  }
+#define RF__BLOCK_OF(p, out)                                                     \
+  do {                                                                           \
+    int bb_ = 0;                                                                 \
+    for (int a = 2; a >= 0; a--) {                                               \
+      int64_t q = rf__fix_corner((p)[a]) - base[a];                              \
+      q = q < 0 ? 0 : q > D2 ? D2 : q;                                           \
+      bb_ = bb_ * nb + (int)(q / BLOCK);                                         \
+    }                                                                            \
+    (out) = bb_;                                                                 \
+  } while (0)
+  while (k < kend) {
+    int b;
+    RF__BLOCK_OF(u, b);
+    if (!(mask[b >> 6] >> (b & 63) & 1)) break;
+    /* four samples on, in the same block: so is every sample between (a
+     * block is convex, and the clamp keeps each axis in order) */
+    if (k + 4 < kend) {
+      uint64_t v[3] = {u[0] + 4 * du[0], u[1] + 4 * du[1], u[2] + 4 * du[2]};
+      int b4;
+      RF__BLOCK_OF(v, b4);
+      if (b4 == b) {
+        memcpy(u, v, sizeof u);
+        k += 4;
+        continue;
+      }
+    }
+    for (int a = 0; a < 3; a++) u[a] += du[a];
+    k++;
+  }
+#undef RF__BLOCK_OF
+  r->k = k;
+}
+
 /* A ray's bucket in a cell's batch: longest span first (64 and up together). */
 enum { LEN_BUCKETS = 64 };
 static inline int len_bucket(const rf__ray *r) {
@@ -364,6 +511,17 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->first_ray[c] = -1;
   if (n == 0) return RF_OK;
   rf__tally_sampled(&w->tally, c);
+  if (sw->bmask && w->x.mixed[c]) { /* skip each ray's leading empty blocks */
+    uint64_t *mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
+    if (!sw->bdone[c]) {
+      block_mask(sw, data, mask);
+      sw->bdone[c] = 1;
+    }
+    int64_t base[3];
+    for (int a = 0; a < 3; a++)
+      base[a] = (int64_t)sw->batch[0]->c[a] * w->x.g.cell - w->x.g.ghost + RF__FIX_BIAS;
+    for (int64_t i = 0; i < n; i++) skip_empty_blocks(sw, mask, base, sw->batch[i]);
+  }
   /* Order the batch by samples left in the cell, so lanes that run together
    * leave together (the kernel refills a lane each time one leaves). */
   int64_t cnt[LEN_BUCKETS + 1] = {0};
@@ -473,6 +631,16 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   if (!sw->first_ray || !sw->pending || !sw->mark || !sw->pass || !sw->pin || !sw->arrived)
     return RF_ENOMEM;
   for (int64_t c = 0; c < n; c++) sw->pass[c] = w->home[c] || (w->x.empty && w->x.empty[c]);
+  const int D = w->x.g.cell_dim;
+  if (w->x.mixed && D <= 68) { /* blocks for the cells that may hold empty ones */
+    sw->nb = (D + BLOCK - 1) / BLOCK;
+    sw->bwords = (sw->nb * sw->nb * sw->nb + 63) / 64;
+    sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
+    sw->bdone = calloc((size_t)n, 1);
+    sw->btmp = malloc(2 * ((size_t)D * D * sw->nb + (size_t)D * sw->nb * sw->nb + (size_t)D) *
+                      sizeof(float));
+    if (!sw->bmask || !sw->bdone || !sw->btmp) return RF_ENOMEM;
+  }
   return RF_OK;
 }
 

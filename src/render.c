@@ -256,15 +256,24 @@ static rf_status cells_init(rf__worker *w) {
   }
   if (!x->s->skip_empty) return RF_OK;
   float *lo = rf__malloc((size_t)n * sizeof *lo), *hi = rf__malloc((size_t)n * sizeof *hi);
+  /* Skipping inside a cell pays where a sample costs more than its check:
+   * shaded or lit (docs/design.md, "Skipping inside a cell") */
+  const int blocks = x->s->shading || x->s->light || x->s->shadows;
   x->empty = rf__malloc((size_t)n);
-  rf_status s = lo && hi && x->empty ? rf__prov_cell_ranges(w->prov, lo, hi) : RF_ENOMEM;
+  x->mixed = blocks ? rf__malloc((size_t)n) : NULL;
+  rf_status s = lo && hi && x->empty && (x->mixed || !blocks)
+                    ? rf__prov_cell_ranges(w->prov, lo, hi)
+                    : RF_ENOMEM;
   if (s == RF_ENOTSUP) { /* no ranges: nothing can be skipped */
     free(x->empty);
-    x->empty = NULL;
+    free(x->mixed);
+    x->empty = x->mixed = NULL;
     s = RF_OK;
   } else if (s == RF_OK) {
     for (int64_t c = 0; c < n; c++) {
       x->empty[c] = (uint8_t)rf_tf_range_is_empty(x->s->tf, lo[c], hi[c]);
+      if (x->mixed)
+        x->mixed[c] = !x->empty[c] && rf__tf_range_may_hold_empty(x->s->tf, lo[c], hi[c]);
       w->st->skipped_cells += x->empty[c];
     }
   }
@@ -359,6 +368,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   rf__tally_free(&w.tally);
   free(w.home);
   free(w.x.empty);
+  free(w.x.mixed);
   free(w.x.grad);
   rf__lgrid_unref(lgrid);
   free(w.x.half);

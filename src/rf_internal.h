@@ -27,6 +27,10 @@ rf_status rf__errf(char *errbuf, size_t errlen, rf_status s, const char *fmt, ..
 
 /* Monotonic seconds. */
 double rf__now(void);
+/* 1 if some part of [vlo, vhi] could be a range rf_tf_range_is_empty calls
+ * empty (two neighbouring table entries over it with zero opacity): a
+ * filter, where 0 means no sub-range of it is empty (tf.c). */
+int rf__tf_range_may_hold_empty(const rf_tf *tf, float vlo, float vhi);
 
 /* The system-call and allocator seam (SQLite's aSyscall table): the calls
  * of the library's own output files (rf__out_*) and its allocations on

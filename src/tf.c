@@ -34,6 +34,10 @@ struct rf_tf {
   int prepared;
   float base[RF_TF_TABLE * 4];   /* uncorrected: alpha per world unit */
   float table[RF_TF_TABLE * 4];  /* prepared: alpha per sample */
+  /* prepared: entries below i with non-zero alpha, and entries j < i whose
+   * alpha and the next entry's are both zero, so that a range's test costs
+   * two reads whatever its width */
+  int32_t nonzero[RF_TF_TABLE + 1], zero_pairs[RF_TF_TABLE + 1];
 };
 
 /* ---- control points -> table ---- */
@@ -414,6 +418,13 @@ rf_status rf_tf_prepare(rf_tf *tf, double dt) {
     memcpy(&tf->table[4 * i], &tf->base[4 * i], 3 * sizeof(float));
     tf->table[4 * i + 3] = alpha_correct(tf->base[4 * i + 3], dt);
   }
+  tf->nonzero[0] = tf->zero_pairs[0] = 0;
+  for (int i = 0; i < RF_TF_TABLE; i++) {
+    const int z = tf->table[4 * i + 3] == 0.0f;
+    tf->nonzero[i + 1] = tf->nonzero[i] + !z;
+    tf->zero_pairs[i + 1] =
+        tf->zero_pairs[i] + (z && i + 1 < RF_TF_TABLE && tf->table[4 * i + 7] == 0.0f);
+  }
   tf->prepared = 1;
   return RF_OK;
 }
@@ -432,6 +443,15 @@ static float tf_pos(float v, float lo, float inv) {
   return s * (float)(RF_TF_TABLE - 1);
 }
 
+int rf__tf_range_may_hold_empty(const rf_tf *tf, float vlo, float vhi) {
+  if (!tf || !tf->prepared || !(vlo <= vhi)) return 0;
+  float lo, inv;
+  rf_tf_scale(tf, &lo, &inv);
+  int i0 = (int)floorf(tf_pos(vlo, lo, inv)), i1 = (int)floorf(tf_pos(vhi, lo, inv)) + 1;
+  if (i1 > RF_TF_TABLE - 1) i1 = RF_TF_TABLE - 1;
+  return i0 < i1 && tf->zero_pairs[i1] - tf->zero_pairs[i0] > 0; /* some i in [i0, i1) */
+}
+
 int rf_tf_range_is_empty(const rf_tf *tf, float vlo, float vhi) {
   if (!tf || !tf->prepared || !(vlo <= vhi)) return 0; /* NaN or unprepared: not empty */
   float lo, inv;
@@ -441,7 +461,5 @@ int rf_tf_range_is_empty(const rf_tf *tf, float vlo, float vhi) {
   float x0 = tf_pos(vlo, lo, inv), x1 = tf_pos(vhi, lo, inv);
   int i0 = (int)floorf(x0), i1 = (int)floorf(x1) + 1;
   if (i1 > RF_TF_TABLE - 1) i1 = RF_TF_TABLE - 1;
-  for (int i = i0; i <= i1; i++)
-    if (tf->table[4 * i + 3] != 0.0f) return 0;
-  return 1;
+  return tf->nonzero[i1 + 1] - tf->nonzero[i0] == 0; /* no entry in [i0, i1] */
 }

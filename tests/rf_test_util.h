@@ -21,6 +21,7 @@
 
 #include "rayfront/rayfront.h"
 #include "rayfront/store.h"
+#include "disk/rf_disk.h"
 #include "shm/rf_shm.h"
 
 /* A volume with structure at every scale: a few soft blobs, a shell, and
@@ -53,6 +54,28 @@ static inline rf_volume *rft_volume(int nx, int ny, int nz, rf_dtype dt, double 
         }
       }
   return v;
+}
+
+/* Render the brick store at path with the disk provider, one per worker (at
+ * most 3); per_worker may be NULL. Returns the status. */
+static inline rf_status rft_render_disk(const char *path, const rf_render_settings *s,
+                                        rf_image **img, rf_worker_stats *per_worker) {
+  rf_store *d = NULL;
+  rf_provider *pv[3] = {0};
+  rf_worker_stats pw[3];
+  rf_status st = s->workers >= 1 && s->workers <= 3 ? rf_store_open(&d, path, NULL, NULL, 0)
+                                                    : RF_EINVAL;
+  for (int w = 0; st == RF_OK && w < s->workers; w++) {
+    rf_disk_config c;
+    rf_disk_config_default(&c);
+    c.store = d;
+    st = rf_provider_open(&pv[w], &rf_disk_methods, &c);
+  }
+  if (st == RF_OK) st = rf_image_create(img, s->width, s->height, s->frames);
+  if (st == RF_OK) st = rf_render_threads(s, pv, *img, per_worker ? per_worker : pw);
+  for (int w = 0; w < 3; w++) rf_provider_close(&pv[w]);
+  rf_store_close(&d);
+  return st;
 }
 
 typedef struct rft_run {

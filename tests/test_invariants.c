@@ -333,6 +333,97 @@ static void test_skipping_exact(void **state) {
   rf_shm_close(&shm);
 }
 
+/* Skipping inside a cell: in every cell a dot of matter in one corner and
+ * nothing elsewhere, so no cell is empty and every cell holds empty blocks.
+ * Shaded (or lit, with shadows) renders skip each ray's leading empty blocks:
+ * the image is the unbricked reference's and the same with skipping off,
+ * in every dtype (float32 with NaN voxels in empty space, which keep their
+ * blocks from being skipped) and across workers, cells, caches and the disk
+ * provider, while far fewer samples are taken. Unshaded, nothing is skipped
+ * inside a cell (there a sample costs less than its check). */
+static void test_block_skipping_exact(void **state) {
+  (void)state;
+  assert_int_equal(rft_scratch_open("invariants"), 0);
+  const rf_dtype types[] = {RF_DTYPE_UINT8, RF_DTYPE_UINT16, RF_DTYPE_INT16, RF_DTYPE_FLOAT32};
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.3,0.6,0.8", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 200);
+  rf_tf_prepare(tf, 0.5);
+  uint64_t u8_samples = 0;
+  for (int t = 0; t < 4; t++) {
+    rf_volume_info in = {{33, 30, 28}, {1, 1, 1}, types[t]};
+    rf_volume *v = NULL;
+    assert_int_equal(rf_volume_create(&v, &in), RF_OK);
+    for (int64_t k = 0; k < 28; k++)
+      for (int64_t j = 0; j < 30; j++)
+        for (int64_t i = 0; i < 33; i++) {
+          const int dot = i % 8 < 3 && j % 8 < 3 && k % 8 < 2; /* one corner of each 8^3 */
+          const double val = dot ? 200.0 - 10.0 * (double)(i % 8) : 0.0;
+          const size_t at = (size_t)i + 33u * ((size_t)j + 30u * (size_t)k);
+          switch (types[t]) {
+          case RF_DTYPE_UINT8: ((uint8_t *)rf_volume_data(v))[at] = (uint8_t)val; break;
+          case RF_DTYPE_UINT16: ((uint16_t *)rf_volume_data(v))[at] = (uint16_t)val; break;
+          case RF_DTYPE_INT16: ((int16_t *)rf_volume_data(v))[at] = (int16_t)val; break;
+          case RF_DTYPE_FLOAT32:
+            ((float *)rf_volume_data(v))[at] =
+                i == 21 && j == 13 && k % 5 == 1 ? NAN : (float)val; /* in empty space */
+            break;
+          }
+        }
+    rf_render_settings s;
+    base_settings(&s, tf);
+    s.frames = 2;
+    s.camera.azimuth = 35;
+    s.camera.elevation = 25;
+    for (int mode = 0; mode < 3; mode++) { /* unshaded, shaded, lit with shadows */
+      s.shading = mode >= 1;
+      s.light = s.shadows = mode == 2;
+      rf_image *ref = reference(v, &s);
+      rf_worker_stats off[3], on[3];
+      rf_image *img = NULL;
+      s.skip_empty = 0;
+      s.workers = 1;
+      assert_int_equal(rft_render_shm(v, &s, 8, &img, off, NULL), RF_OK);
+      assert_true(rft_same_image(img, ref));
+      rf_image_close(&img);
+      s.skip_empty = 1;
+      assert_int_equal(rft_render_shm(v, &s, 8, &img, on, NULL), RF_OK);
+      if (!rft_same_image(img, ref)) fail_msg("dtype %d mode %d: image differs", t, mode);
+      rf_image_close(&img);
+      assert_int_equal(on[0].skipped_cells, 0); /* every cell holds a dot */
+      assert_int_equal(on[0].rays, off[0].rays);
+      if (mode == 1 && t == 0) u8_samples = on[0].samples;
+      if (mode == 1 && t == 3) /* the NaN voxels' blocks are not skipped */
+        assert_true(on[0].samples > u8_samples);
+      if (mode == 0) assert_true(on[0].samples == off[0].samples);
+      else if (4 * on[0].samples > 3 * off[0].samples) /* a quarter fewer at least */
+        fail_msg("dtype %d mode %d: %llu samples skipping, %llu not", t, mode,
+                 (unsigned long long)on[0].samples, (unsigned long long)off[0].samples);
+      const int cells[] = {4, 8, 16};
+      for (int i = 0; i < 6; i++) { /* the same bits whatever the path */
+        s.workers = 1 + i % 3;
+        s.cache_cells = i < 3 ? 2 : 100;
+        s.fetch_ahead = (rf_fetch_ahead)(i % 3);
+        assert_int_equal(rft_render_shm(v, &s, cells[i % 3], &img, on, NULL), RF_OK);
+        if (!rft_same_image(img, ref))
+          fail_msg("dtype %d mode %d path %d: image differs", t, mode, i);
+        rf_image_close(&img);
+      }
+      s.workers = 2;
+      s.cache_cells = 3;
+      const char *store = rft_path("blocks.rfb");
+      assert_int_equal(rft_store(store, v, 8, 2), RF_OK);
+      assert_int_equal(rft_render_disk(store, &s, &img, on), RF_OK);
+      if (!rft_same_image(img, ref)) fail_msg("dtype %d mode %d disk: image differs", t, mode);
+      rf_image_close(&img);
+      rf_image_close(&ref);
+    }
+    rf_volume_close(&v);
+  }
+  rf_tf_close(&tf);
+  rft_scratch_close();
+}
+
 /* Cells hidden behind an opaque wall are never requested: every ray that
  * could reach them has terminated before the request window gets there. */
 static void test_occluded_cells_not_fetched(void **state) {
@@ -606,6 +697,7 @@ int main(void) {
       cmocka_unit_test(test_baselines_thrash),
       cmocka_unit_test(test_multiframe_phase),
       cmocka_unit_test(test_skipping_exact),
+      cmocka_unit_test(test_block_skipping_exact),
       cmocka_unit_test(test_occluded_cells_not_fetched),
       cmocka_unit_test(test_fetch_on_activation),
       cmocka_unit_test(test_provider_failure),

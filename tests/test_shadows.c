@@ -210,24 +210,6 @@ static void light_thrashless_cache_one(void **state) {
   }
 }
 
-static rf_status render_disk(const char *path, const rf_render_settings *s, rf_image **img,
-                             rf_worker_stats *pw) {
-  rf_store *d = NULL;
-  rf_provider *pv[3] = {0};
-  rf_status st = rf_store_open(&d, path, NULL, NULL, 0);
-  for (int w = 0; st == RF_OK && w < s->workers; w++) {
-    rf_disk_config c;
-    rf_disk_config_default(&c);
-    c.store = d;
-    st = rf_provider_open(&pv[w], &rf_disk_methods, &c);
-  }
-  if (st == RF_OK) st = rf_image_create(img, s->width, s->height, s->frames);
-  if (st == RF_OK) st = rf_render_threads(s, pv, *img, pw);
-  for (int w = 0; w < 3; w++) rf_provider_close(&pv[w]);
-  rf_store_close(&d);
-  return st;
-}
-
 /* The disk provider (no home cells: every cell through the slots) renders
  * the shm provider's bits. */
 static void disk_equals_shm(void **state) {
@@ -245,7 +227,7 @@ static void disk_equals_shm(void **state) {
       rf_image *a = NULL, *b = NULL;
       rf_worker_stats pa[3], pb[3];
       assert_int_equal(rft_render_shm(vol, &s, cells[ci], &a, pa, NULL), RF_OK);
-      assert_int_equal(render_disk(path, &s, &b, pb), RF_OK);
+      assert_int_equal(rft_render_disk(path, &s, &b, pb), RF_OK);
       if (!rft_same_image(a, b)) fail_msg("disk differs: cell %d cache %d", cells[ci], cache);
       check_light(&s, pb, nodes_of(vol, &s));
       for (int w = 0; w < s.workers; w++) {
@@ -282,7 +264,7 @@ static void coarse_levels_disk(void **state) {
     rf_image *a = NULL, *b = NULL;
     rf_worker_stats pa[3], pb[3];
     assert_int_equal(rft_render_shm(vol, &s, 8, &a, pa, NULL), RF_OK);
-    assert_int_equal(render_disk(path, &s, &b, pb), RF_OK);
+    assert_int_equal(rft_render_disk(path, &s, &b, pb), RF_OK);
     if (!rft_same_image(a, b)) fail_msg("disk differs at light level %d", s.shadow_level);
     check_light(&s, pb, nodes_of(vol, &s));
     uint64_t fa = 0, fb = 0;
