@@ -357,6 +357,20 @@ enum { BLOCK = 4 }; /* block edge in voxels */
 static inline float bmin(float a, float v) { return a != a || v != v ? NAN : v < a ? v : a; }
 static inline float bmax(float a, float v) { return a != a || v != v ? NAN : v > a ? v : a; }
 
+/* The range of ranges lo/hi[at + i stride] over i in block b's [4b, 4b + 5)
+ * (clamped to D). */
+static void span_range(const float *lo, const float *hi, size_t at, size_t stride, int b, int D,
+                       float *a, float *h) {
+  const int i1 = BLOCK * b + BLOCK + 1 < D ? BLOCK * b + BLOCK + 1 : D;
+  float p = INFINITY, q = -INFINITY;
+  for (int i = BLOCK * b; i < i1; i++) {
+    p = bmin(p, lo[at + (size_t)i * stride]);
+    q = bmax(q, hi[at + (size_t)i * stride]);
+  }
+  *a = p;
+  *h = q;
+}
+
 /* The empty blocks of cell (docs/design.md, "Skipping inside a cell"), bit
  * bx + nb (by + nb bz) of mask. Block b of the cell box (BLOCK voxels a side
  * from the box's corner) holds the lower corner of every sample whose
@@ -406,36 +420,22 @@ static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask)
   case RF_DTYPE_FLOAT32: RF__BLOCK_ROWS(float, 1) break;
   }
 #undef RF__BLOCK_ROWS
-  for (int z = 0; z < D; z++)
-    for (int by = 0; by < nb; by++) {
-      const int y1 = BLOCK * by + BLOCK + 1 < D ? BLOCK * by + BLOCK + 1 : D;
-      for (int bx = 0; bx < nb; bx++) {
-        float a = INFINITY, h = -INFINITY;
-        for (int y = BLOCK * by; y < y1; y++) {
-          const size_t at = ((size_t)z * D + (size_t)y) * (size_t)nb + (size_t)bx;
-          a = bmin(a, xlo[at]);
-          h = bmax(h, xhi[at]);
-        }
-        const size_t to = ((size_t)z * nb + (size_t)by) * (size_t)nb + (size_t)bx;
-        ylo[to] = a;
-        yhi[to] = h;
-      }
-    }
-  memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
-  for (int bz = 0; bz < nb; bz++) {
-    const int z1 = BLOCK * bz + BLOCK + 1 < D ? BLOCK * bz + BLOCK + 1 : D;
+  for (int z = 0; z < D; z++) /* along y: per z, the x blocks' ranges */
     for (int by = 0; by < nb; by++)
       for (int bx = 0; bx < nb; bx++) {
-        float a = INFINITY, h = -INFINITY;
-        for (int z = BLOCK * bz; z < z1; z++) {
-          const size_t at = ((size_t)z * nb + (size_t)by) * (size_t)nb + (size_t)bx;
-          a = bmin(a, ylo[at]);
-          h = bmax(h, yhi[at]);
-        }
+        const size_t to = ((size_t)z * nb + (size_t)by) * (size_t)nb + (size_t)bx;
+        span_range(xlo, xhi, (size_t)z * D * nb + (size_t)bx, (size_t)nb, by, D, &ylo[to],
+                   &yhi[to]);
+      }
+  memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
+  for (int bz = 0; bz < nb; bz++) /* along z */
+    for (int by = 0; by < nb; by++)
+      for (int bx = 0; bx < nb; bx++) {
+        float a, h;
+        span_range(ylo, yhi, (size_t)by * nb + (size_t)bx, (size_t)nb * nb, bz, D, &a, &h);
         const int b = bx + nb * (by + nb * bz);
         if (rf_tf_range_is_empty(x->s->tf, a, h)) mask[b >> 6] |= (uint64_t)1 << (b & 63);
       }
-  }
 }
 
 /* Move ray r on past the samples at the start of its span in the cell whose
