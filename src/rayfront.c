@@ -387,7 +387,9 @@ static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask)
   float *ylo = xhi + (size_t)D * D * nb, *yhi = ylo + (size_t)D * nb * nb;
   /* along x, a loop per type (the voxels' own): the range of each voxel
    * pair (i, i + 1) first, then a block's [4b, 4b + 5) as the pairs at 4b,
-   * 4b + 2 and 4b + 3 (or fewer at the box's end); NaN only in float32 */
+   * 4b + 2 and 4b + 3 (or fewer at the box's end). NaN only in float32,
+   * where one anywhere in a row keeps every block of that row (less
+   * skipping, never a wrong one) */
   float *plo = yhi + (size_t)D * nb * nb, *phi = plo + D;
 #define RF__BLOCK_ROWS(T, NANS)                                                              \
   for (int z = 0; z < D; z++)                                                                \
