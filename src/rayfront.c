@@ -95,6 +95,9 @@ typedef struct sweep {
   int *batch_done;
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
   int on_act;         /* fetch on activation: no cursors, no window */
+  int immediate;      /* the provider's fetches complete in fetch (shm) */
+  int64_t early_cell; /* on activation, immediate: the next cell to serve, */
+  int early_slot;     /* fetched while the active one is served (-1: none) */
   /* Skipping inside a cell (block_mask): per cell, its empty blocks, made
    * the first time the render serves it; nb blocks a side, bwords words. */
   uint64_t *bmask;
@@ -544,6 +547,8 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   return s;
 }
 
+static rf_status prefetch_next(sweep *sw, int64_t a, int active_pinned);
+
 /* On activation: the cell at FTBL position a is needed iff a ray waits in
  * it now (every ray that will sample it is linked there by now, as rays
  * only move on in the order). Load it, or take it held from an earlier
@@ -552,9 +557,12 @@ static rf_status activate_now(sweep *sw, int64_t a, int64_t c) {
   rf__worker *w = sw->w;
   if (sw->first_ray[c] < 0) return RF_OK;
   int slot = sw->held->slot_of[c];
-  const int load = slot < 0;
+  const int early = c == sw->early_cell, load = early || slot < 0;
   rf_status s = RF_OK;
-  if (load) {
+  if (early) { /* fetched, and pinned, while the cell before was served */
+    slot = sw->early_slot;
+    sw->early_cell = -1;
+  } else if (load) {
     sw->next_req = a + 1; /* the victim: a cell this sweep is done with first */
     s = fetch(sw, c);
     if (s != RF_OK) return s;
@@ -564,12 +572,55 @@ static rf_status activate_now(sweep *sw, int64_t a, int64_t c) {
     w->st->cache_hits++;
   }
   s = await_slot(sw, slot);
+  if (s == RF_OK) s = prefetch_next(sw, a, 1);
   if (s == RF_OK) s = serve_cell(sw, a, &sw->held->req[slot].ref);
   if (load) rf__prov_release(w->prov, slot);
   sw->pin[slot] = 0;
   sw->npinned--;
   sw->held->used[slot] = ++sw->held->clock;
   return s;
+}
+
+/* Prefetch the voxels of the next cell the sweep will serve (the first of
+ * the next few FTBL positions where a ray waits), so that its rows arrive
+ * while the active cell is served: a home cell, one held from before, or,
+ * fetching on activation from a provider whose fetches are immediate, one
+ * fetched now (a ray waits there, so it is needed: no fetch is wasted).
+ * Called once the active cell's slot is pinned (active_pinned: it has one).
+ * The early fetch leaves a slot for a cell the active one's rays may still
+ * reach before that one. Prefetches change no bit. */
+static rf_status prefetch_next(sweep *sw, int64_t a, int active_pinned) {
+  rf__worker *w = sw->w;
+  for (int64_t p = a + 1; p < sw->ftbl.n && p <= a + 4; p++) {
+    const int64_t c = sw->ftbl.cells[p];
+    if (sw->first_ray[c] < 0) continue;
+    rf_cell_ref d;
+    if (w->home[c]) {
+      if (rf__prov_home_ref(w->prov, w->x.g.cell_dim, c, &d) != RF_OK) return RF_OK;
+    } else {
+      int slot = sw->held->slot_of[c];
+      if (slot < 0 && sw->on_act && sw->immediate && sw->early_cell < 0 &&
+          sw->npinned - active_pinned + 2 <= sw->C) {
+        sw->next_req = a + 1; /* the victim: a cell this sweep is done with */
+        rf_status s = fetch(sw, c);
+        if (s == RF_OK) s = await_slot(sw, sw->held->slot_of[c]);
+        if (s != RF_OK) return s;
+        slot = sw->held->slot_of[c];
+        sw->early_cell = c;
+        sw->early_slot = slot;
+      }
+      if (slot < 0 || sw->held->state[slot] != RF__SLOT_READY) return RF_OK;
+      d = sw->held->req[slot].ref;
+    }
+    const int D = w->x.g.cell_dim;
+    const size_t vs = rf_dtype_size(d.dtype);
+    for (int z = 0; z < D; z++)
+      for (int y = 0; y < D; y++)
+        __builtin_prefetch((const char *)d.data +
+                           (size_t)(d.row_stride * y + d.plane_stride * z) * vs);
+    return RF_OK;
+  }
+  return RF_OK;
 }
 
 static rf_status activate(sweep *sw, int64_t a) {
@@ -580,6 +631,7 @@ static rf_status activate(sweep *sw, int64_t a) {
   if (w->home[c]) {
     if (sw->first_ray[c] < 0) return RF_OK;
     s = rf__prov_home_ref(w->prov, w->x.g.cell_dim, c, &data);
+    if (s == RF_OK) s = prefetch_next(sw, a, 0);
     return s != RF_OK ? s : serve_cell(sw, a, &data);
   }
   if (sw->on_act) return activate_now(sw, a, c);
@@ -587,6 +639,7 @@ static rf_status activate(sweep *sw, int64_t a) {
   if (slot < 0 || !sw->pin[slot]) /* not needed: no ray could reach it */
     return sw->first_ray[c] < 0 ? RF_OK : RF_EPROVIDER;
   s = await_slot(sw, slot);
+  if (s == RF_OK) s = prefetch_next(sw, a, 1);
   if (s == RF_OK) s = serve_cell(sw, a, &sw->held->req[slot].ref);
   rf__prov_release(w->prov, slot);
   sw->pin[slot] = 0; /* the cell stays held, for a later sweep */
@@ -614,11 +667,10 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   int64_t n = w->x.g.cells_total;
   sw->w = w;
   sw->C = w->x.s->cache_cells;
-  sw->on_act = w->x.s->fetch_ahead == RF_FETCH_AHEAD_NEVER;
-  if (w->x.s->fetch_ahead == RF_FETCH_AHEAD_AUTO) {
-    int now = 0;
-    sw->on_act = rf_provider_control(w->prov, RF_PROVIDER_CTL_IMMEDIATE, &now) == RF_OK && now == 1;
-  }
+  int now = 0;
+  sw->immediate = rf_provider_control(w->prov, RF_PROVIDER_CTL_IMMEDIATE, &now) == RF_OK && now == 1;
+  sw->on_act = w->x.s->fetch_ahead == RF_FETCH_AHEAD_NEVER ||
+               (w->x.s->fetch_ahead == RF_FETCH_AHEAD_AUTO && sw->immediate);
   sw->held = w->held;
   /* fl(t/dt) is within 2^-52 t/dt of t/dt: below 2^33 steps, t_out - t_in >
    * dt (1 + 2^-16) puts the two quotients more than 1 apart. */
@@ -657,6 +709,8 @@ static rf_status sweep_begin(sweep *sw) {
   memset(sw->pin, 0, (size_t)sw->C);
   sw->npinned = 0;
   sw->next_req = 0;
+  sw->early_cell = -1;
+  sw->early_slot = -1;
   sw->nrays = 0;
   for (int64_t c = 0; c < n; c++) {
     sw->first_ray[c] = sw->pending[c] = -1;
