@@ -668,7 +668,8 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   sw->w = w;
   sw->C = w->x.s->cache_cells;
   int now = 0;
-  sw->immediate = rf_provider_control(w->prov, RF_PROVIDER_CTL_IMMEDIATE, &now) == RF_OK && now == 1;
+  sw->immediate =
+      rf_provider_control(w->prov, RF_PROVIDER_CTL_IMMEDIATE, &now) == RF_OK && now == 1;
   sw->on_act = w->x.s->fetch_ahead == RF_FETCH_AHEAD_NEVER ||
                (w->x.s->fetch_ahead == RF_FETCH_AHEAD_AUTO && sw->immediate);
   sw->held = w->held;
