@@ -102,6 +102,7 @@ typedef struct sweep {
    * the first time the render serves it; nb blocks a side, bwords words. */
   uint64_t *bmask;
   uint8_t *bdone;
+  uint32_t *bseen;    /* per cell: sample positions served before its mask */
   float *btmp;        /* the passes' ranges */
   int nb, bwords;
 } sweep;
@@ -124,6 +125,7 @@ static void sweep_free(sweep *sw) {
   free(sw->batch_done);
   free(sw->bmask);
   free(sw->bdone);
+  free(sw->bseen);
   free(sw->btmp);
 }
 
@@ -516,12 +518,20 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->first_ray[c] = -1;
   if (n == 0) return RF_OK;
   rf__tally_sampled(&w->tally, c);
-  if (sw->bmask && w->x.mixed[c]) { /* skip each ray's leading empty blocks */
-    uint64_t *mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
-    if (!sw->bdone[c]) {
-      block_mask(sw, data, mask);
+  if (sw->bmask && w->x.mixed[c] && !sw->bdone[c]) {
+    /* A mask reads the cell's D^3 voxels: made once the cell has served
+     * as many sample positions, so a cell few rays cross (a large volume,
+     * one frame) never pays for one */
+    uint64_t seen = sw->bseen[c];
+    for (int64_t i = 0; i < n; i++) seen += (uint64_t)(sw->batch[i]->kend - sw->batch[i]->k);
+    sw->bseen[c] = seen < UINT32_MAX ? (uint32_t)seen : UINT32_MAX;
+    if (seen >= w->x.g.cell_values) {
+      block_mask(sw, data, sw->bmask + (size_t)c * (size_t)sw->bwords);
       sw->bdone[c] = 1;
     }
+  }
+  if (sw->bmask && w->x.mixed[c] && sw->bdone[c]) { /* skip each ray's leading empty blocks */
+    uint64_t *mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
     int64_t base[3];
     for (int a = 0; a < 3; a++)
       base[a] = (int64_t)sw->batch[0]->c[a] * w->x.g.cell - w->x.g.ghost + RF__FIX_BIAS;
@@ -692,9 +702,10 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
     sw->bwords = (sw->nb * sw->nb * sw->nb + 63) / 64;
     sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
     sw->bdone = calloc((size_t)n, 1);
+    sw->bseen = calloc((size_t)n, sizeof *sw->bseen);
     sw->btmp = malloc(2 * ((size_t)D * D * sw->nb + (size_t)D * sw->nb * sw->nb + (size_t)D) *
                       sizeof(float));
-    if (!sw->bmask || !sw->bdone || !sw->btmp) return RF_ENOMEM;
+    if (!sw->bmask || !sw->bdone || !sw->bseen || !sw->btmp) return RF_ENOMEM;
   }
   return RF_OK;
 }

@@ -373,6 +373,7 @@ static void test_block_skipping_exact(void **state) {
     rf_render_settings s;
     base_settings(&s, tf);
     s.frames = 2;
+    s.width = 120, s.height = 100; /* a mask is made once its cell has served D^3 positions */
     s.camera.azimuth = 35;
     s.camera.elevation = 25;
     for (int mode = 0; mode < 3; mode++) { /* unshaded, shaded, lit with shadows */
