@@ -519,13 +519,14 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   if (n == 0) return RF_OK;
   rf__tally_sampled(&w->tally, c);
   if (sw->bmask && w->x.mixed[c] && !sw->bdone[c]) {
-    /* A mask reads the cell's D^3 voxels: made once the cell has served
-     * as many sample positions, so a cell few rays cross (a large volume,
-     * one frame) never pays for one */
+    /* A mask reads the cell's D^3 voxels, about what D^3 / 8 shaded
+     * samples cost: made once the cell has served that many sample
+     * positions, so a cell few rays cross (a large volume, one frame)
+     * never pays for one */
     uint64_t seen = sw->bseen[c];
     for (int64_t i = 0; i < n; i++) seen += (uint64_t)(sw->batch[i]->kend - sw->batch[i]->k);
     sw->bseen[c] = seen < UINT32_MAX ? (uint32_t)seen : UINT32_MAX;
-    if (seen >= w->x.g.cell_values) {
+    if (seen >= w->x.g.cell_values / 8) {
       block_mask(sw, data, sw->bmask + (size_t)c * (size_t)sw->bwords);
       sw->bdone[c] = 1;
     }
