@@ -33,6 +33,8 @@
  * becomes active, if a ray waits in it: exactly the cells a ray samples, so
  * no fetch is wasted, and the same rays take the same samples. */
 #include <math.h>
+#include <sched.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <sys/mman.h>
 
@@ -100,7 +102,8 @@ typedef struct sweep {
   int early_slot;     /* fetched while the active one is served (-1: none) */
   /* Skipping inside a cell (block_mask): per cell, its empty blocks, made
    * the first time the render serves it; nb blocks a side, bwords words. */
-  uint64_t *bmask;
+  uint64_t *bmask;    /* the worker's, or the render's shared table */
+  _Atomic unsigned char *bstate; /* shared: per cell, rf__block_share's state */
   uint8_t *bdone;
   uint32_t *bseen;    /* per cell: sample positions served before its mask */
   float *btmp;        /* the passes' ranges */
@@ -123,7 +126,7 @@ static void sweep_free(sweep *sw) {
   free(sw->batch);
   free(sw->batch_tmp);
   free(sw->batch_done);
-  free(sw->bmask);
+  if (!sw->bstate) free(sw->bmask); /* a shared table is the render's */
   free(sw->bdone);
   free(sw->bseen);
   free(sw->btmp);
@@ -445,6 +448,20 @@ static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask)
       }
 }
 
+/* Cell c's mask, for a worker that wants it now: made here, or (a shared
+ * table) by the first worker to want it, the others waiting until it is. */
+static void want_mask(sweep *sw, int64_t c, const rf_cell_ref *data) {
+  uint64_t *mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
+  unsigned char none = 0;
+  if (!sw->bstate || atomic_compare_exchange_strong(&sw->bstate[c], &none, 1)) {
+    block_mask(sw, data, mask);
+    sw->w->st->block_masks++;
+    if (sw->bstate) atomic_store_explicit(&sw->bstate[c], 2, memory_order_release);
+    return;
+  }
+  while (atomic_load_explicit(&sw->bstate[c], memory_order_acquire) != 2) sched_yield();
+}
+
 /* Move ray r on past the samples at the start of its span in the cell whose
  * footprint's block is empty: they would add nothing, so the samples it
  * takes, and its bits, are those it would have had. base: the cell box's
@@ -520,14 +537,14 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   rf__tally_sampled(&w->tally, c);
   if (sw->bmask && w->x.mixed[c] && !sw->bdone[c]) {
     /* A mask reads the cell's D^3 voxels, about what D^3 / 8 shaded
-     * samples cost: made once the cell has served that many sample
-     * positions, so a cell few rays cross (a large volume, one frame)
-     * never pays for one */
+     * samples cost: wanted once the cell has served that many sample
+     * positions at this worker, so a cell few rays cross (a large volume,
+     * one frame) never pays for one */
     uint64_t seen = sw->bseen[c];
     for (int64_t i = 0; i < n; i++) seen += (uint64_t)(sw->batch[i]->kend - sw->batch[i]->k);
     sw->bseen[c] = seen < UINT32_MAX ? (uint32_t)seen : UINT32_MAX;
     if (seen >= w->x.g.cell_values / 8) {
-      block_mask(sw, data, sw->bmask + (size_t)c * (size_t)sw->bwords);
+      want_mask(sw, c, data);
       sw->bdone[c] = 1;
     }
   }
@@ -672,6 +689,52 @@ static rf_status layer_hooks(rf__worker *w, int phase, int f0, int64_t *next_lay
   return RF_OK;
 }
 
+/* ---- the block masks shared by a render's threads ---- */
+
+rf_status rf__block_share_init(rf__block_share *sh) {
+  memset(sh, 0, sizeof *sh);
+  if (pthread_mutex_init(&sh->lock, NULL) != 0) return RF_ETHREAD;
+  sh->live = 1;
+  return RF_OK;
+}
+
+void rf__block_share_free(rf__block_share *sh) {
+  if (!sh->live) return;
+  pthread_mutex_destroy(&sh->lock);
+  free(sh->mask);
+  free((void *)sh->state);
+  memset(sh, 0, sizeof *sh);
+}
+
+/* The shared table for n cells of words words each, sized by the first
+ * worker to bind (every worker of a render has the same grid). */
+static rf_status block_share_bind(rf__block_share *sh, int64_t n, int words, uint64_t **mask,
+                                  _Atomic unsigned char **state) {
+  rf_status st = RF_OK;
+  pthread_mutex_lock(&sh->lock);
+  if (!sh->cells) {
+    sh->mask = malloc((size_t)n * (size_t)words * sizeof *sh->mask);
+    sh->state = calloc((size_t)n, sizeof *sh->state);
+    if (sh->mask && sh->state) {
+      sh->cells = n;
+      sh->words = words;
+    } else {
+      free(sh->mask);
+      free((void *)sh->state);
+      sh->mask = NULL;
+      sh->state = NULL;
+      st = RF_ENOMEM;
+    }
+  } else if (sh->cells != n || sh->words != words) {
+    st = RF_EINVAL;
+  }
+  *mask = sh->mask;
+  *state = st == RF_OK ? sh->state : NULL;
+  pthread_mutex_unlock(&sh->lock);
+  if (st != RF_OK) *mask = NULL;
+  return st;
+}
+
 /* What a sweep allocates once per render (its per-ray arrays grow in
  * setup_rays); each phase starts it afresh with sweep_begin. */
 static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
@@ -701,7 +764,12 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   if (w->x.mixed && D <= 68) { /* blocks for the cells that may hold empty ones */
     sw->nb = (D + BLOCK - 1) / BLOCK;
     sw->bwords = (sw->nb * sw->nb * sw->nb + 63) / 64;
-    sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
+    if (w->bshare) {
+      rf_status st = block_share_bind(w->bshare, n, sw->bwords, &sw->bmask, &sw->bstate);
+      if (st != RF_OK) return st;
+    } else {
+      sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
+    }
     sw->bdone = calloc((size_t)n, 1);
     sw->bseen = calloc((size_t)n, sizeof *sw->bseen);
     sw->btmp = malloc(2 * ((size_t)D * D * sw->nb + (size_t)D * sw->nb * sw->nb + (size_t)D) *

@@ -294,16 +294,18 @@ static rf_status (*const traversal_run[RF_TRAVERSAL_COUNT])(rf__worker *w,
 
 static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                                rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats,
-                               rf__phase_sync *psync, rf__light_share *lshare);
+                               rf__phase_sync *psync, rf__light_share *lshare,
+                               rf__block_share *bshare);
 
 rf_status rf_worker_render_cached(const rf_render_settings *s, rf_provider *prov, int worker,
                                   rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats) {
-  return worker_render(s, prov, worker, cache, img, stats, NULL, NULL);
+  return worker_render(s, prov, worker, cache, img, stats, NULL, NULL, NULL);
 }
 
 static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                                rf_cell_cache *cache, rf_image *img, rf_worker_stats *stats,
-                               rf__phase_sync *psync, rf__light_share *lshare) {
+                               rf__phase_sync *psync, rf__light_share *lshare,
+                               rf__block_share *bshare) {
   rf__worker w;
   rf__held own;
   int *phase_of = NULL;
@@ -325,6 +327,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   w.held = cache ? rf__cell_cache_held(cache) : &own;
   w.psync = psync;
   w.lshare = lshare;
+  w.bshare = bshare;
   st = ctx_init(&w, s);
   if (st == RF_OK) st = cells_init(&w);
   if (st == RF_OK) st = rf__tally_init(&w.tally, w.x.g.cells_total);
@@ -379,7 +382,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
 
 rf_status rf_worker_render(const rf_render_settings *s, rf_provider *prov, int worker,
                            rf_image *img, rf_worker_stats *stats) {
-  return worker_render(s, prov, worker, NULL, img, stats, NULL, NULL);
+  return worker_render(s, prov, worker, NULL, img, stats, NULL, NULL, NULL);
 }
 
 /* ---- threads ---- */
@@ -394,12 +397,14 @@ typedef struct job {
   rf_status status;
   rf__phase_sync *psync;
   rf__light_share *lshare;
+  rf__block_share *bshare;
 } job;
 
 static void *job_main(void *arg) {
   job *j = arg;
   j->status =
-      worker_render(j->s, j->prov, j->worker, j->cache, j->img, j->st, j->psync, j->lshare);
+      worker_render(j->s, j->prov, j->worker, j->cache, j->img, j->st, j->psync, j->lshare,
+                    j->bshare);
   if (j->status != RF_OK && j->psync) rf__phase_sync_fail(j->psync); /* release the others */
   if (j->status != RF_OK && j->lshare) rf__light_share_fail(j->lshare);
   return NULL;
@@ -417,6 +422,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   int n = s->workers, started = 0;
   rf__phase_sync psync = {0};
   rf__light_share lshare = {0};
+  rf__block_share bshare = {0};
   job *jobs = rf__calloc((size_t)n, sizeof *jobs);
   pthread_t *th = rf__calloc((size_t)n, sizeof *th);
   rf_status st = jobs && th ? RF_OK : RF_ENOMEM;
@@ -424,6 +430,9 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   /* the workers split one light sweep (docs/design.md, "The light sweep") */
   const int share = s->shadows && n > 1;
   if (st == RF_OK && share) st = rf__light_share_init(&lshare, n);
+  /* and one table of block masks (docs/design.md, "Skipping inside a cell") */
+  const int masks = n > 1 && s->skip_empty && (s->shading || s->light || s->shadows);
+  if (st == RF_OK && masks) st = rf__block_share_init(&bshare);
   for (int i = 0; st == RF_OK && i < n; i++) {
     jobs[i] = (job){s,
                     provs[i],
@@ -433,7 +442,8 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
                     &per_worker[i],
                     RF_OK,
                     s->on_phase ? &psync : NULL,
-                    share ? &lshare : NULL};
+                    share ? &lshare : NULL,
+                    masks ? &bshare : NULL};
     if (pthread_create(&th[i], NULL, job_main, &jobs[i]) != 0) st = RF_ETHREAD;
     else started++;
   }
@@ -445,6 +455,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   }
   rf__phase_sync_free(&psync);
   rf__light_share_free(&lshare);
+  rf__block_share_free(&bshare);
   free(jobs);
   free(th);
   return st;

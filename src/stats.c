@@ -47,6 +47,7 @@ void rf_worker_stats_add(rf_worker_stats *a, const rf_worker_stats *b) {
   }
   a->phases += b->phases;
   a->skipped_cells += b->skipped_cells;
+  a->block_masks += b->block_masks;
   a->render_s = max_d(a->render_s, b->render_s);
   a->stall_s = max_d(a->stall_s, b->stall_s);
   a->peak_cache_bytes = max_u(a->peak_cache_bytes, b->peak_cache_bytes);
@@ -122,6 +123,7 @@ static json_t *worker_json(const rf_worker_stats *s, int w, int *bad) {
   put_times(o, s, bad);
   set_real(o, "samples_per_s", per_second(s->samples, s->render_s), bad);
   set_u64(o, "skipped_cells", s->skipped_cells, bad);
+  set_u64(o, "block_masks", s->block_masks, bad);
   put_light(o, s, bad);
   return o;
 }
@@ -171,6 +173,7 @@ static json_t *run_json(const rf_run_info *run, const rf_worker_stats *pw, int w
   set_u64(o, "peak_cache_bytes_max", peak_max, bad);
   set_real(o, "samples_per_s", per_second(t.samples, t.render_s), bad);
   set_u64(o, "skipped_cells", t.skipped_cells, bad);
+  set_u64(o, "block_masks", t.block_masks, bad);
   put_light(o, &t, bad);
   json_t *light = json_object_get(o, "light");
   if (light) {

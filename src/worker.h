@@ -5,6 +5,7 @@
 #define RAYFRONT_WORKER_H
 
 #include <pthread.h>
+#include <stdatomic.h>
 
 #include "provider_calls.h"
 #include "ray.h"
@@ -141,6 +142,26 @@ rf_status rf__light_share_init(rf__light_share *sh, int workers);
 void rf__light_share_fail(rf__light_share *sh);
 void rf__light_share_free(rf__light_share *sh);
 
+/* The block masks shared by the threads of rf_render_threads (rayfront.c;
+ * docs/design.md, "Skipping inside a cell"). A cell's mask is a function of
+ * its voxels and the transfer function alone, so the one a worker makes
+ * serves every worker. Per cell, state goes 0 (none) -> 1 (being made) ->
+ * 2 (made): the first worker to want the mask makes it, and a worker that
+ * wants it while it is being made waits (the maker cannot fail or block).
+ * Each worker still decides by its own count when it wants a mask, so its
+ * samples are those it would take alone. The first worker to bind sizes
+ * the table. */
+typedef struct rf__block_share {
+  pthread_mutex_t lock;
+  int live;             /* initialised */
+  int64_t cells;        /* the table's cells (0: not yet sized) */
+  int words;            /* words per mask */
+  uint64_t *mask;       /* cells * words */
+  _Atomic unsigned char *state;
+} rf__block_share;
+rf_status rf__block_share_init(rf__block_share *sh);
+void rf__block_share_free(rf__block_share *sh);
+
 /* ---- traversals ---- */
 typedef struct rf__worker {
   rf__ctx x;
@@ -162,6 +183,7 @@ typedef struct rf__worker {
   rf_dtype ct;          /* the cells' type (rf__prov_cell_type) */
   rf__phase_sync *psync;                   /* rf_render_threads with on_phase, else NULL */
   rf__light_share *lshare;                 /* rf_render_threads with shadows, W > 1 */
+  rf__block_share *bshare;                 /* rf_render_threads, W > 1, else NULL */
 } rf__worker;
 
 /* The traversals' entry points: render every frame at worker w, phase_of[f]

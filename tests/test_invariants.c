@@ -425,6 +425,75 @@ static void test_block_skipping_exact(void **state) {
   rft_scratch_close();
 }
 
+/* The threads of one render share their block masks: each cell's mask is
+ * made once, by one worker, and every worker takes exactly the samples it
+ * takes rendering alone (its own count still decides when it uses a mask),
+ * so the image is the same. The dot volume of test_block_skipping_exact,
+ * shaded, on a screen large enough that every worker alone wants every
+ * cell's mask: shared, the workers make cells_total masks between them,
+ * where alone each makes cells_total. */
+static void test_block_masks_shared(void **state) {
+  (void)state;
+  rf_volume_info in = {{33, 30, 28}, {1, 1, 1}, RF_DTYPE_UINT8};
+  rf_volume *v = NULL;
+  assert_int_equal(rf_volume_create(&v, &in), RF_OK);
+  uint8_t *d = rf_volume_data(v);
+  for (int64_t k = 0; k < 28; k++)
+    for (int64_t j = 0; j < 30; j++)
+      for (int64_t i = 0; i < 33; i++)
+        d[i + 33 * (j + 30 * k)] =
+            i % 8 < 3 && j % 8 < 3 && k % 8 < 2 ? (uint8_t)(200 - 10 * (i % 8)) : 0;
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.3,0.6,0.8", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 200);
+  rf_tf_prepare(tf, 0.5);
+  rf_render_settings s;
+  base_settings(&s, tf);
+  s.frames = 2;
+  s.width = 160, s.height = 150;
+  s.camera.azimuth = 35;
+  s.camera.elevation = 25;
+  s.shading = 1;
+  s.skip_empty = 1;
+  s.cache_cells = 4;
+  for (int W = 2; W <= 3; W++) {
+    s.workers = W;
+    rf_shm *shm = NULL;
+    assert_int_equal(rf_shm_create(&shm, v, 8, W, 1), RF_OK);
+    const int64_t cells = rf_shm_grid(shm)->cells_total;
+    rf_provider *pv[3] = {NULL, NULL, NULL};
+    for (int w = 0; w < W; w++) {
+      rf_shm_config cfg = {shm, w};
+      assert_int_equal(rf_provider_open(&pv[w], &rf_shm_methods, &cfg), RF_OK);
+    }
+    rf_image *alone = NULL, *shared = NULL;
+    assert_int_equal(rf_image_create(&alone, s.width, s.height, s.frames), RF_OK);
+    assert_int_equal(rf_image_create(&shared, s.width, s.height, s.frames), RF_OK);
+    rf_worker_stats one[3], thr[3];
+    for (int w = 0; w < W; w++) {
+      assert_int_equal(rf_worker_render(&s, pv[w], w, alone, &one[w]), RF_OK);
+      if ((int64_t)one[w].block_masks != cells) /* the set-up: each alone wants every mask */
+        fail_msg("W %d worker %d alone made %llu masks of %lld cells", W, w,
+                 (unsigned long long)one[w].block_masks, (long long)cells);
+    }
+    assert_int_equal(rf_render_threads(&s, pv, shared, thr), RF_OK);
+    assert_true(rft_same_image(alone, shared));
+    uint64_t made = 0;
+    for (int w = 0; w < W; w++) {
+      assert_int_equal(thr[w].rays, one[w].rays);
+      assert_int_equal(thr[w].samples, one[w].samples);
+      made += thr[w].block_masks;
+    }
+    assert_int_equal(made, (uint64_t)cells);
+    for (int w = 0; w < W; w++) rf_provider_close(&pv[w]);
+    rf_image_close(&alone);
+    rf_image_close(&shared);
+    rf_shm_close(&shm);
+  }
+  rf_tf_close(&tf);
+  rf_volume_close(&v);
+}
+
 /* Cells hidden behind an opaque wall are never requested: every ray that
  * could reach them has terminated before the request window gets there. */
 static void test_occluded_cells_not_fetched(void **state) {
@@ -699,6 +768,7 @@ int main(void) {
       cmocka_unit_test(test_multiframe_phase),
       cmocka_unit_test(test_skipping_exact),
       cmocka_unit_test(test_block_skipping_exact),
+      cmocka_unit_test(test_block_masks_shared),
       cmocka_unit_test(test_occluded_cells_not_fetched),
       cmocka_unit_test(test_fetch_on_activation),
       cmocka_unit_test(test_provider_failure),

@@ -27,12 +27,12 @@ static const char *const top_keys[] = {
     "wasted_fetches", "cache_hits", "decompressions", "bytes_read",   "read_calls",
     "messages",   "bytes_sent",   "wall_s",         "render_s",       "stall_s",
     "peak_cache_bytes", "peak_cache_bytes_max", "samples_per_s", "skipped_cells",
-    "per_worker"};
+    "block_masks", "per_worker"};
 
 static const char *const counter_keys[] = {
     "rays",       "samples",  "cells_needed",   "fetches",    "refetches", "wasted_fetches",
     "cache_hits", "decompressions", "bytes_read", "read_calls", "messages", "bytes_sent",
-    "phases",     "skipped_cells", "peak_cache_bytes"};
+    "phases",     "skipped_cells", "block_masks", "peak_cache_bytes"};
 
 static uint64_t counter(const rf_worker_stats *s, const char *key) {
   const struct {
@@ -42,7 +42,8 @@ static uint64_t counter(const rf_worker_stats *s, const char *key) {
 #define F(x) {#x, offsetof(rf_worker_stats, x)}
       F(rays),       F(samples),        F(cells_needed), F(fetches),    F(refetches),
       F(wasted_fetches), F(cache_hits), F(decompressions), F(bytes_read), F(read_calls),
-      F(messages),   F(bytes_sent),     F(phases),       F(skipped_cells), F(peak_cache_bytes),
+      F(messages),   F(bytes_sent),     F(phases),       F(skipped_cells), F(block_masks),
+      F(peak_cache_bytes),
 #undef F
   };
   for (size_t i = 0; i < sizeof map / sizeof map[0]; i++)
@@ -68,6 +69,7 @@ static void fill(rf_worker_stats *s, int w) {
   s->bytes_sent = 8192 * b;
   s->phases = w == 1 ? 4 : 3;
   s->skipped_cells = 13 * b;
+  s->block_masks = 17 * b;
   s->render_s = w == 1 ? 2.5 : 1.0 + 0.1 * w;
   s->stall_s = w == 2 ? 0.75 : 0.25;
   s->peak_cache_bytes = 1000 * b;
@@ -85,6 +87,7 @@ static void test_add(void **state) {
   assert_int_equal(a.bytes_sent, 3 * 8192);
   assert_int_equal(a.phases, 7);
   assert_int_equal(a.skipped_cells, 39);
+  assert_int_equal(a.block_masks, 51);
   assert_true(a.render_s == 2.5);
   assert_true(a.stall_s == 0.25);
   assert_int_equal(a.peak_cache_bytes, 2000);

@@ -41,6 +41,10 @@ typedef struct rf_worker_stats {
   uint64_t light_fetches;
   uint64_t light_refetches;
   double light_s;
+  /* Skipping inside a cell (shaded or lit): the cells whose empty-block
+   * mask this worker made. The threads of one rf_render_threads share their
+   * masks, so there each cell's is made once, by one of them. */
+  uint64_t block_masks;
 } rf_worker_stats;
 
 /* Add b's counters into a (times and peaks: maximum). */

@@ -465,6 +465,7 @@ def _stats(run, per_worker, wall_s, opts):
         "peak_cache_bytes_max": max(w["peak_cache_bytes"] for w in per_worker),
         "samples_per_s": total["samples"] / render_s if render_s > 0 else 0.0,
         "skipped_cells": sum(w["skipped_cells"] for w in per_worker),
+        "block_masks": sum(w["block_masks"] for w in per_worker),
     }
     lights = [w["light"] for w in per_worker if "light" in w]
     if lights:  # the light sweep's own counters, as rf-render's "light"
