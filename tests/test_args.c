@@ -96,7 +96,13 @@ static void test_defaults(void **state) {
   assert_null(o.stats);
   assert_null(o.wave);
   assert_int_equal(o.quiet, 0);
+  assert_int_equal(o.no_output, 0);
   assert_int_equal(o.drop_cache, 0);
+  parse("--volume=v.nrrd --frames=3 --no-output", &o, &r); /* no frames, so no pattern */
+  assert_int_equal(r.rc, RF_ARGS_RUN);
+  assert_int_equal(o.no_output, 1);
+  assert_null(o.output);
+  parse("--volume=v.nrrd", &o, &r);
   assert_int_equal(o.io_threads, 2);
   assert_true(o.latency_ms == 0 && o.bandwidth_mbs == 0);
   /* Engine defaults survive. */
@@ -259,7 +265,7 @@ static void test_help_version(void **state) {
   assert_string_equal(r.err, "");
   assert_non_null(strstr(r.out, "usage: rf-render"));
   const char *names[] = {"--provider=shm|disk|mpi", "--frames-per-phase=K|auto", "--size=N|WxH",
-                         "--no-skip", "--opacity-threshold=A", "--wave=PATTERN", "--drop-cache",
+                         "--no-skip", "--opacity-threshold=A", "--wave=PATTERN", "--drop-cache", "--no-output",
                          "--io-threads=N", "--latency=MS", "--bandwidth=MBS", "--version"};
   for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
     if (!strstr(r.out, names[i])) fail_msg("--help lacks %s", names[i]);
@@ -413,6 +419,10 @@ static void test_bad(void **state) {
   }
   expect_line("", "--volume=PATH is required (see rf-render --help)", 0);
   expect_line("--cell=8 --quiet", "--volume=PATH is required (see rf-render --help)", 0);
+  expect_line("--no-output --output=a.png", "--no-output and --output=a.png together: choose one",
+              1);
+  expect_line("--output=b-%d.png --no-output",
+              "--no-output and --output=b-%d.png together: choose one", 1);
 }
 
 static void test_pattern_ints(void **state) {

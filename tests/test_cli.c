@@ -111,6 +111,26 @@ static void test_render(void **state) {
     free(b);
   }
 
+  /* --no-output: no frame is written (only the stats), with the counts of
+   * the run that wrote them. */
+  int files = count_files();
+  run(VOL "--frames=3 --cache=2 --no-output --stats=D/n.json", &r);
+  if (r.rc != 0) fail_msg("rc %d: %s", r.rc, r.err);
+  assert_non_null(strstr(r.out, "rf-render: 3 frames -> (not written), stats -> "));
+  assert_int_equal(count_files(), files + 1);
+  snprintf(path, sizeof path, "%s/n.json", rft_dir);
+  json_t *n = json_load_file(path, 0, &je);
+  assert_non_null(n);
+  snprintf(path, sizeof path, "%s/s.json", rft_dir);
+  j = json_load_file(path, 0, &je);
+  assert_non_null(j);
+  const char *same[] = {"rays", "samples", "fetches", "cells_needed", "phases"};
+  for (size_t k = 0; k < sizeof same / sizeof same[0]; k++)
+    assert_int_equal(json_integer_value(json_object_get(n, same[k])),
+                     json_integer_value(json_object_get(j, same[k])));
+  json_decref(n);
+  json_decref(j);
+
   /* Wave images, one per layer. */
   run(VOL "--output=D/one.png --wave=D/w-%d.png --quiet", &r);
   if (r.rc != 0) fail_msg("rc %d: %s", r.rc, r.err);

@@ -492,6 +492,8 @@ static const opt options[] = {
     FN_OPT("opacity-threshold", fn_threshold, 0, 1, LO_OPEN, "A",
            "early ray termination opacity (0.99)"),
     STR_OPT("output", output, "PATTERN", "PNG frames, e.g. frame-%03d.png (frame.png / frame-%03d.png)"),
+    FLAG_OPT("no-output", no_output,
+             "write no frames: they stay in memory, so render_s holds no PNG encoding"),
     STR_OPT("stats", stats, "FILE", "write run statistics as JSON"),
     STR_OPT("wave", wave, "PATTERN", "partial image after every wave layer, e.g. wave-%04d.png"),
     FLAG_OPT("quiet", quiet, "no progress bar, no summary line"),
@@ -596,10 +598,14 @@ static int check_pattern(const char *name, const char *pat, const char *need, in
 /* Checks across options, and the settings derived from the opts. */
 static int finish(rf_render_opts *o, char *err) {
   int frames = o->settings.frames;
-  if (!o->output) o->output = frames > 1 ? "frame-%03d.png" : "frame.png";
+  if (o->no_output && o->output) {
+    snprintf(err, ERRLEN, "--no-output and --output=%s together: choose one", o->output);
+    return -1;
+  }
+  if (!o->output && !o->no_output) o->output = frames > 1 ? "frame-%03d.png" : "frame.png";
   char need[64];
   snprintf(need, sizeof need, "%d frames", frames);
-  if (check_pattern("output", o->output, frames > 1 ? need : NULL, frames - 1, err) != 0)
+  if (o->output && check_pattern("output", o->output, frames > 1 ? need : NULL, frames - 1, err) != 0)
     return -1;
   if (o->wave && check_pattern("wave", o->wave, "the layer number", 999999, err) != 0) return -1;
   if (o->wave && o->settings.traversal != RF_TRAVERSAL_RAYFRONT) {

@@ -28,7 +28,8 @@ typedef struct rf_render_opts {
   double range[2];
   int frames_per_phase_auto; /* --frames-per-phase=auto */
   rf_render_settings settings; /* everything the engine takes; tf set by runner */
-  const char *output;        /* --output=PATTERN (frame-%03d.png) or NULL */
+  const char *output;        /* --output=PATTERN (frame-%03d.png), NULL with --no-output */
+  int no_output;             /* --no-output: write no frames (timing runs) */
   const char *stats;         /* --stats=FILE or NULL */
   const char *wave;          /* --wave=PATTERN: partial image after every layer */
   int quiet;                 /* --quiet */
