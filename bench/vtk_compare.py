@@ -24,9 +24,12 @@ renderers read (--size does not apply to it). Get it with
 
 Timing: a run is F frames (--frames, 8) turning the azimuth 1 degree each.
 RayFront: `rf-render --frames=F --rotate=1 --frames-per-phase=1 --stats=...`,
-per frame = the stats' `render_s` / F (the sweep alone: reading, bricking and
-PNG writing are outside it; per-run set-up such as the empty-cell table is
-inside). VTK: one warm-up render (gradients, min/max volume), then F renders,
+per frame = the stats' `render_s` / F of a run with `--no-output` (the sweep
+alone: reading and bricking are outside it, per-run set-up such as the
+empty-cell table is inside; the frames compared come from one more run, not
+timed). With threads, rf-render's `--output` encodes each phase's PNG frames
+inside the render, and a worker waits for that, so a run that writes them
+has a longer `render_s`: --png-in-timing times those instead. VTK: one warm-up render (gradients, min/max volume), then F renders,
 per frame = their mean. Each is repeated --reps times (5, at least 5 for
 figures), RayFront and VTK interleaved (the order alternating from pair to
 pair), and per case the script prints the median and the worst (slowest)
@@ -312,7 +315,8 @@ def run_rf(args, volume, spec, shading, stats, png_pattern):
            "--rotate=1", "--frames-per-phase=1", f"--azimuth={args.azimuth}",
            f"--elevation={args.elevation}", f"--zoom={args.zoom}",
            f"--opacity-threshold={args.opacity_threshold:.4f}", f"--cell={args.cell}",
-           f"--stats={stats}", f"--output={png_pattern}", "--quiet"]
+           f"--stats={stats}", f"--output={png_pattern}" if png_pattern else "--no-output",
+           "--quiet"]
     if args.stripe:
         cmd.append(f"--stripe={args.stripe}")
     if spec.startswith("ramp:"):
@@ -371,6 +375,11 @@ def main():
     ap.add_argument("--work", default="/tmp/rf-vtk-compare",
                     help="volumes, stats and images (/tmp/rf-vtk-compare)")
     ap.add_argument("--out", help="write DIR/vtk_compare.csv")
+    ap.add_argument("--png-in-timing", action="store_true",
+                    help="time rf-render runs that write their PNG frames (rf-render encodes "
+                         "each phase's frames inside the render, so its render_s includes "
+                         "them); by default the timed runs pass --no-output and one more, "
+                         "untimed, run writes the frames compared")
     args = ap.parse_args()
     args.rf_gen, args.rf_render = find_tool(args, "rf-gen"), find_tool(args, "rf-render")
     os.makedirs(args.work, exist_ok=True)
@@ -400,9 +409,10 @@ def main():
         pattern = os.path.join(args.work, f"rf-{name}-%03d.png")
         stats = os.path.join(args.work, f"rf-{name}.json")
         rf_s, vtk_n, vtk_1 = [], [], []
+        timed = pattern if args.png_in_timing else None
         for rep in range(args.reps):  # interleaved: the same load for all three
             def rf():
-                rf_s.append(run_rf(args, volume, spec, shading, stats, pattern))
+                rf_s.append(run_rf(args, volume, spec, shading, stats, timed))
 
             def vt():
                 vtk_n.append(scene.render_frames(args.workers, args.azimuth, args.elevation,
@@ -411,6 +421,8 @@ def main():
                                                  args.frames, 1.0))
             for step in ((rf, vt) if rep % 2 == 0 else (vt, rf)):
                 step()
+        if not timed:  # the frames to compare, from a run not timed
+            run_rf(args, volume, spec, shading, stats, pattern)
         vtk_rgb = scene.snapshot(args.azimuth, args.elevation,
                                  os.path.join(args.work, f"vtk-{name}.png"))
         mad, p99, iou = compare_images(pattern % 0, vtk_rgb)
