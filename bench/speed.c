@@ -143,8 +143,10 @@ static int want(const bench_opts *o, const char *part) {
 }
 
 /* The rays of one parallel view (the frames' direction) that sample the
- * grid's middle cell, positioned at their entry into it. */
-static int64_t cell_rays(const rf__ctx *x, const int tc[3], rf__ray *out, int64_t cap) {
+ * grid's middle cell, positioned at their entry into it; their direction
+ * record is *rd, which the caller keeps while it uses them. */
+static int64_t cell_rays(const rf__ctx *x, const int tc[3], rf__raydir *rd, rf__ray *out,
+                         int64_t cap) {
   const double d0[3] = {0.62, 0.37, 0.69};
   double n = sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), d[3], e1[3], e2[3], ctr[3];
   for (int a = 0; a < 3; a++) d[a] = d0[a] / n;
@@ -162,7 +164,7 @@ static int64_t cell_rays(const rf__ctx *x, const int tc[3], rf__ray *out, int64_
       double o[3];
       for (int a = 0; a < 3; a++) o[a] = ctr[a] + u * e1[a] + v * e2[a] - 4.0 * x->cw[a] * d[a];
       rf__ray r;
-      if (!rf__ray_start(x, &r, o, d) || !rf__ray_seek(x, &r)) continue;
+      if (!rf__ray_start(x, &r, rd, o, d) || !rf__ray_seek(x, &r)) continue;
       while (r.c[0] != tc[0] || r.c[1] != tc[1] || r.c[2] != tc[2])
         if (!rf__ray_step(x, &r) || !rf__ray_seek(x, &r)) break;
       if (r.c[0] == tc[0] && r.c[1] == tc[1] && r.c[2] == tc[2] && r.kend > r.k) out[m++] = r;
@@ -197,7 +199,8 @@ static double kernel_alone(const rf_volume *vol, rf_tf *tf, int cell, int shadin
               : rf_cell_extract(&x.g, in->dtype, rf_volume_cdata(vol), 0, in->dims[2], mid, data);
   if (st != RF_OK) die("cell", st);
   const rf_cell_ref ref = rf__cell_packed(data, ct, x.g.cell_dim);
-  int64_t n = cell_rays(&x, tc, rays, CAP);
+  rf__raydir rd;
+  int64_t n = cell_rays(&x, tc, &rd, rays, CAP);
   uint64_t samples = 0;
   double t = 0;
   for (int rep = 0; t < 0.4 && rep < 100000; rep++) {

@@ -72,7 +72,7 @@ static inline rf_cell_ref rf__cell_packed(const void *data, rf_dtype t, int D) {
 
 /* Sample k's fixed-point position on axis a: u0 + (k - k0) du, exactly. */
 static inline uint64_t rf__fix_at(const rf__ray *r, int a, int32_t k) {
-  return r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->du[a];
+  return r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->dir->du[a];
 }
 
 /* The integer corner (biased by RF__FIX_BIAS) and the fraction of a
@@ -189,7 +189,7 @@ static inline float rf__light_at(const rf__ctx *x, const rf__ray *r, int32_t k) 
   int64_t i0[3], i1[3];
   float f[3], v[8];
   for (int a = 0; a < 3; a++) {
-    uint64_t u = r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->du[a];
+    uint64_t u = r->u0[a] + (uint64_t)(int64_t)(k - r->k0) * (uint64_t)r->dir->du[a];
     int64_t c = (int64_t)(u >> RF__FIX_BITS) - RF__FIX_BIAS;
     float fr = (float)(int32_t)((uint32_t)u >> 8) * 0x1p-24f;
     if (x->llevel) { /* the grid of a coarser level: its node coordinate */

@@ -56,22 +56,32 @@ int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b);
 #define RF__FIX_BITS 32
 #define RF__FIX_BIAS 8
 
-/* Hot fields first: the kernel reads the first 96 bytes. */
+/* What a ray takes from its direction alone (rf__ray_dir): the same for
+ * every ray of a parallel view, which share one. */
+typedef struct rf__raydir {
+  double d[3], inv_d[3]; /* inv_d: 1 / d, 0 where d is 0 */
+  int64_t du[3];         /* fixed-point step per sample */
+  int8_t step[3];
+} rf__raydir;
+
+/* 136 bytes; hot fields first: the first 64 (one line) are what the sort
+ * and the kernel read, with the direction (a parallel view's, one per
+ * frame, stays in L1). */
 typedef struct rf__ray {
   uint64_t u0[3];  /* fixed-point position of sample k0 */
-  int64_t du[3];   /* fixed-point step per sample */
+  const rf__raydir *dir; /* d, 1 / d, du and step, kept by the ray's owner
+                          * while the ray lives (rf__ray_start_dir) */
   int32_t k0;      /* the first sample index (set by rf__ray_start) */
   int32_t k, kend; /* next sample index; end of the current cell's samples */
   int32_t c[3];    /* current cell */
+  int32_t pixel;   /* y * width + x */
+  int32_t frame;
   float rgba[4];
   double tnext[3]; /* t of the next cell-face crossing on each axis */
   double texit;    /* t where the ray leaves the volume box */
-  int32_t pixel;   /* y * width + x */
-  int32_t frame;
-  int8_t step[3];
-  double o[3], d[3];
-  double inv_d[3]; /* 1 / d (0 where d is 0) */
+  double o[3];
 } rf__ray;
+_Static_assert(sizeof(rf__ray) == 136, "the ray's layout (the comment above)");
 
 /* Shared, read-only data of one render at one worker. */
 typedef struct rf__ctx {
@@ -145,15 +155,12 @@ static inline int32_t rf__kb(const rf__ctx *x, double t) { return (int32_t)ceil(
 /* Clip to the volume box and position the walk at the entry cell. Returns 0
  * if the ray misses the box (then only rgba, which is clear, k0, k, kend,
  * pixel, frame and next are set) or takes no sample. */
-int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]);
-/* What rf__ray_start derives from the direction alone (the same for every
- * ray of a parallel view): rf__ray_start is rf__ray_dir then
- * rf__ray_start_dir, so splitting them changes no bit. */
-typedef struct rf__raydir {
-  double d[3], inv_d[3]; /* inv_d: 1 / d, 0 where d is 0 */
-  int64_t du[3];         /* fixed-point step per sample */
-  int8_t step[3];
-} rf__raydir;
+/* rd: the ray's direction record, filled here and kept by the caller while
+ * the ray lives. */
+int rf__ray_start(const rf__ctx *x, rf__ray *r, rf__raydir *rd, const double o[3],
+                  const double d[3]);
+/* rf__ray_start is rf__ray_dir then rf__ray_start_dir, so splitting them
+ * (one record for every ray of a parallel view) changes no bit. */
 void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
 /* 1 if rf__ray_start_dir would start the ray (it meets the box and takes a
@@ -233,13 +240,13 @@ static inline double rf__face_t_at(const rf__ctx *x, const double o[3], const do
 
 /* The same for ray r. */
 static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
-  return rf__face_t_at(x, r->o, r->inv_d, r->step, c, a);
+  return rf__face_t_at(x, r->o, r->dir->inv_d, r->dir->step, c, a);
 }
 
 /* The same, with the ray's constants taken from the ray. */
 static inline int rf__walk_cross(const rf__ctx *x, const rf__ray *r, int32_t c[3], double tn[3],
                                  double *tcross) {
-  return rf__walk_cross_at(x, r->o, r->inv_d, r->step, r->texit, c, tn, tcross);
+  return rf__walk_cross_at(x, r->o, r->dir->inv_d, r->dir->step, r->texit, c, tn, tcross);
 }
 
 /* t where the walk leaves its current cell: the nearest face or the box. */

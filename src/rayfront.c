@@ -74,6 +74,9 @@ typedef struct sweep {
   rf__ray *rays;
   cursor *cur;        /* per ray (64-byte aligned: one line each) */
   rf__raydir *fdir;   /* per frame of the phase: a parallel view's direction */
+  rf__raydir *pdir;   /* per ray: a perspective view's directions (pdir_cap) */
+  size_t pdir_cap;
+  int persp;          /* the phase's rays point into pdir */
   uint8_t *live;      /* per ray: not yet terminated or left the volume */
   int64_t nrays;
   size_t ray_cap;     /* the per-ray arrays' size, kept across the render's phases */
@@ -114,6 +117,7 @@ static void sweep_free(sweep *sw) {
   free(sw->rays);
   cursors_unmap(sw->cur, sw->ray_cap);
   free(sw->fdir);
+  free(sw->pdir);
   free(sw->live);
   free(sw->first_ray);
   free(sw->next_ray);
@@ -170,7 +174,7 @@ static void cursor_link(sweep *sw, int32_t id, int64_t c) {
 
 /* Start ray id's cursor at the ray's first cell. With every cell home no
  * decision is ever asked for: no cursor at all. */
-static void cursor_start(sweep *sw, int64_t id, const rf__raydir *fd) {
+static void cursor_start(sweep *sw, int64_t id) {
   const rf__ray *r = &sw->rays[id];
   int64_t c = rf__ray_cell(&sw->w->x, r);
   sw->live[id] = 1;
@@ -179,8 +183,8 @@ static void cursor_start(sweep *sw, int64_t id, const rf__raydir *fd) {
   memcpy(u->c, r->c, sizeof r->c);
   memcpy(u->o, r->o, sizeof r->o);
   u->texit = r->texit;
-  u->inv_d = fd ? fd->inv_d : r->inv_d;
-  u->step = fd ? fd->step : r->step;
+  u->inv_d = r->dir->inv_d;
+  u->step = r->dir->step;
   cursor_link(sw, (int32_t)id, c);
 }
 
@@ -250,13 +254,21 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
     rf__raydir *rd = &sw->fdir[f - f0]; /* a parallel view's rays share their direction */
     rf__frame_camera(x->s, f, &cam);
     rf__view_setup(&v, &cam, &x->g, W, x->s->height);
+    sw->persp = v.perspective; /* every frame of a phase has the same projection */
+    if (v.perspective && sw->pdir_cap < cap) { /* a direction per ray, as long as it */
+      free(sw->pdir);
+      sw->pdir = malloc(cap * sizeof *sw->pdir);
+      sw->pdir_cap = sw->pdir ? cap : 0;
+      if (!sw->pdir) return RF_ENOMEM;
+    }
     for (int ri = 0; ri < w->nrows; ri++) {
       for (int px = 0; px < W; px++) {
         double o[3], d[3];
         rf__ray *r = &sw->rays[sw->nrays];
+        rf__raydir *rdr = v.perspective ? &sw->pdir[sw->nrays] : rd;
         rf__view_ray(&v, px, w->rows[ri], o, d);
-        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, rd);
-        int hit = rf__ray_start_dir(x, r, o, rd);
+        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, rdr);
+        int hit = rf__ray_start_dir(x, r, o, rdr);
         r->pixel = w->rows[ri] * W + px;
         r->frame = f;
         if (hit) w->st->rays++;
@@ -266,7 +278,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
           continue;
         }
         link_ray(sw, sw->nrays);
-        cursor_start(sw, sw->nrays++, v.perspective ? NULL : rd);
+        cursor_start(sw, sw->nrays++);
       }
     }
   }
@@ -475,7 +487,7 @@ static void skip_empty_blocks(const sweep *sw, const uint64_t *mask, const int64
   uint64_t u[3], du[3];
   for (int a = 0; a < 3; a++) {
     u[a] = rf__fix_at(r, a, k); /* stepped by du: the same sums */
-    du[a] = (uint64_t)r->du[a];
+    du[a] = (uint64_t)r->dir->du[a];
   }
 #define RF__BLOCK_OF(p, out)                                                     \
   do {                                                                           \
@@ -523,13 +535,16 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   rf__worker *w = sw->w;
   int64_t c = sw->ftbl.cells[a], n = 0;
   rf_status s = RF_OK;
-  /* Rays are 200 bytes and a dense cell's batch is larger than the L2, so
+  const int persp = sw->persp;
+  /* Rays are 136 bytes and a dense cell's batch is larger than the L2, so
    * their first lines (what the sort and the kernel read) are prefetched as
-   * the list is walked, and the rest (what retire's walk reads) a few rays
-   * ahead of retire. Prefetches change no bit. */
+   * the list is walked, with a perspective ray's direction, and the rest
+   * (what retire's walk reads) a few rays ahead of retire. Prefetches
+   * change no bit. */
   for (int32_t id = sw->first_ray[c]; id >= 0; id = sw->next_ray[id]) {
     __builtin_prefetch(&sw->rays[id]);
     __builtin_prefetch((const char *)&sw->rays[id] + 64);
+    if (persp) __builtin_prefetch(&sw->pdir[id]); /* each ray's own direction */
     sw->batch[n++] = &sw->rays[id];
   }
   sw->first_ray[c] = -1;
@@ -566,10 +581,7 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->batch = sorted;
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
-    if (i + 8 < n) {
-      __builtin_prefetch((const char *)sw->batch[i + 8] + 128);
-      __builtin_prefetch((const char *)sw->batch[i + 8] + 192);
-    }
+    if (i + 8 < n) __builtin_prefetch((const char *)sw->batch[i + 8] + 128); /* o, the end */
     s = retire(sw, a, (int32_t)(sw->batch[i] - sw->rays), sw->batch_done[i]);
   }
   return s;

@@ -162,8 +162,9 @@ rf_status rf_render_reference(const rf_render_settings *s, const rf_volume *vol,
       for (int xx = 0; xx < s->width; xx++) {
         double o[3], d[3];
         rf__ray r;
+        rf__raydir rd;
         rf__view_ray(&v, xx, y, o, d);
-        int hit = rf__ray_start(&x, &r, o, d);
+        int hit = rf__ray_start(&x, &r, &rd, o, d);
         r.frame = f; /* the frame's half vector */
         if (hit) cast(&x, &rv, &r);
         float *p = px + 4 * ((size_t)y * (size_t)s->width + (size_t)xx);

@@ -171,7 +171,7 @@ static int clip_box(const rf__ctx *x, const double o[3], const rf__raydir *rd, d
  * whatever the cell size (docs/design.md, Invariants). */
 static void entry_by_faces(const rf__ctx *x, rf__ray *r, double t0) {
   for (int a = 0; a < 3; a++) {
-    const int s = r->step[a];
+    const int s = r->dir->step[a];
     if (s == 0) continue; /* a constant coordinate: its cell is exact */
     int32_t c[3] = {r->c[0], r->c[1], r->c[2]};
     while (r->tnext[a] <= t0 && (uint32_t)(c[a] + s) < (uint32_t)x->g.ncells[a]) {
@@ -203,7 +203,7 @@ static void fix_setup(const rf__ctx *x, rf__ray *r) {
   const double one = 4294967296.0; /* 2^RF__FIX_BITS */
   const double t = (double)r->k0 * x->dt;
   for (int a = 0; a < 3; a++) {
-    double u = (r->o[a] + t * r->d[a]) * x->inv_sp[a] - 0.5 + RF__FIX_BIAS;
+    double u = (r->o[a] + t * r->dir->d[a]) * x->inv_sp[a] - 0.5 + RF__FIX_BIAS;
     u = u > 0.0 ? u : 0.0; /* only a sample-less ray can fall below */
     u = u < 0x1p30 ? u : 0x1p30;
     r->u0[a] = (uint64_t)(u * one);
@@ -228,6 +228,7 @@ static inline int64_t ifloor(double q) {
 
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd) {
   double t0, t1;
+  r->dir = rd;
   if (!clip_box(x, o, rd, &t0, &t1)) { /* what a missed ray is used for: its (clear) pixel */
     for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
     r->k0 = r->k = r->kend = 0;
@@ -236,15 +237,11 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   }
   for (int a = 0; a < 3; a++) {
     r->o[a] = o[a];
-    r->d[a] = rd->d[a];
     double p = o[a] + t0 * rd->d[a];
     int64_t c = ifloor(p / x->cw[a]);
     if (c < 0) c = 0;
     if (c >= x->g.ncells[a]) c = x->g.ncells[a] - 1;
     r->c[a] = (int32_t)c;
-    r->step[a] = rd->step[a];
-    r->inv_d[a] = rd->inv_d[a];
-    r->du[a] = rd->du[a];
     r->rgba[a] = 0.0f;
   }
   r->rgba[3] = 0.0f;
@@ -263,10 +260,10 @@ int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd) {
   return clip_box(x, o, rd, &t0, &t1) && rf__kb(x, t1) > rf__kb(x, t0);
 }
 
-int rf__ray_start(const rf__ctx *x, rf__ray *r, const double o[3], const double d[3]) {
-  rf__raydir rd;
-  rf__ray_dir(x, d, &rd);
-  return rf__ray_start_dir(x, r, o, &rd);
+int rf__ray_start(const rf__ctx *x, rf__ray *r, rf__raydir *rd, const double o[3],
+                  const double d[3]) {
+  rf__ray_dir(x, d, rd);
+  return rf__ray_start_dir(x, r, o, rd);
 }
 
 int rf__ray_step(const rf__ctx *x, rf__ray *r) {

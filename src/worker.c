@@ -97,9 +97,11 @@ rf_status rf__phase_end(rf__worker *w, int phase, int f0, int nf) {
   return st;
 }
 
-/* A ray-front phase keeps per ray: the ray, two batch pointers and a batch
- * count, its marking cursor (one 64-byte line), its list link and its live
- * flag (rayfront.c, setup_rays). */
+/* A ray-front phase keeps per ray: the ray, in a perspective view its own
+ * direction record (a parallel view's rays share one per frame), two batch
+ * pointers and a batch count, its marking cursor (one 64-byte line), its
+ * list link and its live flag (rayfront.c, setup_rays). */
 uint64_t rf_render_ray_bytes(void) {
-  return sizeof(rf__ray) + 2 * sizeof(rf__ray *) + sizeof(int) + 64 + sizeof(int32_t) + 1;
+  return sizeof(rf__ray) + sizeof(rf__raydir) + 2 * sizeof(rf__ray *) + sizeof(int) + 64 +
+         sizeof(int32_t) + 1;
 }

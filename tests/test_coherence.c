@@ -71,8 +71,9 @@ static void keys_rise_along_rays(const rf_render_settings *s, const rf_grid *g, 
       for (int px = 0; px < s->width; px += 3) {
         double o[3], d[3];
         rf__ray r;
+        rf__raydir rd;
         rf__view_ray(&v, px, y, o, d);
-        if (!rf__ray_start(&x, &r, o, d)) continue;
+        if (!rf__ray_start(&x, &r, &rd, o, d)) continue;
         int c[3] = {r.c[0], r.c[1], r.c[2]};
         int64_t k = rf__key(&kf, c);
         while (rf__ray_step(&x, &r)) {

@@ -123,8 +123,9 @@ static void check_view(const rf_render_settings *s, const rf_volume_info *in, in
     for (int px = 0; px < s->width; px++) {
       double o[3], d[3];
       rf__ray r;
+      rf__raydir rd;
       rf__view_ray(&v, px, y, o, d);
-      if (!rf__ray_start(&x, &r, o, d)) continue;
+      if (!rf__ray_start(&x, &r, &rd, o, d)) continue;
       rays++;
       int32_t kfirst = r.k, klast = (int32_t)ceil(r.texit / s->step), kprev = r.k;
       int64_t prev = -1;
@@ -201,14 +202,16 @@ static void test_walk_fast_paths(void **state) {
       for (int px = 0; px < s.width; px++) {
         double o[3], d[3];
         rf__ray a, b;
-        rf__raydir rd;
+        rf__raydir ra, rd;
         rf__view_ray(&v, px, y, o, d);
         rf__ray_dir(&x, d, &rd);
-        int ha = rf__ray_start(&x, &a, o, d), hb = rf__ray_start_dir(&x, &b, o, &rd);
+        int ha = rf__ray_start(&x, &a, &ra, o, d), hb = rf__ray_start_dir(&x, &b, o, &rd);
         assert_int_equal(ha, hb);
+        assert_true(a.dir == &ra && b.dir == &rd);
         if (!ha) continue;
         assert_memory_equal(&a.u0, &b.u0, sizeof a.u0);
-        assert_memory_equal(&a.du, &b.du, sizeof a.du);
+        assert_memory_equal(ra.du, rd.du, sizeof ra.du);
+        assert_memory_equal(ra.inv_d, rd.inv_d, sizeof ra.inv_d);
         assert_memory_equal(&a.tnext, &b.tnext, sizeof a.tnext);
         assert_memory_equal(&a.c, &b.c, sizeof a.c);
         assert_true(a.k0 == b.k0 && a.k == b.k && a.kend == b.kend && a.texit == b.texit);

@@ -113,10 +113,14 @@ static void kfix_close(kfix *k) {
 }
 
 /* Random rays through the box; every cell visit's state, with a random
- * partial colour, grouped by cell. */
+ * partial colour, grouped by cell. The rays' directions live here, one
+ * record per ray, for as long as the test runs (a visit points at its
+ * ray's). */
+static rf__raydir ray_dirs[MAXV];
+
 static int collect(const kfix *k, rf__ray *v, uint64_t *rng) {
   const rf__ctx *x = &k->x;
-  int n = 0;
+  int n = 0, nd = 0;
   while (n < MAXV) {
     double o[3], d[3], n2 = 0;
     for (int a = 0; a < 3; a++) {
@@ -130,7 +134,8 @@ static int collect(const kfix *k, rf__ray *v, uint64_t *rng) {
       o[a] -= 40.0 * d[a]; /* start outside, aim through the point */
     }
     rf__ray r;
-    if (!rf__ray_start(x, &r, o, d) || !rf__ray_seek(x, &r)) continue;
+    if (!rf__ray_start(x, &r, &ray_dirs[nd], o, d) || !rf__ray_seek(x, &r)) continue;
+    nd++; /* n grows by one at least, so nd stays below MAXV */
     do {
       v[n] = r;
       for (int c = 0; c < 3; c++) v[n].rgba[c] = (float)(rf__splitmix64(rng) % 300) / 1000.0f;
@@ -422,9 +427,9 @@ static void test_fixed_point_exact(void **state) {
         assert_int_equal(idx[a], rf__fix_corner(u[a]) - RF__FIX_BIAS);
         assert_true(f[a] == rf__fix_frac(u[a]) && f[a] >= 0.0f && f[a] < 1.0f);
         /* within 1e-6 voxel of the double-precision position */
-        double p = (v[i].o[a] + (double)kk * k.x.dt * v[i].d[a]) * k.x.inv_sp[a] - 0.5;
+        double p = (v[i].o[a] + (double)kk * k.x.dt * v[i].dir->d[a]) * k.x.inv_sp[a] - 0.5;
         assert_true(fabs((double)idx[a] + (double)f[a] - p) < 1e-6);
-        u[a] += (uint64_t)v[i].du[a];
+        u[a] += (uint64_t)v[i].dir->du[a];
       }
     }
   }

@@ -232,7 +232,8 @@ static void eye_reads_level_grid(void **state) {
         o[a] = 0.5 * f.x.box[a] - 40.0 * dir[a] + (a == 1 ? 0.37 : 0.0);
       }
       rf__ray r;
-      assert_true(rf__ray_start(&f.x, &r, o, dir));
+      rf__raydir rd;
+      assert_true(rf__ray_start(&f.x, &r, &rd, o, dir));
       for (int32_t k = r.k; k < rf__kb(&f.x, r.texit); k++) {
         double want = 0;
         static const double wt[3] = {3000, 900, 700};

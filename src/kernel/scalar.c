@@ -40,7 +40,7 @@ static void shade(const rf__ctx *x, const rf__ray *r, const float *gx, const flo
   if (!(n2 > 1e-12f)) return; /* flat: leave the colour unshaded */
   float inv = 1.0f / sqrtf(n2);
   /* Headlight: light and half vector both point back along the ray. */
-  float ndl = -(n[0] * (float)r->d[0] + n[1] * (float)r->d[1] + n[2] * (float)r->d[2]) * inv;
+  float ndl = -(n[0] * (float)r->dir->d[0] + n[1] * (float)r->dir->d[1] + n[2] * (float)r->dir->d[2]) * inv;
   if (ndl < 0) ndl = -ndl;
   float spec = pow_shine(ndl, x->light_shine) * x->light_ks;
   float k = x->light_ka + x->light_kd * ndl;
@@ -64,7 +64,7 @@ static void shade_lit(const rf__ctx *x, const rf__ray *r, const float *gx, const
   if (x->half) {
     h = x->half + 3 * r->frame;
   } else {
-    rf__light_half(x, r->d, hr);
+    rf__light_half(x, r->dir->d, hr);
     h = hr;
   }
   float ndl = (n[0] * L[0] + n[1] * L[1] + n[2] * L[2]) * inv;
@@ -135,7 +135,7 @@ sample_span(const rf__ctx *x, const rf_cell_ref *cell, rf__ray *r, int *done, co
     base[a] = (int64_t)r->c[a] * E - G + RF__FIX_BIAS;
     u[a] = rf__fix_at(r, a, r->k);
   }
-  const uint64_t du0 = (uint64_t)r->du[0], du1 = (uint64_t)r->du[1], du2 = (uint64_t)r->du[2];
+  const uint64_t du0 = (uint64_t)r->dir->du[0], du1 = (uint64_t)r->dir->du[1], du2 = (uint64_t)r->dir->du[2];
   const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
               hz = (float)(0.5 * x->inv_sp[2]);
   const int lim = D - 2 - (shading ? 1 : 0), low = shading ? 1 : 0;
@@ -194,7 +194,7 @@ lanes_span(const rf__ctx *x, const rf_cell_ref *cell, rf__ray *const *r, int *do
   for (int l = 0; l < L; l++) {
     for (int a = 0; a < 3; a++) {
       u[a][l] = rf__fix_at(r[l], a, r[l]->k);
-      du[a][l] = (uint64_t)r[l]->du[a];
+      du[a][l] = (uint64_t)r[l]->dir->du[a];
     }
     for (int c = 0; c < 4; c++) rgba[l][c] = r[l]->rgba[c];
     if (r[l]->kend - r[l]->k < m) m = r[l]->kend - r[l]->k;

@@ -193,16 +193,16 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
   while (b->next < b->n) {
     int64_t i = b->next++;
     rf__ray *r = b->rays[i];
-    if (i + 8 < b->n) { /* the next rays' hot line, and their direction for shading */
-      __builtin_prefetch(b->rays[i + 8]);
-      if (b->low) __builtin_prefetch((const char *)b->rays[i + 8] + offsetof(rf__ray, d));
-    }
+    /* the next rays' hot line, and, shaded, the direction of a ray whose
+     * line is in by now (a perspective view's are apart, one per ray) */
+    if (i + 8 < b->n) __builtin_prefetch(b->rays[i + 8]);
+    if (b->low && i + 4 < b->n) __builtin_prefetch(b->rays[i + 4]->dir);
     int32_t m = r->kend - r->k;
     uint64_t u[3];
     int inside = m > 0;
     for (int a = 0; a < 3 && inside; a++) {
       u[a] = rf__fix_at(r, a, r->k) - b->base[a];
-      inside = span_inside(u[a], (uint64_t)r->du[a], m - 1, b->low, b->lim);
+      inside = span_inside(u[a], (uint64_t)r->dir->du[a], m - 1, b->low, b->lim);
     }
     if (!inside) {
       b->samples += rf__sample_cell(b->x, b->cell, r, &b->done[i]);
@@ -210,16 +210,16 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
     }
     for (int a = 0; a < 3; a++) {
       ls->u[a][l] = u[a];
-      ls->du[a][l] = (uint64_t)r->du[a];
+      ls->du[a][l] = (uint64_t)r->dir->du[a];
       /* the direction only shading reads (low is 1 when shaded): unshaded,
        * its line is never touched */
-      ls->dir[a][l] = b->low && !b->lit ? (float)r->d[a] : 0.0f;
+      ls->dir[a][l] = b->low && !b->lit ? (float)r->dir->d[a] : 0.0f;
     }
     if (b->low && b->lit) { /* the half vector, as shade_lit takes it */
       float h[3];
       const float *hp = h;
       if (b->x->half) hp = b->x->half + 3 * r->frame;
-      else rf__light_half(b->x, r->d, h);
+      else rf__light_half(b->x, r->dir->d, h);
       for (int a = 0; a < 3; a++) ls->dir[a][l] = hp[a];
     }
     for (int c = 0; c < 4; c++) ls->acc[c][l] = r->rgba[c];
@@ -637,7 +637,7 @@ static void light_fill(batch *b, light_lanes *ls, int l) {
     int inside = m > 0;
     for (int a = 0; a < 3 && inside; a++) {
       u[a] = rf__fix_at(r, a, r->k) - b->base[a];
-      inside = span_inside(u[a], (uint64_t)r->du[a], m - 1, 0, b->lim);
+      inside = span_inside(u[a], (uint64_t)r->dir->du[a], m - 1, 0, b->lim);
     }
     if (!inside) {
       b->samples += rf__light_span(b->x, b->cell, r, &b->done[i]);
@@ -645,7 +645,7 @@ static void light_fill(batch *b, light_lanes *ls, int l) {
     }
     for (int a = 0; a < 3; a++) {
       ls->u[a][l] = u[a];
-      ls->du[a][l] = (uint64_t)r->du[a];
+      ls->du[a][l] = (uint64_t)r->dir->du[a];
     }
     ls->T[l] = r->rgba[0];
     ls->rem[l] = m;
