@@ -187,6 +187,22 @@ static void test_failed_run_keeps_files(void **state) {
   unlink(rft_path("f-000.png"));
   unlink(rft_path("f-001.png"));
   unlink(rft_path("f-002.png"));
+  /* The frames are written by a thread of their own while the workers go
+   * on: one that fails stops it, so no later frame is written, and the
+   * render stops at its next phase. */
+  assert_int_equal(mkfifo(rft_path("f-001.png"), 0600), 0);
+  render(VOL "--frames=6 --frames-per-phase=1 --output=D/f-%03d.png");
+  expect_err(1, "rf-render: --output: D/f-001.png: cannot write: no process reads the FIFO\n");
+  assert_int_equal(kind("f-000.png"), S_IFREG);
+  assert_int_equal(kind("f-001.png"), S_IFIFO);
+  for (int f = 2; f < 6; f++) {
+    char name[32];
+    snprintf(name, sizeof name, "f-%03d.png", f);
+    assert_int_equal(kind(name), 0);
+  }
+  no_temporaries();
+  unlink(rft_path("f-000.png"));
+  unlink(rft_path("f-001.png"));
 }
 
 /* Wave images this run created go when it fails; one that was there stays. */

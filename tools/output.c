@@ -385,22 +385,48 @@ static int on_layer(void *user, int worker, int phase, int first_frame, int laye
 
 /* ---- frames, phase by phase ---- */
 
-/* Every worker has finished the phase: write its frames, then free them. */
-static int on_phase(void *user, int phase, int first_frame, int frames) {
-  rf_out_hooks *h = user;
+/* The frame writer: each frame once complete, in order, then freed. A
+ * failed write stops it (its one line said); the next on_phase then stops
+ * the render, and the frames already written stay. */
+static void *frame_writer(void *arg) {
+  rf_out_hooks *h = arg;
   char path[PATH_LEN], e[1024];
-  (void)phase;
-  for (int f = first_frame; f < first_frame + frames; f++) {
+  pthread_mutex_lock(&h->wlock);
+  for (;;) {
+    while (h->frames_written == h->announced && !h->no_more) pthread_cond_wait(&h->wcond, &h->wlock);
+    if (h->frames_written == h->announced || atomic_load(&h->frames_failed)) break;
+    const int f = h->frames_written;
+    pthread_mutex_unlock(&h->wlock);
     frame_path(h->o, f, path);
-    if (rf_image_write_png(h->img, f, path, e, sizeof e) != RF_OK) {
+    const rf_status st = rf_image_write_png(h->img, f, path, e, sizeof e);
+    if (st != RF_OK) {
       rf_out_fail("--output: %s", e);
       atomic_store(&h->frames_failed, 1);
-      return 1;
+    } else {
+      rf_image_release_frames(h->img, f, 1);
     }
-    h->frames_written++;
+    pthread_mutex_lock(&h->wlock);
+    if (st == RF_OK) h->frames_written++;
+    pthread_cond_broadcast(&h->wcond);
+    if (st != RF_OK) break;
   }
-  rf_image_release_frames(h->img, first_frame, frames);
-  return 0;
+  pthread_mutex_unlock(&h->wlock);
+  return NULL;
+}
+
+/* Every worker has finished the phase: hand its frames to the writer, once
+ * the phases before it are written (so at most one phase waits). 1 once a
+ * write failed: the render stops. */
+static int on_phase(void *user, int phase, int first_frame, int frames) {
+  rf_out_hooks *h = user;
+  (void)phase;
+  pthread_mutex_lock(&h->wlock);
+  while (h->frames_written < first_frame && !atomic_load(&h->frames_failed))
+    pthread_cond_wait(&h->wcond, &h->wlock);
+  h->announced = first_frame + frames;
+  pthread_cond_broadcast(&h->wcond);
+  pthread_mutex_unlock(&h->wlock);
+  return atomic_load(&h->frames_failed) ? 1 : 0;
 }
 
 int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settings *s,
@@ -413,7 +439,20 @@ int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settin
   atomic_init(&h->wave_failed, 0);
   atomic_init(&h->frames_failed, 0);
   s->user = h;
-  if (o->output && wave_writer >= 0) s->on_phase = on_phase; /* threads: frames per phase */
+  if (o->output && wave_writer >= 0) { /* threads: frames per phase */
+    if (pthread_mutex_init(&h->wlock, NULL) != 0) goto fail;
+    if (pthread_cond_init(&h->wcond, NULL) != 0) {
+      pthread_mutex_destroy(&h->wlock);
+      goto fail;
+    }
+    if (pthread_create(&h->writer, NULL, frame_writer, h) != 0) {
+      pthread_cond_destroy(&h->wcond);
+      pthread_mutex_destroy(&h->wlock);
+      goto fail;
+    }
+    h->have_writer = 1;
+    s->on_phase = on_phase;
+  }
   if (o->progress) {
     h->workers = s->workers;
     h->done = calloc((size_t)s->workers, sizeof *h->done);
@@ -434,6 +473,16 @@ fail:
 }
 
 int rf_out_hooks_finish(rf_out_hooks *h) {
+  if (h->have_writer) { /* the frames announced are written, then it ends */
+    pthread_mutex_lock(&h->wlock);
+    h->no_more = 1;
+    pthread_cond_broadcast(&h->wcond);
+    pthread_mutex_unlock(&h->wlock);
+    pthread_join(h->writer, NULL);
+    pthread_cond_destroy(&h->wcond);
+    pthread_mutex_destroy(&h->wlock);
+    h->have_writer = 0;
+  }
   if (h->have_lock) {
     if (h->drawn >= 0) fprintf(stderr, "\r%*s\r", BAR_WIDTH + 20, "");
     pthread_mutex_destroy(&h->draw_lock);
@@ -464,9 +513,10 @@ int rf_out_render_threads(const rf_render_opts *o, rf_render_settings *s, const 
   if (st != RF_OK) return rf_out_fail("%s", e[0] ? e : rf_strerror(st));
   if (rf_out_hooks_init(&hooks, o, s, *img, workers, 0) != 0) return 1;
   st = rf_render_threads(s, provs, *img, stats);
+  int reported = rf_out_hooks_finish(&hooks); /* the writer's last frames */
+  if (st == RF_OK && reported) st = RF_EABORT; /* a frame was not written (its line said) */
   if (st == RF_OK && o->output && hooks.frames_written != s->frames)
     st = RF_EABORT; /* cannot happen: every phase reaches the hook */
-  int reported = rf_out_hooks_finish(&hooks);
   *status = st;
   return st == RF_OK ? 0 : reported ? 1 : -1;
 }

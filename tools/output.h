@@ -66,13 +66,25 @@ typedef struct rf_out_hooks {
   pthread_barrier_t barrier;   /* the workers of this process */
   atomic_int wave_failed;
   int wave_serial;             /* wave images written (the file number) */
-  atomic_int frames_failed;    /* on_phase could not write a frame */
-  int frames_written;          /* by on_phase */
+  atomic_int frames_failed;    /* a frame could not be written */
+  int frames_written;          /* by the frame writer */
+  /* The frame writer: on_phase hands each completed phase's frames to this
+   * thread and returns, so the workers do not wait for the PNG encoding;
+   * it writes and frees them in order. Under wlock: frames [0, announced)
+   * are complete, [0, frames_written) written; on_phase waits while a
+   * phase before the one it announces is not yet written (at most one
+   * phase's frames wait). */
+  int have_writer;
+  pthread_t writer;
+  pthread_mutex_t wlock;
+  pthread_cond_t wcond;
+  int announced, no_more;
 } rf_out_hooks;
 
 /* Set s->on_progress / s->on_layer / s->user as o asks, and with o->output
  * and a wave_writer >= 0 (threads in this process) s->on_phase: each phase's
- * frames written when the phase completes, then released. local_workers is the
+ * frames written when the phase completes (by the frame writer, a thread of
+ * its own), then released. local_workers is the
  * number of worker threads in this process (they meet at a barrier after
  * every wave layer); wave_writer the worker that writes the wave image of
  * each layer (the partial image of the phase's first frame, to o->wave
