@@ -133,9 +133,11 @@ def main():
     if free < need:
         sys.exit("memory.py: %s: %.0f MiB free, want %.0f" % (args.work, free / MIB, need / MIB))
     use_vtk = not args.skip_vtk
-    if use_vtk and subprocess.run([args.vtk_python, "-c", "import vtk, numpy"],
-                                  capture_output=True).returncode != 0:
-        print("memory.py: %s cannot import vtk and numpy: VTK left out" % args.vtk_python)
+    if use_vtk and (not os.access(args.vtk_python, os.X_OK) or
+                    subprocess.run([args.vtk_python, "-c", "import vtk, numpy"],
+                                   capture_output=True).returncode != 0):
+        print("memory.py: %s is not a Python that imports vtk and numpy: VTK left out"
+              % args.vtk_python)
         use_vtk = False
     print(machine())
     print("# rf-render: %dx%d, %d workers, one frame, az 30 el 20%s" %

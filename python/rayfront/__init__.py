@@ -171,6 +171,7 @@ _VIEW_DEFAULTS = {
     "cache": 64,
     "stripe": "auto",
     "traversal": "rayfront",
+    "fetch_ahead": "auto",
     "skip": True,
     "opacity_threshold": 0.99,
     "light": None,
@@ -185,6 +186,7 @@ _VIEW_DEFAULTS = {
 _SHADOW_LEVEL_MAX, _SHADOW_RES = 10, 4
 _OPEN_OPTIONS = ("provider", "cell", "workers", "seed", "io_threads", "spacing", "dims", "dtype")
 _TRAVERSALS = ("rayfront", "scanline", "spiral", "hilbert")
+_FETCH_AHEAD = ("auto", "always", "never")
 _PROJECTIONS = ("parallel", "perspective")
 
 
@@ -296,6 +298,7 @@ def _view(options):
             "opacity_threshold", o["opacity_threshold"], lambda x: 0 < x <= 1, "a number in (0, 1]"
         ),
         traversal=_choice("traversal", o["traversal"], _TRAVERSALS),
+        fetch_ahead=_choice("fetch_ahead", o["fetch_ahead"], _FETCH_AHEAD),
         cache=_int("cache", o["cache"], 1, 16777216),
         stripe=0 if o["stripe"] == "auto" else _int("stripe", o["stripe"], 1, 65536),
         frames_per_phase=fpp,
@@ -636,6 +639,10 @@ class Renderer:
         ``rotate`` (1 degree of azimuth per frame), ``frames_per_phase``
         ('auto' or an int), ``cache`` (64 cells), ``stripe`` ('auto': image height / (4 workers), 1..8 rows),
         ``traversal`` ('rayfront' | 'scanline' | 'spiral' | 'hilbert'),
+        ``fetch_ahead`` ('auto' | 'always' | 'never': the ray-front requests
+        non-home cells ahead of the sweep, or fetches each when it becomes
+        active; 'auto' fetches on activation where the provider's fetch
+        completes at once, as shm's does),
         ``skip`` (True: exact empty-space skipping), ``opacity_threshold``
         (0.99), ``level`` (the renderer's; an int, or 'auto' for the coarsest
         level whose voxel is no larger than a pixel at this view: for

@@ -615,25 +615,26 @@ static PyObject *stats_list(const rf_worker_stats *pw, int workers) {
 /* render(width, height, frames, projection, azimuth, elevation, zoom, fov,
  *        rotate, step, tf, range, shading, skip, opacity_threshold,
  *        traversal, cache, stripe, frames_per_phase, progress, stats,
- *        light, shadows, shadow_res, shadow_level)
+ *        light, shadows, shadow_res, shadow_level, fetch_ahead)
  * -> (bytearray of frames*height*width*4 RGBA8, per-worker stats or None) */
 static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
   static char *kwlist[] = {"width", "height", "frames", "projection", "azimuth", "elevation",
                            "zoom", "fov", "rotate", "step", "tf", "range", "shading", "skip",
                            "opacity_threshold", "traversal", "cache", "stripe",
                            "frames_per_phase", "progress", "stats", "light", "shadows",
-                           "shadow_res", "shadow_level", NULL};
+                           "shadow_res", "shadow_level", "fetch_ahead", NULL};
   RendererObject *self = (RendererObject *)o;
   int width, height, frames, shading = 0, skip = 1, cache = 64, stripe = 0, fpp = 0,
                                  want_stats = 0, shadows = 0, shadow_res = 0, shadow_level = 0;
-  const char *projection = "parallel", *spec = "ramp:0.1,0.9,1", *traversal = "rayfront";
+  const char *projection = "parallel", *spec = "ramp:0.1,0.9,1", *traversal = "rayfront",
+             *fetch_ahead = "auto";
   double az = 30, el = 20, zoom = 1, fov = 30, rotate = 1, step = 0.5, threshold = 0.99;
   PyObject *range = Py_None, *progress = Py_None, *light = Py_None;
-  if (!PyArg_ParseTupleAndKeywords(args, kw, "iii|sddddddsOppdsiiiOpOpii", kwlist, &width,
+  if (!PyArg_ParseTupleAndKeywords(args, kw, "iii|sddddddsOppdsiiiOpOpiis", kwlist, &width,
                                    &height, &frames, &projection, &az, &el, &zoom, &fov, &rotate,
                                    &step, &spec, &range, &shading, &skip, &threshold, &traversal,
                                    &cache, &stripe, &fpp, &progress, &want_stats, &light,
-                                   &shadows, &shadow_res, &shadow_level))
+                                   &shadows, &shadow_res, &shadow_level, &fetch_ahead))
     return NULL;
   if (renderer_check_open(self) != 0) return NULL;
   if (progress != Py_None && !PyCallable_Check(progress)) {
@@ -662,6 +663,10 @@ static PyObject *renderer_render(PyObject *o, PyObject *args, PyObject *kw) {
   s.opacity_threshold = (float)threshold;
   if (rf_traversal_parse(traversal, &s.traversal) != RF_OK)
     return raise_einval("traversal is not one of rayfront, scanline, spiral, hilbert");
+  if (strcmp(fetch_ahead, "auto") == 0) s.fetch_ahead = RF_FETCH_AHEAD_AUTO;
+  else if (strcmp(fetch_ahead, "always") == 0) s.fetch_ahead = RF_FETCH_AHEAD_ALWAYS;
+  else if (strcmp(fetch_ahead, "never") == 0) s.fetch_ahead = RF_FETCH_AHEAD_NEVER;
+  else return raise_einval("fetch_ahead is not one of auto, always, never");
   s.cache_cells = cache;
   s.stripe = stripe;
   s.frames_per_phase = fpp;

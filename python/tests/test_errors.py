@@ -34,7 +34,8 @@ def test_missing_file(tmp_path):
         dict(opacity_threshold=0), dict(opacity_threshold=1.5), dict(range=(1, 1)),
         dict(range=(0, float("inf"))), dict(tf="ramp:0.9,0.1,1"), dict(tf="nonesuch"),
         dict(shading="yes"), dict(spacing=(1, 0, 1)), dict(spacing=(1, 1)), dict(size=2.5),
-        dict(progress=42), dict(provider="carrier-pigeon"),
+        dict(progress=42), dict(provider="carrier-pigeon"), dict(fetch_ahead="sometimes"),
+        dict(fetch_ahead=1),
     ],
 )
 def test_bad_arguments_are_value_errors(kw):

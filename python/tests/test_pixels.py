@@ -134,3 +134,23 @@ def test_png_reader_on_known_bytes(tools, tmp_path):
     img, _ = rf_render(tools, tmp_path, vargs, dict(size=8, tf="ramp:0,0.5,1", range=(0, 255)))
     assert (img[..., 3] == 255).all()
     assert img.shape == (8, 8, 4)
+
+
+@pytest.mark.parametrize("mode", ["auto", "always", "never"])
+def test_fetch_ahead_matches_rf_render(tools, tmp_path, mode):
+    """Each fetch mode renders rf-render's pixels with its counters; on
+    activation (shm's auto, and never) every fetch is of a cell sampled."""
+    a = make_volume(np.uint8, (30, 26, 22))
+    _, vargs = write_raw(tmp_path, a)
+    opts = dict(size=(32, 28), tf="ramp:0.05,0.7,0.8", frames=2, rotate=35.0, workers=3,
+                cache=2, cell=8, fetch_ahead=mode)
+    want, stats = rf_render(tools, tmp_path, vargs, opts, tag=mode)
+    got, st = rayfront.render(a, stats=True, **opts)
+    assert np.array_equal(got, want)
+    for k in ("rays", "samples", "cells_needed", "fetches", "refetches", "wasted_fetches"):
+        assert st[k] == stats[k], k
+    assert st["fetches"] > 0 and st["refetches"] == 0
+    if mode != "always":
+        assert st["wasted_fetches"] == 0 and st["fetches"] == st["cells_needed"]
+    base = rayfront.render(a, **dict(opts, fetch_ahead="always"))
+    assert np.array_equal(got, base)
