@@ -98,13 +98,15 @@ typedef struct sweep {
   rf__ray **batch;    /* the rays of the active cell (per ray of the phase) */
   rf__ray **batch_tmp; /* the batch sorted by samples left (swapped with batch) */
   int *batch_done;
+  int32_t *batch_kend; /* per ray: its span's end while the kernel takes fewer */
   double dt_sure, t_sure; /* a cell spanning more than dt_sure before t_sure owns a sample */
   int on_act;         /* fetch on activation: no cursors, no window */
   int immediate;      /* the provider's fetches complete in fetch (shm) */
   int64_t early_cell; /* on activation, immediate: the next cell to serve, */
   int early_slot;     /* fetched while the active one is served (-1: none) */
   /* Skipping inside a cell (block_mask): per cell, its empty blocks, made
-   * the first time the render serves it; nb blocks a side, bwords words. */
+   * once the render has served it enough; nb blocks a side, bwords words:
+   * the bits, then the box of its non-empty blocks (box_of). */
   uint64_t *bmask;    /* the worker's, or the render's shared table */
   _Atomic unsigned char *bstate; /* shared: per cell, rf__block_share's state */
   uint8_t *bdone;
@@ -130,6 +132,7 @@ static void sweep_free(sweep *sw) {
   free(sw->batch);
   free(sw->batch_tmp);
   free(sw->batch_done);
+  free(sw->batch_kend);
   if (!sw->bstate) free(sw->bmask); /* a shared table is the render's */
   free(sw->bdone);
   free(sw->bseen);
@@ -226,6 +229,7 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
     free(sw->batch);
     free(sw->batch_tmp);
     free(sw->batch_done);
+    free(sw->batch_kend);
     cursors_unmap(sw->cur, sw->ray_cap);
     free(sw->live);
     free(sw->next_ray);
@@ -233,12 +237,13 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
     sw->batch = malloc(cap * sizeof *sw->batch);
     sw->batch_tmp = malloc(cap * sizeof *sw->batch_tmp);
     sw->batch_done = malloc(cap * sizeof *sw->batch_done);
+    sw->batch_kend = malloc(cap * sizeof *sw->batch_kend);
     /* cursors only where a decision is ever asked for (cursor_start) */
     sw->cur = w->remote_cells && !sw->on_act ? cursors_map(cap) : NULL;
     sw->live = malloc(cap);
     sw->next_ray = malloc(cap * sizeof *sw->next_ray);
     sw->ray_cap = cap;
-    if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done ||
+    if (!sw->rays || !sw->batch || !sw->batch_tmp || !sw->batch_done || !sw->batch_kend ||
         (w->remote_cells && !sw->on_act && !sw->cur) || !sw->live || !sw->next_ray)
       return RF_ENOMEM; /* sweep_free frees what was allocated (ray_cap long) */
   }
@@ -450,14 +455,74 @@ static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask)
                    &yhi[to]);
       }
   memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
+  int lo[3] = {nb, nb, nb}, hi[3] = {-1, -1, -1};
   for (int bz = 0; bz < nb; bz++) /* along z */
     for (int by = 0; by < nb; by++)
       for (int bx = 0; bx < nb; bx++) {
         float a, h;
         span_range(ylo, yhi, (size_t)by * nb + (size_t)bx, (size_t)nb * nb, bz, D, &a, &h);
-        const int b = bx + nb * (by + nb * bz);
-        if (rf_tf_range_is_empty(x->s->tf, a, h)) mask[b >> 6] |= (uint64_t)1 << (b & 63);
+        const int b = bx + nb * (by + nb * bz), p[3] = {bx, by, bz};
+        if (rf_tf_range_is_empty(x->s->tf, a, h)) {
+          mask[b >> 6] |= (uint64_t)1 << (b & 63);
+          continue;
+        }
+        for (int q = 0; q < 3; q++) {
+          lo[q] = p[q] < lo[q] ? p[q] : lo[q];
+          hi[q] = p[q] > hi[q] ? p[q] : hi[q];
+        }
       }
+  /* the box word: lo and hi + 1 per axis, a byte each (lo > hi: no block) */
+  uint64_t box = 0;
+  for (int q = 0; q < 3; q++)
+    box |= (uint64_t)(uint8_t)lo[q] << (8 * q) | (uint64_t)(uint8_t)(hi[q] + 1) << (8 * q + 24);
+  mask[sw->bwords - 1] = box;
+}
+
+/* The samples of r's span in its cell whose block lies in the box of the
+ * cell's non-empty blocks (the mask's last word): [*k0, *k1), empty if
+ * *k0 >= *k1. Outside that run every sample is in an empty block, so it
+ * would add nothing (docs/design.md, "Skipping inside a cell"). On each
+ * axis a sample's block is monotone in k (its fixed-point position is, and
+ * so is the clamp to the box), so the samples inside the box's slab are one
+ * run, found by integer division of fixed-point positions, exactly. A
+ * slab's bound the clamp could reach (the box's first block at 0, its last
+ * at the cell's end) bounds nothing. */
+static void box_span(const sweep *sw, uint64_t box, const int64_t base[3], const rf__ray *r,
+                     int32_t *k0, int32_t *k1) {
+  const int64_t D2 = sw->w->x.g.cell_dim - 2;
+  int64_t from = r->k, to = r->kend; /* [from, to) */
+  for (int a = 0; a < 3 && from < to; a++) {
+    const int lo = (int)(box >> (8 * a) & 255), hi1 = (int)(box >> (8 * a + 24) & 255);
+    if (lo >= hi1) { /* no non-empty block */
+      to = from;
+      break;
+    }
+    /* inside on a: corner >= c0 (if lo > 0) and corner < c1 (if BLOCK hi1 <= D2) */
+    const int has0 = lo > 0, has1 = (int64_t)BLOCK * hi1 <= D2;
+    const uint64_t u0 = (uint64_t)(base[a] + (int64_t)BLOCK * lo) << RF__FIX_BITS,
+                   u1 = (uint64_t)(base[a] + (int64_t)BLOCK * hi1) << RF__FIX_BITS;
+    const uint64_t u = rf__fix_at(r, a, r->k);
+    const int64_t du = r->dir->du[a];
+    if (du > 0) {
+      const uint64_t d = (uint64_t)du;
+      if (has0 && u < u0) from = from > r->k + (int64_t)((u0 - u + d - 1) / d) ? from : r->k + (int64_t)((u0 - u + d - 1) / d);
+      if (has1) {
+        if (u >= u1) to = from;
+        else to = to < r->k + (int64_t)((u1 - 1 - u) / d) + 1 ? to : r->k + (int64_t)((u1 - 1 - u) / d) + 1;
+      }
+    } else if (du < 0) {
+      const uint64_t d = (uint64_t)-du;
+      if (has0) {
+        if (u < u0) to = from;
+        else to = to < r->k + (int64_t)((u - u0) / d) + 1 ? to : r->k + (int64_t)((u - u0) / d) + 1;
+      }
+      if (has1 && u >= u1) from = from > r->k + (int64_t)((u - u1) / d) + 1 ? from : r->k + (int64_t)((u - u1) / d) + 1;
+    } else if ((has0 && u < u0) || (has1 && u >= u1)) {
+      to = from;
+    }
+  }
+  *k0 = (int32_t)from;
+  *k1 = (int32_t)(to > from ? to : from);
 }
 
 /* Cell c's mask, for a worker that wants it now: made here, or (a shared
@@ -563,12 +628,26 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
       sw->bdone[c] = 1;
     }
   }
-  if (sw->bmask && w->x.mixed[c] && sw->bdone[c]) { /* skip each ray's leading empty blocks */
+  int clipped = 0;
+  if (sw->bmask && w->x.mixed[c] && sw->bdone[c]) {
+    /* each ray's samples outside the box of non-empty blocks, then its
+     * leading empty blocks inside it, are not taken; its span's end comes
+     * back after the kernel, for the walk on */
     uint64_t *mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
     int64_t base[3];
     for (int a = 0; a < 3; a++)
       base[a] = (int64_t)sw->batch[0]->c[a] * w->x.g.cell - w->x.g.ghost + RF__FIX_BIAS;
-    for (int64_t i = 0; i < n; i++) skip_empty_blocks(sw, mask, base, sw->batch[i]);
+    const uint64_t box = mask[sw->bwords - 1];
+    for (int64_t i = 0; i < n; i++) {
+      rf__ray *r = sw->batch[i];
+      int32_t k0, k1;
+      box_span(sw, box, base, r, &k0, &k1);
+      sw->batch_kend[r - sw->rays] = r->kend;
+      r->k = k0;
+      r->kend = k1;
+      skip_empty_blocks(sw, mask, base, r);
+    }
+    clipped = 1;
   }
   /* Order the batch by samples left in the cell, so lanes that run together
    * leave together (the kernel refills a lane each time one leaves). */
@@ -580,6 +659,10 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->batch_tmp = sw->batch;
   sw->batch = sorted;
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
+  for (int64_t i = 0; clipped && i < n; i++) {
+    rf__ray *r = sw->batch[i];
+    r->k = r->kend = sw->batch_kend[r - sw->rays];
+  }
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
     if (i + 8 < n) __builtin_prefetch((const char *)sw->batch[i + 8] + 128); /* o, the end */
     s = retire(sw, a, (int32_t)(sw->batch[i] - sw->rays), sw->batch_done[i]);
@@ -775,7 +858,7 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
   const int D = w->x.g.cell_dim;
   if (w->x.mixed && D <= 68) { /* blocks for the cells that may hold empty ones */
     sw->nb = (D + BLOCK - 1) / BLOCK;
-    sw->bwords = (sw->nb * sw->nb * sw->nb + 63) / 64;
+    sw->bwords = (sw->nb * sw->nb * sw->nb + 63) / 64 + 1; /* the mask, then its box */
     if (w->bshare) {
       rf_status st = block_share_bind(w->bshare, n, sw->bwords, &sw->bmask, &sw->bstate);
       if (st != RF_OK) return st;

@@ -256,12 +256,11 @@ static rf_status cells_init(rf__worker *w) {
   }
   if (!x->s->skip_empty) return RF_OK;
   float *lo = rf__malloc((size_t)n * sizeof *lo), *hi = rf__malloc((size_t)n * sizeof *hi);
-  /* Skipping inside a cell pays where a sample costs more than its check:
-   * shaded or lit (docs/design.md, "Skipping inside a cell") */
-  const int blocks = x->s->shading || x->s->light || x->s->shadows;
+  /* and inside a cell, in the cells whose range may hold empty blocks
+   * (docs/design.md, "Skipping inside a cell") */
   x->empty = rf__malloc((size_t)n);
-  x->mixed = blocks ? rf__malloc((size_t)n) : NULL;
-  rf_status s = lo && hi && x->empty && (x->mixed || !blocks)
+  x->mixed = rf__malloc((size_t)n);
+  rf_status s = lo && hi && x->empty && x->mixed
                     ? rf__prov_cell_ranges(w->prov, lo, hi)
                     : RF_ENOMEM;
   if (s == RF_ENOTSUP) { /* no ranges: nothing can be skipped */
@@ -272,8 +271,7 @@ static rf_status cells_init(rf__worker *w) {
   } else if (s == RF_OK) {
     for (int64_t c = 0; c < n; c++) {
       x->empty[c] = (uint8_t)rf_tf_range_is_empty(x->s->tf, lo[c], hi[c]);
-      if (x->mixed)
-        x->mixed[c] = !x->empty[c] && rf__tf_range_may_hold_empty(x->s->tf, lo[c], hi[c]);
+      x->mixed[c] = !x->empty[c] && rf__tf_range_may_hold_empty(x->s->tf, lo[c], hi[c]);
       w->st->skipped_cells += x->empty[c];
     }
   }
@@ -431,7 +429,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   const int share = s->shadows && n > 1;
   if (st == RF_OK && share) st = rf__light_share_init(&lshare, n);
   /* and one table of block masks (docs/design.md, "Skipping inside a cell") */
-  const int masks = n > 1 && s->skip_empty && (s->shading || s->light || s->shadows);
+  const int masks = n > 1 && s->skip_empty;
   if (st == RF_OK && masks) st = rf__block_share_init(&bshare);
   for (int i = 0; st == RF_OK && i < n; i++) {
     jobs[i] = (job){s,

@@ -253,7 +253,11 @@ static void test_baselines_thrash(void **state) {
 }
 
 /* Multi-frame phases: with all 6 frames in one phase every needed cell is
- * loaded once for all of them, so fetches drop, and the frames don't change. */
+ * loaded once for all of them, so fetches drop, and the frames don't change.
+ * Without skipping the samples are the same too; with it, a cell's mask is
+ * made once the cell has served enough sample positions, which comes
+ * sooner in the rays' order of one phase than of six, so the count may
+ * differ (never above the unskipped one). */
 static void test_multiframe_phase(void **state) {
   fixture *f = *state;
   rf_render_settings s;
@@ -261,25 +265,33 @@ static void test_multiframe_phase(void **state) {
   s.frames = 6;
   s.rotate = 2;
   s.camera.azimuth = 20;
-  rf_worker_stats one[2], all[2];
-  rf_image *a = NULL, *b = NULL;
-  s.frames_per_phase = 1;
-  assert_int_equal(rft_render_shm(f->vol, &s, 4, &a, one, NULL), RF_OK);
-  s.frames_per_phase = 6;
-  assert_int_equal(rft_render_shm(f->vol, &s, 4, &b, all, NULL), RF_OK);
-  assert_true(rft_same_image(a, b));
-  for (int w = 0; w < 2; w++) {
-    assert_int_equal(one[w].phases, 6);
-    assert_int_equal(all[w].phases, 1);
-    assert_int_equal(all[w].refetches, 0);
-    /* Each cell at most once for the phase: no more loads than the grid's
-     * non-home cells, and far fewer than six separate sweeps. */
-    assert_true(all[w].fetches <= (uint64_t)(10 * 9 * 11));
-    assert_true(5 * all[w].fetches < 2 * one[w].fetches);
-    assert_int_equal(one[w].samples, all[w].samples);
+  for (int skip = 0; skip < 2; skip++) {
+    rf_worker_stats one[2], all[2], none[2];
+    rf_image *a = NULL, *b = NULL, *c = NULL;
+    s.skip_empty = skip;
+    s.frames_per_phase = 1;
+    assert_int_equal(rft_render_shm(f->vol, &s, 4, &a, one, NULL), RF_OK);
+    s.frames_per_phase = 6;
+    assert_int_equal(rft_render_shm(f->vol, &s, 4, &b, all, NULL), RF_OK);
+    assert_true(rft_same_image(a, b));
+    s.skip_empty = 0;
+    assert_int_equal(rft_render_shm(f->vol, &s, 4, &c, none, NULL), RF_OK);
+    assert_true(rft_same_image(a, c));
+    for (int w = 0; w < 2; w++) {
+      assert_int_equal(one[w].phases, 6);
+      assert_int_equal(all[w].phases, 1);
+      assert_int_equal(all[w].refetches, 0);
+      /* Each cell at most once for the phase: no more loads than the grid's
+       * non-home cells, and far fewer than six separate sweeps. */
+      assert_true(all[w].fetches <= (uint64_t)(10 * 9 * 11));
+      assert_true(5 * all[w].fetches < 2 * one[w].fetches);
+      if (!skip) assert_int_equal(one[w].samples, all[w].samples);
+      assert_true(one[w].samples <= none[w].samples && all[w].samples <= none[w].samples);
+    }
+    rf_image_close(&a);
+    rf_image_close(&b);
+    rf_image_close(&c);
   }
-  rf_image_close(&a);
-  rf_image_close(&b);
 }
 
 /* Invariant 6: a cell whose values map to zero opacity is never requested
@@ -335,12 +347,12 @@ static void test_skipping_exact(void **state) {
 
 /* Skipping inside a cell: in every cell a dot of matter in one corner and
  * nothing elsewhere, so no cell is empty and every cell holds empty blocks.
- * Shaded (or lit, with shadows) renders skip each ray's leading empty blocks:
- * the image is the unbricked reference's and the same with skipping off,
- * in every dtype (float32 with NaN voxels in empty space, which keep their
- * blocks from being skipped) and across workers, cells, caches and the disk
- * provider, while far fewer samples are taken. Unshaded, nothing is skipped
- * inside a cell (there a sample costs less than its check). */
+ * Each ray skips the samples outside the box of its cell's non-empty blocks
+ * and its leading empty blocks inside it, unshaded, shaded and lit with
+ * shadows: the image is the unbricked reference's and the same with
+ * skipping off, in every dtype (float32 with NaN voxels in empty space,
+ * which keep their blocks from being skipped) and across workers, cells,
+ * caches and the disk provider, while far fewer samples are taken. */
 static void test_block_skipping_exact(void **state) {
   (void)state;
   assert_int_equal(rft_scratch_open("invariants"), 0);
@@ -396,8 +408,7 @@ static void test_block_skipping_exact(void **state) {
       if (mode == 1 && t == 0) u8_samples = on[0].samples;
       if (mode == 1 && t == 3) /* the NaN voxels' blocks are not skipped */
         assert_true(on[0].samples > u8_samples);
-      if (mode == 0) assert_true(on[0].samples == off[0].samples);
-      else if (4 * on[0].samples > 3 * off[0].samples) /* a quarter fewer at least */
+      if (4 * on[0].samples > 3 * off[0].samples) /* a quarter fewer at least */
         fail_msg("dtype %d mode %d: %llu samples skipping, %llu not", t, mode,
                  (unsigned long long)on[0].samples, (unsigned long long)off[0].samples);
       const int cells[] = {4, 8, 16};
@@ -423,6 +434,60 @@ static void test_block_skipping_exact(void **state) {
   }
   rf_tf_close(&tf);
   rft_scratch_close();
+}
+
+/* The box of a cell's non-empty blocks, at its edges: matter fills every
+ * voxel with x <= 13 (the end of block 1 of the cells at x = 8 .. 15, whose
+ * box starts at voxel 6) and with x >= 27 (the start of block 1 of the
+ * cells at x = 24 .. 31: block 0's footprint ends at 26) with 120 .. 160,
+ * nothing between, and the tf gives
+ * any value above 10 some opacity, little enough that rays cross the
+ * matter. So a shaded ray's last sample before leaving either box mostly
+ * still has some, and one sample too few kept at either end of a box,
+ * going +x or -x (azimuth 90 and 270) or slanted, changes the image. */
+static void test_block_box_edges(void **state) {
+  (void)state;
+  rf_volume_info in = {{40, 24, 22}, {1, 1, 1}, RF_DTYPE_UINT8};
+  rf_volume *v = NULL;
+  assert_int_equal(rf_volume_create(&v, &in), RF_OK);
+  uint8_t *d = rf_volume_data(v);
+  for (int64_t k = 0; k < 22; k++)
+    for (int64_t j = 0; j < 24; j++)
+      for (int64_t i = 0; i < 40; i++)
+        d[i + 40 * (j + 24 * k)] =
+            i <= 13 || i >= 27 ? (uint8_t)(120 + 5 * ((i + 2 * j + 3 * k) % 9)) : 0;
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.05,0.9,0.03", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 200);
+  rf_tf_prepare(tf, 0.5);
+  rf_render_settings s;
+  base_settings(&s, tf);
+  s.width = 97, s.height = 61; /* odd, and large enough that the cells get masks */
+  s.frames = 1;
+  s.shading = 1;
+  s.skip_empty = 1;
+  const double views[][2] = {{90, 0}, {270, 0}, {90, 12}, {270, -20}, {35, 25}, {180, 60}};
+  for (size_t i = 0; i < sizeof views / sizeof views[0]; i++) {
+    s.camera.azimuth = views[i][0];
+    s.camera.elevation = views[i][1];
+    rf_image *ref = reference(v, &s), *img = NULL;
+    rf_worker_stats pw[2], off[2];
+    s.workers = 2;
+    assert_int_equal(rft_render_shm(v, &s, 8, &img, pw, NULL), RF_OK);
+    if (!rft_same_image(img, ref)) fail_msg("view %zu: image differs", i);
+    rf_image_close(&img);
+    s.skip_empty = 0;
+    assert_int_equal(rft_render_shm(v, &s, 8, &img, off, NULL), RF_OK);
+    s.skip_empty = 1;
+    if (!rft_same_image(img, ref)) fail_msg("view %zu: image differs unskipped", i);
+    rf_image_close(&img);
+    if (pw[0].block_masks + pw[1].block_masks == 0) fail_msg("view %zu: no mask made", i);
+    if (pw[0].samples + pw[1].samples >= off[0].samples + off[1].samples)
+      fail_msg("view %zu: nothing skipped", i);
+    rf_image_close(&ref);
+  }
+  rf_tf_close(&tf);
+  rf_volume_close(&v);
 }
 
 /* The threads of one render share their block masks: each cell's mask is
@@ -769,6 +834,7 @@ int main(void) {
       cmocka_unit_test(test_skipping_exact),
       cmocka_unit_test(test_block_skipping_exact),
       cmocka_unit_test(test_block_masks_shared),
+      cmocka_unit_test(test_block_box_edges),
       cmocka_unit_test(test_occluded_cells_not_fetched),
       cmocka_unit_test(test_fetch_on_activation),
       cmocka_unit_test(test_provider_failure),
