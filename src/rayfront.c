@@ -69,6 +69,15 @@ static void cursors_unmap(cursor *c, size_t n) {
   if (c) munmap(c, n * sizeof(cursor));
 }
 
+/* Zeroed memory the system maps on first touch: a per-cell table of a large
+ * grid that a render touches only where it serves cells (calloc would zero
+ * it all first). NULL if it cannot. */
+static void *zero_map(size_t bytes) {
+  void *p = mmap(NULL, bytes ? bytes : 1, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS,
+                 -1, 0);
+  return p == MAP_FAILED ? NULL : p;
+}
+
 typedef struct sweep {
   rf__worker *w;
   rf__ray *rays;
@@ -111,6 +120,7 @@ typedef struct sweep {
   _Atomic unsigned char *bstate; /* shared: per cell, rf__block_share's state */
   uint8_t *bdone;
   uint32_t *bseen;    /* per cell: sample positions served before its mask */
+  size_t bzone;       /* bseen and bdone: one zero_map of this many bytes */
   float *btmp;        /* the passes' ranges */
   int nb, bwords;
 } sweep;
@@ -134,8 +144,7 @@ static void sweep_free(sweep *sw) {
   free(sw->batch_done);
   free(sw->batch_kend);
   if (!sw->bstate) free(sw->bmask); /* a shared table is the render's */
-  free(sw->bdone);
-  free(sw->bseen);
+  if (sw->bseen) munmap(sw->bseen, sw->bzone); /* bseen, then bdone */
   free(sw->btmp);
 }
 
@@ -797,7 +806,7 @@ void rf__block_share_free(rf__block_share *sh) {
   if (!sh->live) return;
   pthread_mutex_destroy(&sh->lock);
   free(sh->mask);
-  free((void *)sh->state);
+  if (sh->state) munmap((void *)sh->state, (size_t)sh->cells * sizeof *sh->state);
   memset(sh, 0, sizeof *sh);
 }
 
@@ -809,13 +818,13 @@ static rf_status block_share_bind(rf__block_share *sh, int64_t n, int words, uin
   pthread_mutex_lock(&sh->lock);
   if (!sh->cells) {
     sh->mask = malloc((size_t)n * (size_t)words * sizeof *sh->mask);
-    sh->state = calloc((size_t)n, sizeof *sh->state);
+    sh->state = zero_map((size_t)n * sizeof *sh->state);
     if (sh->mask && sh->state) {
       sh->cells = n;
       sh->words = words;
     } else {
       free(sh->mask);
-      free((void *)sh->state);
+      if (sh->state) munmap((void *)sh->state, (size_t)n * sizeof *sh->state);
       sh->mask = NULL;
       sh->state = NULL;
       st = RF_ENOMEM;
@@ -865,8 +874,9 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
     } else {
       sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
     }
-    sw->bdone = calloc((size_t)n, 1);
-    sw->bseen = calloc((size_t)n, sizeof *sw->bseen);
+    sw->bzone = (size_t)n * (sizeof *sw->bseen + 1);
+    sw->bseen = zero_map(sw->bzone);
+    sw->bdone = sw->bseen ? (uint8_t *)(sw->bseen + n) : NULL;
     sw->btmp = malloc(2 * ((size_t)D * D * sw->nb + (size_t)D * sw->nb * sw->nb + (size_t)D) *
                       sizeof(float));
     if (!sw->bmask || !sw->bdone || !sw->bseen || !sw->btmp) return RF_ENOMEM;
