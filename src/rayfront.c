@@ -61,21 +61,17 @@ _Static_assert(sizeof(cursor) == 64, "a cursor is one cache line (rf_render_ray_
  * straight from the system: at 64 bytes a ray it is the sweep's largest
  * array after the rays, and unmapping it gives its pages back at once
  * instead of leaving them in a thread's malloc arena. */
-static cursor *cursors_map(size_t n) {
-  void *p = mmap(NULL, n * sizeof(cursor), PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-  return p == MAP_FAILED ? NULL : (cursor *)p;
-}
-static void cursors_unmap(cursor *c, size_t n) {
-  if (c) munmap(c, n * sizeof(cursor));
-}
-
-/* Zeroed memory the system maps on first touch: a per-cell table of a large
- * grid that a render touches only where it serves cells (calloc would zero
- * it all first). NULL if it cannot. */
+/* Zeroed, page-aligned memory the system maps on first touch: the cursors,
+ * and per-cell tables of a large grid that a render touches only where it
+ * serves cells (calloc would zero them all first). NULL if it cannot. */
 static void *zero_map(size_t bytes) {
   void *p = mmap(NULL, bytes ? bytes : 1, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS,
                  -1, 0);
   return p == MAP_FAILED ? NULL : p;
+}
+static cursor *cursors_map(size_t n) { return zero_map(n * sizeof(cursor)); }
+static void cursors_unmap(cursor *c, size_t n) {
+  if (c) munmap(c, n * sizeof(cursor));
 }
 
 typedef struct sweep {
@@ -115,12 +111,11 @@ typedef struct sweep {
   int early_slot;     /* fetched while the active one is served (-1: none) */
   /* Skipping inside a cell (block_mask): per cell, its empty blocks, made
    * once the render has served it enough; nb blocks a side, bwords words:
-   * the bits, then the box of its non-empty blocks (box_of). */
+   * the bits, then the box of its non-empty blocks (box_span). */
   uint64_t *bmask;    /* the worker's, or the render's shared table */
   _Atomic unsigned char *bstate; /* shared: per cell, rf__block_share's state */
-  uint8_t *bdone;
-  uint32_t *bseen;    /* per cell: sample positions served before its mask */
-  size_t bzone;       /* bseen and bdone: one zero_map of this many bytes */
+  uint32_t *bseen;    /* per cell (zero_map): sample positions served before
+                       * its mask, MASKED once the worker uses it */
   float *btmp;        /* the passes' ranges */
   int nb, bwords;
 } sweep;
@@ -144,7 +139,7 @@ static void sweep_free(sweep *sw) {
   free(sw->batch_done);
   free(sw->batch_kend);
   if (!sw->bstate) free(sw->bmask); /* a shared table is the render's */
-  if (sw->bseen) munmap(sw->bseen, sw->bzone); /* bseen, then bdone */
+  if (sw->bseen) munmap(sw->bseen, (size_t)sw->w->x.g.cells_total * sizeof *sw->bseen);
   free(sw->btmp);
 }
 
@@ -386,6 +381,7 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
 /* ---- skipping inside a cell ---- */
 
 enum { BLOCK = 4 }; /* block edge in voxels */
+#define MASKED UINT32_MAX /* sweep.bseen: the worker uses the cell's mask */
 
 /* Running min and max with a NaN sticky (a range with a NaN is not empty). */
 static inline float bmin(float a, float v) { return a != a || v != v ? NAN : v < a ? v : a; }
@@ -512,23 +508,24 @@ static void box_span(const sweep *sw, uint64_t box, const int64_t base[3], const
                    u1 = (uint64_t)(base[a] + (int64_t)BLOCK * hi1) << RF__FIX_BITS;
     const uint64_t u = rf__fix_at(r, a, r->k);
     const int64_t du = r->dir->du[a];
+    const uint64_t d = (uint64_t)(du < 0 ? -du : du);
+    /* sample k + j is at u + j du: going up, the first at or past v; going
+     * down, the last at or past v */
+#define RF__UP_TO(v) (r->k + (int64_t)(((v) - u + d - 1) / d))
+#define RF__DOWN_TO(v) (r->k + (int64_t)((u - (v)) / d))
     if (du > 0) {
-      const uint64_t d = (uint64_t)du;
-      if (has0 && u < u0) from = from > r->k + (int64_t)((u0 - u + d - 1) / d) ? from : r->k + (int64_t)((u0 - u + d - 1) / d);
-      if (has1) {
-        if (u >= u1) to = from;
-        else to = to < r->k + (int64_t)((u1 - 1 - u) / d) + 1 ? to : r->k + (int64_t)((u1 - 1 - u) / d) + 1;
-      }
+      if (has0 && u < u0 && RF__UP_TO(u0) > from) from = RF__UP_TO(u0);
+      if (has1 && u >= u1) to = from;
+      else if (has1 && RF__UP_TO(u1) < to) to = RF__UP_TO(u1);
     } else if (du < 0) {
-      const uint64_t d = (uint64_t)-du;
-      if (has0) {
-        if (u < u0) to = from;
-        else to = to < r->k + (int64_t)((u - u0) / d) + 1 ? to : r->k + (int64_t)((u - u0) / d) + 1;
-      }
-      if (has1 && u >= u1) from = from > r->k + (int64_t)((u - u1) / d) + 1 ? from : r->k + (int64_t)((u - u1) / d) + 1;
+      if (has0 && u < u0) to = from;
+      else if (has0 && RF__DOWN_TO(u0) + 1 < to) to = RF__DOWN_TO(u0) + 1;
+      if (has1 && u >= u1 && RF__DOWN_TO(u1) + 1 > from) from = RF__DOWN_TO(u1) + 1;
     } else if ((has0 && u < u0) || (has1 && u >= u1)) {
       to = from;
     }
+#undef RF__UP_TO
+#undef RF__DOWN_TO
   }
   *k0 = (int32_t)from;
   *k1 = (int32_t)(to > from ? to : from);
@@ -624,21 +621,19 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->first_ray[c] = -1;
   if (n == 0) return RF_OK;
   rf__tally_sampled(&w->tally, c);
-  if (sw->bmask && w->x.mixed[c] && !sw->bdone[c]) {
+  if (sw->bmask && w->x.mixed[c] && sw->bseen[c] != MASKED) {
     /* A mask reads the cell's D^3 voxels, about what D^3 / 8 shaded
      * samples cost: wanted once the cell has served that many sample
      * positions at this worker, so a cell few rays cross (a large volume,
-     * one frame) never pays for one */
+     * one frame) never pays for one (D^3 / 8 < MASKED) */
     uint64_t seen = sw->bseen[c];
     for (int64_t i = 0; i < n; i++) seen += (uint64_t)(sw->batch[i]->kend - sw->batch[i]->k);
-    sw->bseen[c] = seen < UINT32_MAX ? (uint32_t)seen : UINT32_MAX;
-    if (seen >= w->x.g.cell_values / 8) {
-      want_mask(sw, c, data);
-      sw->bdone[c] = 1;
-    }
+    const int want = seen >= w->x.g.cell_values / 8;
+    if (want) want_mask(sw, c, data);
+    sw->bseen[c] = want ? MASKED : (uint32_t)seen;
   }
-  int clipped = 0;
-  if (sw->bmask && w->x.mixed[c] && sw->bdone[c]) {
+  const int clipped = sw->bmask && w->x.mixed[c] && sw->bseen[c] == MASKED;
+  if (clipped) {
     /* each ray's samples outside the box of non-empty blocks, then its
      * leading empty blocks inside it, are not taken; its span's end comes
      * back after the kernel, for the walk on */
@@ -656,7 +651,6 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
       r->kend = k1;
       skip_empty_blocks(sw, mask, base, r);
     }
-    clipped = 1;
   }
   /* Order the batch by samples left in the cell, so lanes that run together
    * leave together (the kernel refills a lane each time one leaves). */
@@ -668,13 +662,11 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   sw->batch_tmp = sw->batch;
   sw->batch = sorted;
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
-  for (int64_t i = 0; clipped && i < n; i++) {
-    rf__ray *r = sw->batch[i];
-    r->k = r->kend = sw->batch_kend[r - sw->rays];
-  }
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
     if (i + 8 < n) __builtin_prefetch((const char *)sw->batch[i + 8] + 128); /* o, the end */
-    s = retire(sw, a, (int32_t)(sw->batch[i] - sw->rays), sw->batch_done[i]);
+    const int32_t id = (int32_t)(sw->batch[i] - sw->rays);
+    if (clipped) sw->rays[id].k = sw->rays[id].kend = sw->batch_kend[id]; /* the span's end */
+    s = retire(sw, a, id, sw->batch_done[i]);
   }
   return s;
 }
@@ -874,12 +866,10 @@ static rf_status sweep_alloc(sweep *sw, rf__worker *w) {
     } else {
       sw->bmask = malloc((size_t)n * (size_t)sw->bwords * sizeof *sw->bmask);
     }
-    sw->bzone = (size_t)n * (sizeof *sw->bseen + 1);
-    sw->bseen = zero_map(sw->bzone);
-    sw->bdone = sw->bseen ? (uint8_t *)(sw->bseen + n) : NULL;
+    sw->bseen = zero_map((size_t)n * sizeof *sw->bseen);
     sw->btmp = malloc(2 * ((size_t)D * D * sw->nb + (size_t)D * sw->nb * sw->nb + (size_t)D) *
                       sizeof(float));
-    if (!sw->bmask || !sw->bdone || !sw->bseen || !sw->btmp) return RF_ENOMEM;
+    if (!sw->bmask || !sw->bseen || !sw->btmp) return RF_ENOMEM;
   }
   return RF_OK;
 }

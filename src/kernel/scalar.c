@@ -40,7 +40,8 @@ static void shade(const rf__ctx *x, const rf__ray *r, const float *gx, const flo
   if (!(n2 > 1e-12f)) return; /* flat: leave the colour unshaded */
   float inv = 1.0f / sqrtf(n2);
   /* Headlight: light and half vector both point back along the ray. */
-  float ndl = -(n[0] * (float)r->dir->d[0] + n[1] * (float)r->dir->d[1] + n[2] * (float)r->dir->d[2]) * inv;
+  const double *d = r->dir->d;
+  float ndl = -(n[0] * (float)d[0] + n[1] * (float)d[1] + n[2] * (float)d[2]) * inv;
   if (ndl < 0) ndl = -ndl;
   float spec = pow_shine(ndl, x->light_shine) * x->light_ks;
   float k = x->light_ka + x->light_kd * ndl;
@@ -135,7 +136,8 @@ sample_span(const rf__ctx *x, const rf_cell_ref *cell, rf__ray *r, int *done, co
     base[a] = (int64_t)r->c[a] * E - G + RF__FIX_BIAS;
     u[a] = rf__fix_at(r, a, r->k);
   }
-  const uint64_t du0 = (uint64_t)r->dir->du[0], du1 = (uint64_t)r->dir->du[1], du2 = (uint64_t)r->dir->du[2];
+  const int64_t *du = r->dir->du;
+  const uint64_t du0 = (uint64_t)du[0], du1 = (uint64_t)du[1], du2 = (uint64_t)du[2];
   const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
               hz = (float)(0.5 * x->inv_sp[2]);
   const int lim = D - 2 - (shading ? 1 : 0), low = shading ? 1 : 0;
