@@ -29,7 +29,7 @@ void rf_renderer_settings_default(rf_renderer_settings *s) {
   memset(s, 0, sizeof *s);
   s->provider = "shm";
   rf_read_hints_default(&s->hints);
-  s->cell = 16;
+  s->cell = RF_DEFAULT_CELL;
   s->workers = 1;
   s->seed = 1;
 }

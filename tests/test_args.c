@@ -71,7 +71,7 @@ static void test_defaults(void **state) {
   assert_string_equal(o.provider, "shm");
   assert_string_equal(o.volume, "v.nrrd");
   assert_int_equal(o.hints.have_dims + o.hints.have_dtype + o.hints.have_spacing, 0);
-  assert_int_equal(o.cell, 16);
+  assert_int_equal(o.cell, 32); /* RF_DEFAULT_CELL, the documented default */
   assert_int_equal(o.cache, 64);
   assert_int_equal(s->cache_cells, 64);
   assert_int_equal(o.workers, cores < 1 ? 1 : cores);

@@ -449,7 +449,7 @@ static const opt options[] = {
     FN_OPT("channel", fn_channel, 0, 2147483647.0, 0, "N", "OME-Zarr input: the index on axis c (0)"),
     FN_OPT("time", fn_time, 0, 2147483647.0, 0, "N", "OME-Zarr input: the index on axis t (0)"),
     FN_OPT("series", fn_series, 0, 0, 0, "UID", "DICOM directory: the series to read (the only one)"),
-    INT_OPT("cell", cell, 2, 1024, "N", "cell edge in voxels (16)"),
+    INT_OPT("cell", cell, 2, 1024, "N", "cell edge in voxels (32; a store: its own)"),
     INT_OPT("cache", cache, 1, 16777216, "CELLS", "non-home cells a worker may hold (64)"),
     CHOICE_OPT("fetch-ahead", settings.fetch_ahead, fetch_modes, "auto|always|never",
                "fetch cells ahead of the active one, or when active (auto: when active "
@@ -650,7 +650,7 @@ void rf_args_defaults(rf_render_opts *o, const rf_render_settings *engine) {
   o->settings = *engine;
   rf_read_hints_default(&o->hints);
   o->provider = "shm";
-  o->cell = 16;
+  o->cell = RF_DEFAULT_CELL;
   o->cache = 64;
   o->workers = cores < 1 ? 1 : cores > 4096 ? 4096 : (int)cores;
   o->tf_spec = "ramp:0.1,0.9,1";

@@ -26,6 +26,13 @@ extern "C" {
  * central-difference gradient for shading needs one more. */
 #define RF_GHOST 2
 
+/* The cell edge of an in-memory volume (rf-render's --cell, the renderer's
+ * and Python's cell) when none is given: 32, where a cell visit's fixed
+ * work (the ray's step to the next cell, its lane refill, the batch's sort)
+ * is spread over twice the samples it is at 16 (docs/BENCHMARKS.md, "The
+ * default cell"). A brick store keeps the edge it was written with. */
+#define RF_DEFAULT_CELL 32
+
 typedef struct rf_grid {
   int64_t dims[3];     /* volume voxels per axis */
   double spacing[3];   /* world units per voxel */

@@ -32,7 +32,7 @@ typedef struct rf_renderer_settings {
   const char *volume;         /* the path the back-end opens (borrowed during open) */
   const rf_volume *resident;  /* or a volume in memory (shm; borrowed during open) */
   rf_read_hints hints;        /* for formats that need them */
-  int cell;                   /* cell edge in voxels (16) */
+  int cell;                   /* cell edge in voxels (RF_DEFAULT_CELL) */
   int cell_given;             /* 1: an explicit cell, which a store must match */
   int workers;                /* worker threads (1); every render uses this many */
   uint64_t seed;              /* home assignment (1); every render uses this seed */

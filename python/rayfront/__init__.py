@@ -416,7 +416,7 @@ def _open_kwargs(source, default_provider, opened):
     cell = opened.get("cell")
     kw = dict(
         provider=provider,
-        cell=16 if cell is None else _int("cell", cell, 2, 1024),
+        cell=_rf.DEFAULT_CELL if cell is None else _int("cell", cell, 2, 1024),
         cell_given=cell is not None,
         workers=0 if opened.get("workers") is None else _int("workers", opened["workers"], 1, 4096),
         seed=_int("seed", opened.get("seed", 1), 0, 2**64 - 1),
@@ -501,7 +501,7 @@ class Renderer:
     the ``disk`` provider).
 
     These options are fixed for the renderer's life: ``provider`` ('shm' for
-    arrays and paths, 'disk' for a Store), ``cell`` (16; a store's own edge),
+    arrays and paths, 'disk' for a Store), ``cell`` (32; a store's own edge),
     ``workers`` (the online cores), ``seed`` (1), ``io_threads`` (disk: 2),
     ``spacing`` ((sx, sy, sz), x first although the array is [z, y, x];
     1, 1, 1), and for raw files ``dims`` ((x, y, z)) and ``dtype``. Any view

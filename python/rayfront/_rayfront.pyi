@@ -7,6 +7,7 @@ from _typeshed import ReadableBuffer
 
 version: str
 TF_TABLE: int
+DEFAULT_CELL: int
 
 @final
 class _Renderer:

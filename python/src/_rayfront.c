@@ -1275,7 +1275,8 @@ PyMODINIT_FUNC PyInit__rayfront(void) {
   PyObject *tp = PyType_FromSpec(&renderer_spec);
   if (!tp || PyModule_AddObjectRef(m, "_Renderer", tp) != 0 ||
       PyModule_AddStringConstant(m, "version", RF_VERSION_STRING) != 0 ||
-      PyModule_AddIntConstant(m, "TF_TABLE", RF_TF_TABLE) != 0) {
+      PyModule_AddIntConstant(m, "TF_TABLE", RF_TF_TABLE) != 0 ||
+      PyModule_AddIntConstant(m, "DEFAULT_CELL", RF_DEFAULT_CELL) != 0) {
     Py_XDECREF(tp);
     Py_DECREF(m);
     return NULL;
