@@ -128,7 +128,17 @@ typedef struct rf__ctx {
   double ltq, lslope[3];
   const uint16_t *lgrid;
   const struct rf__kernel *kern; /* the batch kernel's variant (kernel.h) */
+  /* The one field the owner writes between batches: the block mask of the
+   * cell a ray-front batch samples, while it does (rayfront.c; bit bx + nb
+   * (by + nb bz) set: block empty, nb = cell_nb blocks of RF__BLOCK voxels
+   * a side), else NULL. The shaded lanes build their gradient field only
+   * for the voxels of blocks that are not empty (kernel/x86_lanes.h). */
+  const uint64_t *cell_mask;
+  int cell_nb;
 } rf__ctx;
+
+/* The edge in voxels of the blocks that skipping inside a cell uses. */
+#define RF__BLOCK 4
 
 /* Fill everything but the grid (x->g, set first) from the settings: cell
  * sizes, the box, the prepared tf table, the lights. RF_ERANGE if sample

@@ -380,7 +380,7 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
 
 /* ---- skipping inside a cell ---- */
 
-enum { BLOCK = 4 }; /* block edge in voxels */
+enum { BLOCK = RF__BLOCK }; /* block edge in voxels */
 #define MASKED UINT32_MAX /* sweep.bseen: the worker uses the cell's mask */
 
 /* Running min and max with a NaN sticky (a range with a NaN is not empty). */
@@ -661,7 +661,12 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   rf__ray **sorted = sw->batch_tmp;
   sw->batch_tmp = sw->batch;
   sw->batch = sorted;
+  if (clipped) {
+    w->x.cell_mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
+    w->x.cell_nb = sw->nb;
+  }
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
+  w->x.cell_mask = NULL;
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
     if (i + 8 < n) __builtin_prefetch((const char *)sw->batch[i + 8] + 128); /* o, the end */
     const int32_t id = (int32_t)(sw->batch[i] - sw->rays);

@@ -121,11 +121,26 @@ static inline int span_inside(uint64_t u, uint64_t du, int32_t last, int low, in
 /* The central-difference gradient of the voxels [lo, hi] per axis (within
  * 1 .. D-2, where a shaded sample's corners can be), as RF__GATHER computes
  * it per corner: the same subtraction and product, so the same bits. g holds
- * 3 D^3 floats (x, y, z planes), packed whatever the cell's layout. */
+ * 3 D^3 floats (x, y, z planes), packed whatever the cell's layout.
+ *
+ * With the cell's block mask (x->cell_mask), only the voxels a sample with
+ * some opacity can read: a sample's lower corner lies in a block, its
+ * corners in that block widened by one voxel up, and a sample in an empty
+ * block has zero opacity, so the lanes neither shade it nor let its
+ * (stale) gradient reach a bit. A row (j, k) is needed by the blocks
+ * (bx, by, bz) with by = j / B or, for j = B by', by' - 1 (the same in z);
+ * a run of needed blocks [b0, b1] on x needs voxels [B b0, B b1 + B]. */
+static inline uint32_t mask_bits(const uint64_t *m, int p, int nb) {
+  uint64_t w = m[p >> 6] >> (p & 63);
+  if ((p & 63) + nb > 64) w |= m[(p >> 6) + 1] << (64 - (p & 63));
+  return (uint32_t)w & ((1u << nb) - 1u);
+}
+
 static inline __attribute__((always_inline)) int
 grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo, const int *hi,
              const int unused, const int dt) {
   (void)unused;
+  enum { B = RF__BLOCK };
   const int D = x->g.cell_dim;
   const ptrdiff_t DD = (ptrdiff_t)D * D, V = DD * D;
   const ptrdiff_t RS = (ptrdiff_t)cell->row_stride, PS = (ptrdiff_t)cell->plane_stride;
@@ -134,23 +149,47 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
   const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
               hz = (float)(0.5 * x->inv_sp[2]);
   const __m128 vx = _mm_set1_ps(hx), vy = _mm_set1_ps(hy), vz = _mm_set1_ps(hz);
+  const uint64_t *mask = x->cell_mask;
+  const int nb = x->cell_nb;
+  const uint32_t all = mask ? (1u << nb) - 1u : 0;
   for (int k = lo[2]; k <= hi[2]; k++)
     for (int j = lo[1]; j <= hi[1]; j++) {
       const ptrdiff_t o = DD * k + (ptrdiff_t)D * j, co = PS * k + RS * j;
       const char *c = cv + (size_t)co * vs;
       float *gx = g + o, *gy = g + V + o, *gz = g + 2 * V + o;
-      int i = lo[0];
-#define RF__AT(d) (c + (ptrdiff_t)(d) * (ptrdiff_t)vs)
-      for (; i + 4 <= hi[0] + 1; i += 4) {
-        _mm_storeu_ps(gx + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + 1), dt), load4(RF__AT(i - 1), dt)), vx));
-        _mm_storeu_ps(gy + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + RS), dt), load4(RF__AT(i - RS), dt)), vy));
-        _mm_storeu_ps(gz + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + PS), dt), load4(RF__AT(i - PS), dt)), vz));
+      uint32_t need = 1; /* no mask: one run, the whole row */
+      if (mask) {
+        const int by1 = j / B, by0 = j % B == 0 && j > 0 ? by1 - 1 : by1;
+        const int bz1 = k / B, bz0 = k % B == 0 && k > 0 ? bz1 - 1 : bz1;
+        need = 0;
+        for (int bz = bz0; bz <= bz1; bz++)
+          for (int by = by0; by <= by1; by++) need |= ~mask_bits(mask, nb * (by + nb * bz), nb) & all;
+        if (!need) continue;
       }
+      while (need) {
+        int i0 = lo[0], i1 = hi[0];
+        if (mask) { /* the next run of needed blocks */
+          const int b0 = __builtin_ctz(need), len = __builtin_ctz(~(need >> b0)),
+                    b1 = b0 + len - 1;
+          need &= ~(((1u << len) - 1u) << b0);
+          if (B * b0 > i0) i0 = B * b0;
+          if (B * b1 + B < i1) i1 = B * b1 + B;
+        } else {
+          need = 0;
+        }
+        int i = i0;
+#define RF__AT(d) (c + (ptrdiff_t)(d) * (ptrdiff_t)vs)
+        for (; i + 4 <= i1 + 1; i += 4) {
+          _mm_storeu_ps(gx + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + 1), dt), load4(RF__AT(i - 1), dt)), vx));
+          _mm_storeu_ps(gy + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + RS), dt), load4(RF__AT(i - RS), dt)), vy));
+          _mm_storeu_ps(gz + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + PS), dt), load4(RF__AT(i - PS), dt)), vz));
+        }
 #undef RF__AT
-      for (; i <= hi[0]; i++) {
-        gx[i] = (rf__ld(c, dt, i + 1) - rf__ld(c, dt, i - 1)) * hx;
-        gy[i] = (rf__ld(c, dt, i + RS) - rf__ld(c, dt, i - RS)) * hy;
-        gz[i] = (rf__ld(c, dt, i + PS) - rf__ld(c, dt, i - PS)) * hz;
+        for (; i <= i1; i++) {
+          gx[i] = (rf__ld(c, dt, i + 1) - rf__ld(c, dt, i - 1)) * hx;
+          gy[i] = (rf__ld(c, dt, i + RS) - rf__ld(c, dt, i - RS)) * hy;
+          gz[i] = (rf__ld(c, dt, i + PS) - rf__ld(c, dt, i - PS)) * hz;
+        }
       }
     }
   return 0;
