@@ -78,7 +78,8 @@ What is not (and why the pictures differ by a few grey levels):
   the volume and clips to the box [0, N]; VTK clips to the voxel centres'
   bounds [0.5, N - 0.5], so rays may differ by a sample at either end;
 - VTK's space leaping uses its own min/max blocks; RayFront skips empty cells
-  of --cell voxels (16). Neither changes the picture.
+  (of rf-render's default edge, 32, unless --cell) and empty 4^3 blocks inside
+  them. Neither changes the picture.
 
 VTK is not a project dependency and this script is not part of `meson test`.
 Get it with:  python3 -m venv /tmp/vtkenv && /tmp/vtkenv/bin/pip install vtk numpy
@@ -314,9 +315,11 @@ def run_rf(args, volume, spec, shading, stats, png_pattern):
            f"--step={args.step}", f"--workers={args.workers}", f"--frames={args.frames}",
            "--rotate=1", "--frames-per-phase=1", f"--azimuth={args.azimuth}",
            f"--elevation={args.elevation}", f"--zoom={args.zoom}",
-           f"--opacity-threshold={args.opacity_threshold:.4f}", f"--cell={args.cell}",
+           f"--opacity-threshold={args.opacity_threshold:.4f}",
            f"--stats={stats}", f"--output={png_pattern}" if png_pattern else "--no-output",
            "--quiet"]
+    if args.cell:
+        cmd.append(f"--cell={args.cell}")
     if args.stripe:
         cmd.append(f"--stripe={args.stripe}")
     if spec.startswith("ramp:"):
@@ -364,7 +367,8 @@ def main():
                     help="interleaved runs per renderer, median and worst reported (5)")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 2,
                     help="rf-render workers and VTK threads (number of cores)")
-    ap.add_argument("--cell", type=int, default=16, help="rf-render cell edge (16)")
+    ap.add_argument("--cell", type=int, default=0,
+                    help="rf-render cell edge (0: rf-render's default)")
     ap.add_argument("--stripe", type=int, default=0,
                     help="rf-render rows per screen stripe (default: rf-render's, 8)")
     ap.add_argument("--azimuth", type=float, default=30.0)
