@@ -61,8 +61,30 @@ int rf__keyfn_equal(const rf__keyfn *a, const rf__keyfn *b);
 typedef struct rf__raydir {
   double d[3], inv_d[3]; /* inv_d: 1 / d, 0 where d is 0 */
   int64_t du[3];         /* fixed-point step per sample */
+  double inv_du[3];      /* 1 / |du|, 0 where du is 0: the first guess of
+                          * rf__steps_up / rf__steps_down */
   int8_t step[3];
 } rf__raydir;
+
+/* Samples from fixed-point position u, stepping by d > 0 (|du|), to a
+ * bound n = v - u (or u - v) away, exactly: ceil(n / d) and floor(n / d).
+ * The double product n * inv (inv = 1 / d, rf__raydir.inv_du) is within one
+ * of the quotient (n < 2^53), and the integer products settle it, so no
+ * 64-bit division runs. */
+static inline int64_t rf__steps_up(uint64_t n, uint64_t d, double inv) {
+  int64_t m = (int64_t)((double)n * inv); /* truncated: no ceil call */
+  if (m < 0) m = 0;
+  while (m > 0 && (uint64_t)(m - 1) * d >= n) m--;
+  while ((uint64_t)m * d < n) m++;
+  return m;
+}
+static inline int64_t rf__steps_down(uint64_t n, uint64_t d, double inv) {
+  int64_t m = (int64_t)((double)n * inv);
+  if (m < 0) m = 0;
+  while (m > 0 && (uint64_t)m * d > n) m--;
+  while ((uint64_t)(m + 1) * d <= n) m++;
+  return m;
+}
 
 /* 136 bytes; hot fields first: the first 64 (one line) are what the sort
  * and the kernel read, with the direction (a parallel view's, one per

@@ -548,49 +548,43 @@ static void want_mask(sweep *sw, int64_t c, const rf_cell_ref *data) {
 /* Move ray r on past the samples at the start of its span in the cell whose
  * footprint's block is empty: they would add nothing, so the samples it
  * takes, and its bits, are those it would have had. base: the cell box's
- * corner in biased voxels. */
+ * corner in biased voxels.
+ *
+ * A walk over the blocks, not the samples: on axis a the sample's block
+ * index (its corner, clamped to [0, D - 2], over BLOCK) is monotone in k,
+ * so from sample k it stays the same up to the sample where the corner
+ * reaches the next block's first voxel (going up) or leaves the block's
+ * first voxel (going down), found exactly by rf__steps_up / _down; no
+ * change is due past the last block up or the first down (the clamp holds
+ * the index there). The block of samples [k, the first change on any axis)
+ * is one block, so one mask test decides them all. */
 static void skip_empty_blocks(const sweep *sw, const uint64_t *mask, const int64_t base[3],
                               rf__ray *r) {
-  const int64_t D2 = sw->w->x.g.cell_dim - 2;
+  const int64_t D2 = sw->w->x.g.cell_dim - 2, top = D2 / BLOCK;
   const int nb = sw->nb;
-  int32_t k = r->k;
-  const int32_t kend = r->kend;
-  uint64_t u[3], du[3];
-  for (int a = 0; a < 3; a++) {
-    u[a] = rf__fix_at(r, a, k); /* stepped by du: the same sums */
-    du[a] = (uint64_t)r->dir->du[a];
-  }
-#define RF__BLOCK_OF(p, out)                                                     \
-  do {                                                                           \
-    int bb_ = 0;                                                                 \
-    for (int a = 2; a >= 0; a--) {                                               \
-      int64_t q = rf__fix_corner((p)[a]) - base[a];                              \
-      q = q < 0 ? 0 : q > D2 ? D2 : q;                                           \
-      bb_ = bb_ * nb + (int)(q / BLOCK);                                         \
-    }                                                                            \
-    (out) = bb_;                                                                 \
-  } while (0)
-  while (k < kend) {
-    int b;
-    RF__BLOCK_OF(u, b);
+  int64_t k = r->k;
+  const int64_t kend = r->kend;
+  if (k >= kend) return;
+  int64_t bq[3], kn[3];
+#define RF__AXIS(a)                                                                          do {                                                                                         const uint64_t u_ = rf__fix_at(r, a, (int32_t)k);                                          int64_t q_ = rf__fix_corner(u_) - base[a];                                                 q_ = q_ < 0 ? 0 : q_ > D2 ? D2 : q_;                                                       bq[a] = q_ / BLOCK;                                                                        const int64_t du_ = r->dir->du[a];                                                         kn[a] = INT64_MAX;                                                                         if (du_ > 0 && bq[a] < top)                                                                  kn[a] = k + rf__steps_up(((uint64_t)(base[a] + BLOCK * (bq[a] + 1)) << RF__FIX_BITS) - u_,                                (uint64_t)du_, r->dir->inv_du[a]);                              else if (du_ < 0 && bq[a] > 0)                                                               kn[a] = k + 1 +                                                                                    rf__steps_down(u_ - ((uint64_t)(base[a] + BLOCK * bq[a]) << RF__FIX_BITS),                                 (uint64_t)-du_, r->dir->inv_du[a]);                             } while (0)
+  RF__AXIS(0);
+  RF__AXIS(1);
+  RF__AXIS(2);
+  for (;;) {
+    const int64_t b = bq[0] + nb * (bq[1] + nb * bq[2]);
     if (!(mask[b >> 6] >> (b & 63) & 1)) break;
-    /* four samples on, in the same block: so is every sample between (a
-     * block is convex, and the clamp keeps each axis in order) */
-    if (k + 4 < kend) {
-      uint64_t v[3] = {u[0] + 4 * du[0], u[1] + 4 * du[1], u[2] + 4 * du[2]};
-      int b4;
-      RF__BLOCK_OF(v, b4);
-      if (b4 == b) {
-        memcpy(u, v, sizeof u);
-        k += 4;
-        continue;
-      }
+    int64_t m = kn[0] < kn[1] ? kn[0] : kn[1];
+    if (kn[2] < m) m = kn[2];
+    if (m >= kend) {
+      k = kend;
+      break;
     }
-    for (int a = 0; a < 3; a++) u[a] += du[a];
-    k++;
+    k = m;
+    for (int a = 0; a < 3; a++)
+      if (kn[a] == m) RF__AXIS(a);
   }
-#undef RF__BLOCK_OF
-  r->k = k;
+#undef RF__AXIS
+  r->k = (int32_t)k;
 }
 
 /* A ray's bucket in a cell's batch: longest span first (64 and up together). */

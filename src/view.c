@@ -217,6 +217,7 @@ void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd) {
     rd->inv_d[a] = d[a] != 0.0 ? 1.0 / d[a] : 0.0;
     rd->step[a] = (int8_t)(d[a] > 0 ? 1 : d[a] < 0 ? -1 : 0);
     rd->du[a] = (int64_t)llrint(x->dt * d[a] * x->inv_sp[a] * one);
+    rd->inv_du[a] = rd->du[a] != 0 ? 1.0 / fabs((double)rd->du[a]) : 0.0;
   }
 }
 

@@ -408,6 +408,36 @@ static void test_lanes_nan_inf(void **state) {
   lanes_match(RF_DTYPE_FLOAT32, 7, 1, 0.4f, 1);
 }
 
+/* rf__steps_up / rf__steps_down are ceil(n / d) and floor(n / d) exactly,
+ * with inv = 1 / d as rf__ray_dir rounds it: at and beside multiples of d,
+ * for steps from 1 to beyond a voxel, and for bounds up to 2^40 (a cell's
+ * span is far shorter). */
+static void test_steps_exact(void **state) {
+  (void)state;
+  const uint64_t ds[] = {1, 2, 3, 7, 1000003, 0x7fffffffu, 0x80000000u, 0x80000001u,
+                         0x123456789ull, 3ull << 32, (1ull << 34) - 5};
+  uint64_t seed = 12345;
+  for (size_t i = 0; i < sizeof ds / sizeof ds[0]; i++) {
+    const uint64_t d = ds[i];
+    const double inv = 1.0 / (double)d;
+    for (int t = 0; t < 4000; t++) {
+      seed = seed * 6364136223846793005ull + 1442695040888963407ull;
+      uint64_t n;
+      if (t < 3000) { /* near a multiple q d */
+        const uint64_t q = (seed >> 20) % 4096;
+        n = q * d + (uint64_t)((int)(seed >> 8 & 7) - 3);
+        if (n > (1ull << 40)) n = q * d;
+      } else {
+        n = (seed >> 24) & ((1ull << 40) - 1);
+      }
+      assert_int_equal(rf__steps_up(n, d, inv), (int64_t)((n + d - 1) / d));
+      assert_int_equal(rf__steps_down(n, d, inv), (int64_t)(n / d));
+    }
+    assert_int_equal(rf__steps_up(0, d, inv), 0);
+    assert_int_equal(rf__steps_down(0, d, inv), 0);
+  }
+}
+
 /* Stepping the fixed-point position is computing it afresh. */
 static void test_fixed_point_exact(void **state) {
   (void)state;
@@ -530,6 +560,7 @@ int main(void) {
       cmocka_unit_test(test_lanes_lit),
       cmocka_unit_test(test_lanes_big_cell),
       cmocka_unit_test(test_fixed_point_exact),
+      cmocka_unit_test(test_steps_exact),
       cmocka_unit_test(test_kernel_table),
       cmocka_unit_test(test_kernel_select),
   };
