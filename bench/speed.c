@@ -289,7 +289,7 @@ static void bench_frames(const bench_opts *o) {
 static void bench_uni(const bench_opts *o) {
   static const int sizes[] = {128, 256, 384, 512};
   int nsizes = o->quick ? 2 : 4;
-  printf("\n## uni: one worker, dense N^3 u8, N^2 image, step 0.5, cell 16, in memory\n");
+  printf("\n## uni: one worker, dense N^3 u8, N^2 image, step 0.5, cell %d, in memory\n", o->cell);
   printf("%-6s %12s %12s %10s %12s %14s\n", "N", "rayfront_s", "scanline_s", "rf/scan",
          "cpu rf/scan", "Msamples/s(rf)");
   for (int i = 0; i < nsizes; i++) {
@@ -347,7 +347,7 @@ int main(int argc, char **argv) {
   }
   if (o.reps < 1) o.reps = 1;
   if (o.workers < 1) o.workers = 1;
-  if (o.cell < 2) o.cell = 16;
+  if (o.cell < 2) o.cell = RF_DEFAULT_CELL;
   if (want(&o, "kernel")) bench_kernel(&o);
   if (want(&o, "frames")) bench_frames(&o);
   if (want(&o, "uni")) bench_uni(&o);
