@@ -14,6 +14,7 @@
 #include <cmocka.h>
 #include <pthread.h>
 
+#include "engine.h"
 #include "fake_provider.h"
 #include "rf_internal.h"
 #include "rf_test_util.h"
@@ -490,6 +491,60 @@ static void test_block_box_edges(void **state) {
   rf_volume_close(&v);
 }
 
+/* The masked gradient field (the shaded lanes compute gradients only in a
+ * cell's non-empty blocks) in every kernel variant the CPU runs: the volume
+ * and views of test_block_box_edges, shaded and skipped, against the
+ * reference, with RF_KERNEL naming each variant in turn. */
+static void test_block_gradients_variants(void **state) {
+  (void)state;
+  rf_volume_info in = {{40, 24, 22}, {1, 1, 1}, RF_DTYPE_UINT8};
+  rf_volume *v = NULL;
+  assert_int_equal(rf_volume_create(&v, &in), RF_OK);
+  uint8_t *d = rf_volume_data(v);
+  for (int64_t k = 0; k < 22; k++)
+    for (int64_t j = 0; j < 24; j++)
+      for (int64_t i = 0; i < 40; i++)
+        d[i + 40 * (j + 24 * k)] =
+            i <= 13 || i >= 27 ? (uint8_t)(120 + 5 * ((i + 2 * j + 3 * k) % 9)) : 0;
+  rf_tf *tf = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.05,0.9,0.03", &tf, NULL, 0), RF_OK);
+  rf_tf_set_range(tf, 0, 200);
+  rf_tf_prepare(tf, 0.5);
+  rf_render_settings s;
+  base_settings(&s, tf);
+  s.width = 97, s.height = 61;
+  s.frames = 1;
+  s.shading = 1;
+  s.skip_empty = 1;
+  s.workers = 2;
+  char *saved = getenv("RF_KERNEL") ? strdup(getenv("RF_KERNEL")) : NULL;
+  const double views[][2] = {{90, 0}, {35, 25}, {180, 60}};
+  int ran = 0;
+  for (int kv = 0; kv < rf__kernel_count(); kv++) {
+    const rf__kernel *kern = rf__kernel_at(kv);
+    if (!kern->supported()) continue;
+    assert_int_equal(setenv("RF_KERNEL", kern->name, 1), 0);
+    for (size_t i = 0; i < sizeof views / sizeof views[0]; i++) {
+      s.camera.azimuth = views[i][0];
+      s.camera.elevation = views[i][1];
+      rf_image *ref = reference(v, &s), *img = NULL;
+      rf_worker_stats pw[2];
+      assert_int_equal(rft_render_shm(v, &s, 8, &img, pw, NULL), RF_OK);
+      if (!rft_same_image(img, ref)) fail_msg("%s, view %zu: image differs", kern->name, i);
+      if (pw[0].block_masks + pw[1].block_masks == 0) fail_msg("%s: no mask made", kern->name);
+      rf_image_close(&img);
+      rf_image_close(&ref);
+    }
+    ran++;
+  }
+  if (saved) assert_int_equal(setenv("RF_KERNEL", saved, 1), 0);
+  else assert_int_equal(unsetenv("RF_KERNEL"), 0);
+  free(saved);
+  assert_true(ran >= 1);
+  rf_tf_close(&tf);
+  rf_volume_close(&v);
+}
+
 /* The threads of one render share their block masks: each cell's mask is
  * made once, by one worker, and every worker takes exactly the samples it
  * takes rendering alone (its own count still decides when it uses a mask),
@@ -835,6 +890,7 @@ int main(void) {
       cmocka_unit_test(test_block_skipping_exact),
       cmocka_unit_test(test_block_masks_shared),
       cmocka_unit_test(test_block_box_edges),
+      cmocka_unit_test(test_block_gradients_variants),
       cmocka_unit_test(test_occluded_cells_not_fetched),
       cmocka_unit_test(test_fetch_on_activation),
       cmocka_unit_test(test_provider_failure),
