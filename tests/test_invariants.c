@@ -437,6 +437,27 @@ static void test_block_skipping_exact(void **state) {
   rft_scratch_close();
 }
 
+/* The two slabs of test_block_box_edges, its tf and its settings (shaded,
+ * skipped, one frame, 97 x 61). */
+static void box_edges_scene(rf_volume **vp, rf_tf **tfp, rf_render_settings *s) {
+  rf_volume_info in = {{40, 24, 22}, {1, 1, 1}, RF_DTYPE_UINT8};
+  assert_int_equal(rf_volume_create(vp, &in), RF_OK);
+  uint8_t *d = rf_volume_data(*vp);
+  for (int64_t k = 0; k < 22; k++)
+    for (int64_t j = 0; j < 24; j++)
+      for (int64_t i = 0; i < 40; i++)
+        d[i + 40 * (j + 24 * k)] =
+            i <= 13 || i >= 27 ? (uint8_t)(120 + 5 * ((i + 2 * j + 3 * k) % 9)) : 0;
+  assert_int_equal(rf_tf_parse("ramp:0.05,0.9,0.03", tfp, NULL, 0), RF_OK);
+  rf_tf_set_range(*tfp, 0, 200);
+  rf_tf_prepare(*tfp, 0.5);
+  base_settings(s, *tfp);
+  s->width = 97, s->height = 61; /* odd, and large enough that the cells get masks */
+  s->frames = 1;
+  s->shading = 1;
+  s->skip_empty = 1;
+}
+
 /* The box of a cell's non-empty blocks, at its edges: matter fills every
  * voxel with x <= 13 (the end of block 1 of the cells at x = 8 .. 15, whose
  * box starts at voxel 6) and with x >= 27 (the start of block 1 of the
@@ -448,25 +469,10 @@ static void test_block_skipping_exact(void **state) {
  * going +x or -x (azimuth 90 and 270) or slanted, changes the image. */
 static void test_block_box_edges(void **state) {
   (void)state;
-  rf_volume_info in = {{40, 24, 22}, {1, 1, 1}, RF_DTYPE_UINT8};
   rf_volume *v = NULL;
-  assert_int_equal(rf_volume_create(&v, &in), RF_OK);
-  uint8_t *d = rf_volume_data(v);
-  for (int64_t k = 0; k < 22; k++)
-    for (int64_t j = 0; j < 24; j++)
-      for (int64_t i = 0; i < 40; i++)
-        d[i + 40 * (j + 24 * k)] =
-            i <= 13 || i >= 27 ? (uint8_t)(120 + 5 * ((i + 2 * j + 3 * k) % 9)) : 0;
   rf_tf *tf = NULL;
-  assert_int_equal(rf_tf_parse("ramp:0.05,0.9,0.03", &tf, NULL, 0), RF_OK);
-  rf_tf_set_range(tf, 0, 200);
-  rf_tf_prepare(tf, 0.5);
   rf_render_settings s;
-  base_settings(&s, tf);
-  s.width = 97, s.height = 61; /* odd, and large enough that the cells get masks */
-  s.frames = 1;
-  s.shading = 1;
-  s.skip_empty = 1;
+  box_edges_scene(&v, &tf, &s);
   const double views[][2] = {{90, 0}, {270, 0}, {90, 12}, {270, -20}, {35, 25}, {180, 60}};
   for (size_t i = 0; i < sizeof views / sizeof views[0]; i++) {
     s.camera.azimuth = views[i][0];
@@ -497,25 +503,10 @@ static void test_block_box_edges(void **state) {
  * reference, with RF_KERNEL naming each variant in turn. */
 static void test_block_gradients_variants(void **state) {
   (void)state;
-  rf_volume_info in = {{40, 24, 22}, {1, 1, 1}, RF_DTYPE_UINT8};
   rf_volume *v = NULL;
-  assert_int_equal(rf_volume_create(&v, &in), RF_OK);
-  uint8_t *d = rf_volume_data(v);
-  for (int64_t k = 0; k < 22; k++)
-    for (int64_t j = 0; j < 24; j++)
-      for (int64_t i = 0; i < 40; i++)
-        d[i + 40 * (j + 24 * k)] =
-            i <= 13 || i >= 27 ? (uint8_t)(120 + 5 * ((i + 2 * j + 3 * k) % 9)) : 0;
   rf_tf *tf = NULL;
-  assert_int_equal(rf_tf_parse("ramp:0.05,0.9,0.03", &tf, NULL, 0), RF_OK);
-  rf_tf_set_range(tf, 0, 200);
-  rf_tf_prepare(tf, 0.5);
   rf_render_settings s;
-  base_settings(&s, tf);
-  s.width = 97, s.height = 61;
-  s.frames = 1;
-  s.shading = 1;
-  s.skip_empty = 1;
+  box_edges_scene(&v, &tf, &s);
   s.workers = 2;
   char *saved = getenv("RF_KERNEL") ? strdup(getenv("RF_KERNEL")) : NULL;
   const double views[][2] = {{90, 0}, {35, 25}, {180, 60}};
