@@ -73,14 +73,12 @@ typedef struct rf__raydir {
  * 64-bit division runs. */
 static inline int64_t rf__steps_up(uint64_t n, uint64_t d, double inv) {
   int64_t m = (int64_t)((double)n * inv); /* truncated: no ceil call */
-  if (m < 0) m = 0;
   while (m > 0 && (uint64_t)(m - 1) * d >= n) m--;
   while ((uint64_t)m * d < n) m++;
   return m;
 }
 static inline int64_t rf__steps_down(uint64_t n, uint64_t d, double inv) {
   int64_t m = (int64_t)((double)n * inv);
-  if (m < 0) m = 0;
   while (m > 0 && (uint64_t)m * d > n) m--;
   while ((uint64_t)(m + 1) * d <= n) m++;
   return m;
@@ -152,11 +150,10 @@ typedef struct rf__ctx {
   const struct rf__kernel *kern; /* the batch kernel's variant (kernel.h) */
   /* The one field the owner writes between batches: the block mask of the
    * cell a ray-front batch samples, while it does (rayfront.c; bit bx + nb
-   * (by + nb bz) set: block empty, nb = cell_nb blocks of RF__BLOCK voxels
-   * a side), else NULL. The shaded lanes build their gradient field only
-   * for the voxels of blocks that are not empty (kernel/x86_lanes.h). */
+   * (by + nb bz) set: block empty, nb = ceil(D / RF__BLOCK) blocks a side),
+   * else NULL. The shaded lanes build their gradient field only for the
+   * voxels of blocks that are not empty (kernel/x86_lanes.h). */
   const uint64_t *cell_mask;
-  int cell_nb;
 } rf__ctx;
 
 /* The edge in voxels of the blocks that skipping inside a cell uses. */

@@ -545,6 +545,26 @@ static void want_mask(sweep *sw, int64_t c, const rf_cell_ref *data) {
   while (atomic_load_explicit(&sw->bstate[c], memory_order_acquire) != 2) sched_yield();
 }
 
+/* Axis a of skip_empty_blocks at sample k: the block index of the sample's
+ * corner (clamped to [0, d2]), and the first sample after k whose index
+ * differs (INT64_MAX: none can, the clamp holds it). */
+static inline int64_t block_axis(const rf__ray *r, int a, int64_t k, int64_t base, int64_t d2,
+                                 int64_t *next) {
+  const uint64_t u = rf__fix_at(r, a, (int32_t)k);
+  int64_t q = rf__fix_corner(u) - base;
+  q = q < 0 ? 0 : q > d2 ? d2 : q;
+  const int64_t bq = q / BLOCK, du = r->dir->du[a];
+  const double inv = r->dir->inv_du[a];
+  *next = INT64_MAX;
+  if (du > 0 && bq < d2 / BLOCK) /* up to the next block's first voxel */
+    *next = k + rf__steps_up(((uint64_t)(base + BLOCK * (bq + 1)) << RF__FIX_BITS) - u,
+                             (uint64_t)du, inv);
+  else if (du < 0 && bq > 0) /* down below the block's own first voxel */
+    *next = k + 1 + rf__steps_down(u - ((uint64_t)(base + BLOCK * bq) << RF__FIX_BITS),
+                                   (uint64_t)-du, inv);
+  return bq;
+}
+
 /* Move ray r on past the samples at the start of its span in the cell whose
  * footprint's block is empty: they would add nothing, so the samples it
  * takes, and its bits, are those it would have had. base: the cell box's
@@ -560,16 +580,13 @@ static void want_mask(sweep *sw, int64_t c, const rf_cell_ref *data) {
  * is one block, so one mask test decides them all. */
 static void skip_empty_blocks(const sweep *sw, const uint64_t *mask, const int64_t base[3],
                               rf__ray *r) {
-  const int64_t D2 = sw->w->x.g.cell_dim - 2, top = D2 / BLOCK;
+  const int64_t D2 = sw->w->x.g.cell_dim - 2;
   const int nb = sw->nb;
   int64_t k = r->k;
   const int64_t kend = r->kend;
   if (k >= kend) return;
   int64_t bq[3], kn[3];
-#define RF__AXIS(a)                                                                          do {                                                                                         const uint64_t u_ = rf__fix_at(r, a, (int32_t)k);                                          int64_t q_ = rf__fix_corner(u_) - base[a];                                                 q_ = q_ < 0 ? 0 : q_ > D2 ? D2 : q_;                                                       bq[a] = q_ / BLOCK;                                                                        const int64_t du_ = r->dir->du[a];                                                         kn[a] = INT64_MAX;                                                                         if (du_ > 0 && bq[a] < top)                                                                  kn[a] = k + rf__steps_up(((uint64_t)(base[a] + BLOCK * (bq[a] + 1)) << RF__FIX_BITS) - u_,                                (uint64_t)du_, r->dir->inv_du[a]);                              else if (du_ < 0 && bq[a] > 0)                                                               kn[a] = k + 1 +                                                                                    rf__steps_down(u_ - ((uint64_t)(base[a] + BLOCK * bq[a]) << RF__FIX_BITS),                                 (uint64_t)-du_, r->dir->inv_du[a]);                             } while (0)
-  RF__AXIS(0);
-  RF__AXIS(1);
-  RF__AXIS(2);
+  for (int a = 0; a < 3; a++) bq[a] = block_axis(r, a, k, base[a], D2, &kn[a]);
   for (;;) {
     const int64_t b = bq[0] + nb * (bq[1] + nb * bq[2]);
     if (!(mask[b >> 6] >> (b & 63) & 1)) break;
@@ -581,9 +598,8 @@ static void skip_empty_blocks(const sweep *sw, const uint64_t *mask, const int64
     }
     k = m;
     for (int a = 0; a < 3; a++)
-      if (kn[a] == m) RF__AXIS(a);
+      if (kn[a] == m) bq[a] = block_axis(r, a, k, base[a], D2, &kn[a]);
   }
-#undef RF__AXIS
   r->k = (int32_t)k;
 }
 
@@ -655,10 +671,7 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   rf__ray **sorted = sw->batch_tmp;
   sw->batch_tmp = sw->batch;
   sw->batch = sorted;
-  if (clipped) {
-    w->x.cell_mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
-    w->x.cell_nb = sw->nb;
-  }
+  if (clipped) w->x.cell_mask = sw->bmask + (size_t)c * (size_t)sw->bwords;
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
   w->x.cell_mask = NULL;
   for (int64_t i = 0; s == RF_OK && i < n; i++) {

@@ -208,7 +208,6 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   x->s = s;
   x->dt = s->step;
   x->cell_mask = NULL;
-  x->cell_nb = 0;
   double diag2 = 0;
   for (int a = 0; a < 3; a++) {
     x->cw[a] = (double)x->g.cell * x->g.spacing[a];

@@ -150,14 +150,14 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
               hz = (float)(0.5 * x->inv_sp[2]);
   const __m128 vx = _mm_set1_ps(hx), vy = _mm_set1_ps(hy), vz = _mm_set1_ps(hz);
   const uint64_t *mask = x->cell_mask;
-  const int nb = x->cell_nb;
-  const uint32_t all = mask ? (1u << nb) - 1u : 0;
+  const int nb = (D + B - 1) / B;
+  const uint32_t all = (1u << nb) - 1u;
   for (int k = lo[2]; k <= hi[2]; k++)
     for (int j = lo[1]; j <= hi[1]; j++) {
       const ptrdiff_t o = DD * k + (ptrdiff_t)D * j, co = PS * k + RS * j;
       const char *c = cv + (size_t)co * vs;
       float *gx = g + o, *gy = g + V + o, *gz = g + 2 * V + o;
-      uint32_t need = 1; /* no mask: one run, the whole row */
+      uint32_t need = all; /* no mask: every block, one run, the whole row */
       if (mask) {
         const int by1 = j / B, by0 = j % B == 0 && j > 0 ? by1 - 1 : by1;
         const int bz1 = k / B, bz0 = k % B == 0 && k > 0 ? bz1 - 1 : bz1;
@@ -166,17 +166,12 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
           for (int by = by0; by <= by1; by++) need |= ~mask_bits(mask, nb * (by + nb * bz), nb) & all;
         if (!need) continue;
       }
-      while (need) {
-        int i0 = lo[0], i1 = hi[0];
-        if (mask) { /* the next run of needed blocks */
-          const int b0 = __builtin_ctz(need), len = __builtin_ctz(~(need >> b0)),
-                    b1 = b0 + len - 1;
-          need &= ~(((1u << len) - 1u) << b0);
-          if (B * b0 > i0) i0 = B * b0;
-          if (B * b1 + B < i1) i1 = B * b1 + B;
-        } else {
-          need = 0;
-        }
+      while (need) { /* each run of needed blocks */
+        const int b0 = __builtin_ctz(need), len = __builtin_ctz(~(need >> b0)),
+                  b1 = b0 + len - 1;
+        need &= ~(((1u << len) - 1u) << b0);
+        const int i0 = B * b0 > lo[0] ? B * b0 : lo[0],
+                  i1 = B * b1 + B < hi[0] ? B * b1 + B : hi[0];
         int i = i0;
 #define RF__AT(d) (c + (ptrdiff_t)(d) * (ptrdiff_t)vs)
         for (; i + 4 <= i1 + 1; i += 4) {
