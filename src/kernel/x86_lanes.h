@@ -204,6 +204,7 @@ typedef struct lane_state {
   float dir[3][4]; /* shading: the rays' directions; with the light, their
                     * half vectors (rf__light_half) */
   int32_t rem[4], taken[4];
+  int32_t tn[4]; /* lanes_run: the samples a lane that terminated took */
   int64_t who[4];
   int active; /* bit l: lane l holds a ray */
 } lane_state;
@@ -274,10 +275,15 @@ static void lane_fill(batch *b, lane_state *ls, int l) {
   ls->active &= ~(1 << l);
 }
 
-/* Run the active lanes in lockstep until one leaves the cell or one
- * terminates; returns the iterations taken, sets *term_mask to the lanes
- * that reached the threshold and *taken to the lane-samples. Idle lanes
- * compute on a valid corner and are ignored. shade: with shading. */
+/* Run the active lanes in lockstep until one leaves the cell, or to the end
+ * of the chunk in which one terminates; returns the iterations taken by the
+ * lanes that did not terminate, sets *term_mask to the lanes that reached
+ * the threshold, ls->tn[l] to the samples each of those took (its last is
+ * the one that reached it), and *taken to the lane-samples. A lane that
+ * terminates mid-chunk keeps the colour it had then (what it composites
+ * after is dropped), while the others finish the chunk whose values are
+ * already computed, instead of computing them again after a refill. Idle
+ * lanes compute on a valid corner and are ignored. shade: with shading. */
 RF__LANES_FN inline __attribute__((always_inline)) int32_t
 lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, const int shade,
             const int dt, const int lit) {
@@ -338,9 +344,10 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
   int term = 0;
+  float tacc[4][4]; /* a terminated lane's colour when it terminated */
   /* Chunks of CH samples: first every sample's value and table position
-   * (independent work, pipelined), then the compositing chain. Samples
-   * past a termination are computed and dropped. */
+   * (independent work, pipelined), then the compositing chain. A lane's
+   * samples past its termination are computed and dropped. */
   /* chunks grow from 4: a ray that terminates early wastes little */
   for (int ch = 4; n < m && !term; ch = ch < CH ? 2 * ch : CH) {
     const int cnt = m - n < ch ? m - n : ch;
@@ -463,7 +470,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
           __m128 nn = _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, n0), _mm_mul_ps(n1, n1)), _mm_mul_ps(n2, n2));
           want = _mm_and_ps(want, _mm_cmpgt_ps(nn, eps));
         }
-        int need = _mm_movemask_ps(want) & ls->active;
+        int need = _mm_movemask_ps(want) & ls->active & ~term;
         if (need) {
           float t4[4] = {1.0f, 1.0f, 1.0f, 1.0f};
           for (int l = 0; l < L; l++)
@@ -525,34 +532,41 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       AB = _mm_add_ps(AB, _mm_mul_ps(w, cb));
       AA = _mm_add_ps(AA, w);
       j++;
-      if ((term = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active)) break;
-    }
-    /* the positions ran cnt samples ahead: wind back to n + j */
-    if (!madd) {
-      if (j < cnt)
+      const int now = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active & ~term;
+      if (now) {
+        _mm_storeu_ps(tacc[0], AR);
+        _mm_storeu_ps(tacc[1], AG);
+        _mm_storeu_ps(tacc[2], AB);
+        _mm_storeu_ps(tacc[3], AA);
         for (int l = 0; l < L; l++)
-          for (int a = 0; a < 3; a++) u[a][l] -= (uint64_t)(cnt - j) * du[a][l];
-    } else if (j < cnt) {
-      for (int a = 0; a < 3; a++)
-        for (int h = 0; h < 2; h++) {
-          __m128i back = _mm_set_epi64x((long long)((uint64_t)(cnt - j) * du[a][2 * h + 1]),
-                                        (long long)((uint64_t)(cnt - j) * du[a][2 * h]));
-          U[a][h] = _mm_sub_epi64(U[a][h], back);
-        }
+          if (now & (1 << l)) {
+            ls->tn[l] = n + j;
+            for (int c = 0; c < 4; c++) ls->acc[c][l] = tacc[c][l];
+          }
+        term |= now;
+        if (term == ls->active) break; /* nobody left to finish the chunk */
+      }
     }
-    n += j;
+    n += j; /* with a termination, j is cnt unless every lane terminated */
   }
   if (!madd)
     memcpy(ls->u, u, sizeof u);
   else
     for (int a = 0; a < 3; a++)
       for (int h = 0; h < 2; h++) _mm_storeu_si128((__m128i *)(void *)&ls->u[a][2 * h], U[a][h]);
-  _mm_storeu_ps(ls->acc[0], AR);
-  _mm_storeu_ps(ls->acc[1], AG);
-  _mm_storeu_ps(ls->acc[2], AB);
-  _mm_storeu_ps(ls->acc[3], AA);
+  float out[4][4];
+  _mm_storeu_ps(out[0], AR);
+  _mm_storeu_ps(out[1], AG);
+  _mm_storeu_ps(out[2], AB);
+  _mm_storeu_ps(out[3], AA);
+  for (int l = 0; l < L; l++) /* a terminated lane keeps what it had at its termination */
+    if (!(term & (1 << l)))
+      for (int c = 0; c < 4; c++) ls->acc[c][l] = out[c][l];
   *term_mask = term;
-  *taken = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)ls->active);
+  uint64_t lane_samples = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)(ls->active & ~term));
+  for (int l = 0; l < L; l++)
+    if (term & (1 << l)) lane_samples += (uint64_t)ls->tn[l];
+  *taken = lane_samples;
   return n;
 }
 
@@ -631,12 +645,13 @@ static uint64_t lanes_rays(const rf__ctx *x, const rf_cell_ref *cell, rf__ray *c
   while (ls.active) {
     int term = 0, act = ls.active;
     uint64_t taken = 0;
-    int32_t t = run(&b, &ls, &term, &taken);
+    const int32_t t = run(&b, &ls, &term, &taken);
     b.samples += taken;
     for (int l = 0; l < L; l++) {
       if (!(act & (1 << l))) continue;
-      ls.rem[l] -= t;
-      ls.taken[l] += t;
+      const int32_t tl = term & (1 << l) ? ls.tn[l] : t;
+      ls.rem[l] -= tl;
+      ls.taken[l] += tl;
       if (ls.rem[l] > 0 && !(term & (1 << l))) continue;
       rf__ray *r = rays[ls.who[l]];
       for (int c = 0; c < 4; c++) r->rgba[c] = ls.acc[c][l];
