@@ -7,6 +7,7 @@
 
 #ifdef RF__KERNEL_AVX2
 #define RF__LANES_TARGET __attribute__((target("avx2")))
+#define RF__LANES_WIDE 1 /* AVX2 registers, eight floats, for the gradient field */
 #include "kernel/x86_lanes.h"
 
 static int have_avx2(void) {

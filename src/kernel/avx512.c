@@ -10,6 +10,7 @@
 
 #ifdef RF__KERNEL_AVX512
 #define RF__LANES_TARGET __attribute__((target("avx512f,avx512vl,avx512bw,avx512dq")))
+#define RF__LANES_WIDE 1 /* AVX2 registers, eight floats, for the gradient field */
 #include "kernel/x86_lanes.h"
 
 static int have_avx512(void) {

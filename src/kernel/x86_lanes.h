@@ -30,6 +30,9 @@
 #define RAYFRONT_KERNEL_X86_LANES_H
 
 #include <emmintrin.h>
+#ifdef RF__LANES_WIDE
+#include <immintrin.h>
+#endif
 
 #include "kernel/common.h"
 
@@ -136,7 +139,21 @@ static inline uint32_t mask_bits(const uint64_t *m, int p, int nb) {
   return (uint32_t)w & ((1u << nb) - 1u);
 }
 
-static inline __attribute__((always_inline)) int
+#ifdef RF__LANES_WIDE
+/* Eight consecutive voxels of type dt at p, as floats (exact): load4 twice
+ * over, in one AVX2 register (the gradient field of the AVX2 and AVX-512
+ * variants). */
+RF__LANES_FN inline __attribute__((always_inline)) __m256 load8(const void *p, const int dt) {
+  if (dt == RF_DTYPE_FLOAT32) return _mm256_loadu_ps((const float *)p);
+  if (dt == RF_DTYPE_UINT8)
+    return _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i *)p)));
+  const __m128i v = _mm_loadu_si128((const __m128i *)p);
+  if (dt == RF_DTYPE_UINT16) return _mm256_cvtepi32_ps(_mm256_cvtepu16_epi32(v));
+  return _mm256_cvtepi32_ps(_mm256_cvtepi16_epi32(v)); /* int16 */
+}
+#endif
+
+RF__LANES_FN inline __attribute__((always_inline)) int
 grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo, const int *hi,
              const int unused, const int dt) {
   (void)unused;
@@ -174,6 +191,14 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
                   i1 = B * b1 + B < hi[0] ? B * b1 + B : hi[0];
         int i = i0;
 #define RF__AT(d) (c + (ptrdiff_t)(d) * (ptrdiff_t)vs)
+#ifdef RF__LANES_WIDE
+        const __m256 wx = _mm256_set1_ps(hx), wy = _mm256_set1_ps(hy), wz = _mm256_set1_ps(hz);
+        for (; i + 8 <= i1 + 1; i += 8) { /* the same operations, eight voxels at once */
+          _mm256_storeu_ps(gx + i, _mm256_mul_ps(_mm256_sub_ps(load8(RF__AT(i + 1), dt), load8(RF__AT(i - 1), dt)), wx));
+          _mm256_storeu_ps(gy + i, _mm256_mul_ps(_mm256_sub_ps(load8(RF__AT(i + RS), dt), load8(RF__AT(i - RS), dt)), wy));
+          _mm256_storeu_ps(gz + i, _mm256_mul_ps(_mm256_sub_ps(load8(RF__AT(i + PS), dt), load8(RF__AT(i - PS), dt)), wz));
+        }
+#endif
         for (; i + 4 <= i1 + 1; i += 4) {
           _mm_storeu_ps(gx + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + 1), dt), load4(RF__AT(i - 1), dt)), vx));
           _mm_storeu_ps(gy + i, _mm_mul_ps(_mm_sub_ps(load4(RF__AT(i + RS), dt), load4(RF__AT(i - RS), dt)), vy));
@@ -190,8 +215,8 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
   return 0;
 }
 
-static int grad_field(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int lo[3],
-                      const int hi[3]) {
+RF__LANES_FN int grad_field(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int lo[3],
+                            const int hi[3]) {
   RF__BY_TYPE(grad_field_t, cell, 0, x, cell, g, lo, hi)
 }
 
