@@ -2,9 +2,10 @@
  * the baseline (SSE2) and avx2.c for AVX2. The includer defines
  * RF__LANES_TARGET, a function attribute naming the instruction set (or
  * nothing), and gets lanes_sample_rays, an rf__sample_rays_fn. Only the
- * lane loop (lanes_run and its helpers, where the time goes) takes the
- * attribute; the per-batch and per-ray work around it stays baseline code
- * (compiled for AVX2 as well it measured no faster).
+ * lane loop (lanes_run and its helpers, where the time goes) and the
+ * gradient field take the attribute; the per-batch and per-ray work around
+ * them stays baseline code (compiled for AVX2 as well it measured no
+ * faster).
  *
  * Four SSE2 lanes, structure of arrays: register lane l is one ray
  * throughout, with the one-ray kernel's operations in its order, so the
@@ -12,7 +13,9 @@
  * forms of the same instructions; no FMA, so no rounding changes). What
  * makes it fast:
  *  - a lane that leaves the cell or terminates takes the batch's next ray,
- *    so the lanes stay full for the whole cell (lanes_rays);
+ *    so the lanes stay full for the whole cell (lanes_rays); one that
+ *    terminates inside a chunk waits for the chunk's end, so the others'
+ *    computed samples are not thrown away and computed again;
  *  - positions are kept relative to the cell's first stored voxel, so the
  *    high word of the fixed-point value is the local corner index; a span's
  *    first and last samples are checked against the cell once (the position
@@ -24,7 +27,8 @@
  *    the four transposed into four-ray registers;
  *  - values and table positions of a chunk of samples first (independent
  *    work), then the compositing chain;
- *  - shading from the cell's gradient field, computed once per batch.
+ *  - shading from the cell's gradient field, computed once per batch (with
+ *    RF__LANES_WIDE, the AVX2 and AVX-512 builds, eight voxels at a time).
  * A ray whose span would need a clamp is sampled by rf__sample_cell. */
 #ifndef RAYFRONT_KERNEL_X86_LANES_H
 #define RAYFRONT_KERNEL_X86_LANES_H
