@@ -441,6 +441,7 @@ def main():
                "vtk_1t_ms": v1, "vtk_1t_worst_ms": max(v1_runs),
                "ratio": rf_ms / vn, "worst_pair_ratio": max(a / b for a, b in
                                                              zip(rf_runs, vn_runs)),
+               "pair_ratio_median": statistics.median(a / b for a, b in zip(rf_runs, vn_runs)),
                "goal_met": rf_ms / vn <= 0.5, "reps": args.reps,
                "rf_Msamples": samples / 1e6, "rf_Msamples_s": samples / rf_ms / 1e3,
                "img_mean_abs_diff": mad, "img_p99_diff": p99, "coverage_iou": iou}
@@ -449,18 +450,19 @@ def main():
               f"{p99:.0f}, coverage IoU {iou:.3f}", flush=True)
 
     print(f"\n{'case':<12} {'rf ms med/worst':>16} {'vtk ms med/worst':>17} "
-          f"{'vtk 1t med/worst':>17} {'rf/vtk':>7} {'worst':>6} {'<=0.5':>6} "
+          f"{'vtk 1t med/worst':>17} {'rf/vtk':>7} {'pairs':>6} {'worst':>6} {'<=0.5':>6} "
           f"{'Msmp/frame':>10} {'Msmp/s':>8} {'img diff':>8}")
     for r in rows:
         print(f"{r['case']:<12} {r['rf_ms']:7.1f} /{r['rf_worst_ms']:7.1f} "
               f"{r['vtk_ms']:8.1f} /{r['vtk_worst_ms']:7.1f} "
               f"{r['vtk_1t_ms']:8.1f} /{r['vtk_1t_worst_ms']:7.1f} "
-              f"{r['ratio']:7.2f} {r['worst_pair_ratio']:6.2f} "
+              f"{r['ratio']:7.2f} {r['pair_ratio_median']:6.2f} {r['worst_pair_ratio']:6.2f} "
               f"{'yes' if r['goal_met'] else 'no':>6} "
               f"{r['rf_Msamples']:10.2f} {r['rf_Msamples_s']:8.1f} {r['img_mean_abs_diff']:8.2f}")
     print(f"(rf: {args.workers} workers; vtk: {args.workers} threads, vtk 1t: one; per frame, "
           f"mean of {args.frames} a run; median and worst of {args.reps} runs; rf/vtk: of the "
-          f"medians; worst: the worst pair; images: {args.work}; load now "
+          f"medians; pairs: the median of the interleaved pairs' ratios; worst: the worst pair; "
+          f"images: {args.work}; load now "
           f"{os.getloadavg()[0]:.2f})")
     if args.out:
         os.makedirs(args.out, exist_ok=True)
