@@ -55,6 +55,12 @@ RF__LANES_FN inline __m128 odd4(__m128 a, __m128 b) { return _mm_shuffle_ps(a, b
 RF__LANES_FN inline __m128 lerp4(__m128 a, __m128 b, __m128 t) {
   return _mm_add_ps(a, _mm_mul_ps(t, _mm_sub_ps(b, a)));
 }
+/* Lane l of a where bit l of lanes is set, else of b. */
+RF__LANES_FN inline __m128 pick4(int lanes, __m128 a, __m128 b) {
+  const __m128 m = _mm_castsi128_ps(_mm_cmpgt_epi32(
+      _mm_and_si128(_mm_set1_epi32(lanes), _mm_setr_epi32(1, 2, 4, 8)), _mm_setzero_si128()));
+  return _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b));
+}
 
 /* Four consecutive voxels of type dt at p, as floats (exact); baseline code
  * (grad_field). */
@@ -170,6 +176,9 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
   const float hx = (float)(0.5 * x->inv_sp[0]), hy = (float)(0.5 * x->inv_sp[1]),
               hz = (float)(0.5 * x->inv_sp[2]);
   const __m128 vx = _mm_set1_ps(hx), vy = _mm_set1_ps(hy), vz = _mm_set1_ps(hz);
+#ifdef RF__LANES_WIDE
+  const __m256 wx = _mm256_set1_ps(hx), wy = _mm256_set1_ps(hy), wz = _mm256_set1_ps(hz);
+#endif
   const uint64_t *mask = x->cell_mask;
   const int nb = (D + B - 1) / B;
   const uint32_t all = (1u << nb) - 1u;
@@ -196,7 +205,6 @@ grad_field_t(const rf__ctx *x, const rf_cell_ref *cell, float *g, const int *lo,
         int i = i0;
 #define RF__AT(d) (c + (ptrdiff_t)(d) * (ptrdiff_t)vs)
 #ifdef RF__LANES_WIDE
-        const __m256 wx = _mm256_set1_ps(hx), wy = _mm256_set1_ps(hy), wz = _mm256_set1_ps(hz);
         for (; i + 8 <= i1 + 1; i += 8) { /* the same operations, eight voxels at once */
           _mm256_storeu_ps(gx + i, _mm256_mul_ps(_mm256_sub_ps(load8(RF__AT(i + 1), dt), load8(RF__AT(i - 1), dt)), wx));
           _mm256_storeu_ps(gy + i, _mm256_mul_ps(_mm256_sub_ps(load8(RF__AT(i + RS), dt), load8(RF__AT(i - RS), dt)), wy));
@@ -373,7 +381,6 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
          AA = _mm_loadu_ps(ls->acc[3]);
   int32_t n = 0;
   int term = 0;
-  float tacc[4][4]; /* a terminated lane's colour when it terminated */
   /* Chunks of CH samples: first every sample's value and table position
    * (independent work, pipelined), then the compositing chain. A lane's
    * samples past its termination are computed and dropped. */
@@ -562,16 +569,12 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
       AA = _mm_add_ps(AA, w);
       j++;
       const int now = _mm_movemask_ps(_mm_cmpge_ps(AA, thr)) & ls->active & ~term;
-      if (now) {
-        _mm_storeu_ps(tacc[0], AR);
-        _mm_storeu_ps(tacc[1], AG);
-        _mm_storeu_ps(tacc[2], AB);
-        _mm_storeu_ps(tacc[3], AA);
+      if (now) { /* their colour now, kept in ls->acc (the others' is in registers) */
+        const __m128 acc[4] = {AR, AG, AB, AA};
+        for (int c = 0; c < 4; c++)
+          _mm_storeu_ps(ls->acc[c], pick4(now, acc[c], _mm_loadu_ps(ls->acc[c])));
         for (int l = 0; l < L; l++)
-          if (now & (1 << l)) {
-            ls->tn[l] = n + j;
-            for (int c = 0; c < 4; c++) ls->acc[c][l] = tacc[c][l];
-          }
+          if (now & (1 << l)) ls->tn[l] = n + j;
         term |= now;
         if (term == ls->active) break; /* nobody left to finish the chunk */
       }
@@ -583,14 +586,16 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   else
     for (int a = 0; a < 3; a++)
       for (int h = 0; h < 2; h++) _mm_storeu_si128((__m128i *)(void *)&ls->u[a][2 * h], U[a][h]);
-  float out[4][4];
-  _mm_storeu_ps(out[0], AR);
-  _mm_storeu_ps(out[1], AG);
-  _mm_storeu_ps(out[2], AB);
-  _mm_storeu_ps(out[3], AA);
-  for (int l = 0; l < L; l++) /* a terminated lane keeps what it had at its termination */
-    if (!(term & (1 << l)))
-      for (int c = 0; c < 4; c++) ls->acc[c][l] = out[c][l];
+  if (term) { /* a terminated lane keeps what it had at its termination */
+    AR = pick4(term, _mm_loadu_ps(ls->acc[0]), AR);
+    AG = pick4(term, _mm_loadu_ps(ls->acc[1]), AG);
+    AB = pick4(term, _mm_loadu_ps(ls->acc[2]), AB);
+    AA = pick4(term, _mm_loadu_ps(ls->acc[3]), AA);
+  }
+  _mm_storeu_ps(ls->acc[0], AR);
+  _mm_storeu_ps(ls->acc[1], AG);
+  _mm_storeu_ps(ls->acc[2], AB);
+  _mm_storeu_ps(ls->acc[3], AA);
   *term_mask = term;
   uint64_t lane_samples = (uint64_t)n * (uint64_t)__builtin_popcount((unsigned)(ls->active & ~term));
   for (int l = 0; l < L; l++)
