@@ -20,12 +20,36 @@
 
 #include "rf_internal.h"
 
+enum { RF__IMAGE_SPARES = 2 }; /* a phase held and the next (render.h, on_phase) */
+
 struct rf_image {
   int width, height, frames;
   size_t frame_values; /* width * height * 4 */
   float *data;         /* every frame, or NULL for a streamed image */
   _Atomic(float *) *held; /* streamed: each frame's own memory, NULL until held */
+  /* streamed: frames' memory released and kept for the next holds, so that
+   * a render of many frames touches new pages only for its first ones
+   * (a fresh allocation faults in every page during the render) */
+  _Atomic(float *) spare[RF__IMAGE_SPARES];
 };
+
+/* A released frame's memory kept for reuse, or NULL. */
+static float *take_spare(rf_image *img) {
+  for (int i = 0; i < RF__IMAGE_SPARES; i++) {
+    float *p = atomic_exchange(&img->spare[i], NULL);
+    if (p) return p;
+  }
+  return NULL;
+}
+
+/* Keep p for reuse if there is room, else free it. */
+static void give_spare(rf_image *img, float *p) {
+  for (int i = 0; p && i < RF__IMAGE_SPARES; i++) {
+    float *none = NULL;
+    if (atomic_compare_exchange_strong(&img->spare[i], &none, p)) return;
+  }
+  free(p);
+}
 
 static rf_status image_new(rf_image **out, int width, int height, int frames, int streamed) {
   size_t px, vals, total, bytes;
@@ -37,6 +61,7 @@ static rf_status image_new(rf_image **out, int width, int height, int frames, in
     return RF_EOVERFLOW;
   rf_image *img = rf__calloc(1, sizeof *img);
   if (!img) return RF_ENOMEM;
+  for (int i = 0; i < RF__IMAGE_SPARES; i++) atomic_init(&img->spare[i], NULL);
   if (streamed) img->held = rf__calloc((size_t)frames, sizeof *img->held);
   else img->data = rf__calloc(total, sizeof(float));
   if (!img->data && !img->held) {
@@ -63,21 +88,24 @@ rf_status rf_image_hold_frames(rf_image *img, int first, int n) {
   if (!img || first < 0 || n < 0 || first > img->frames - n) return RF_EINVAL;
   for (int f = first; img->held && f < first + n; f++) {
     if (atomic_load(&img->held[f])) continue;
-    float *p = rf__calloc(img->frame_values, sizeof(float)), *none = NULL;
+    float *p = take_spare(img), *none = NULL;
+    if (p) memset(p, 0, img->frame_values * sizeof(float));
+    else p = rf__calloc(img->frame_values, sizeof(float));
     if (!p) return RF_ENOMEM;
-    if (!atomic_compare_exchange_strong(&img->held[f], &none, p)) free(p); /* another's won */
+    if (!atomic_compare_exchange_strong(&img->held[f], &none, p)) give_spare(img, p); /* another's won */
   }
   return RF_OK;
 }
 
 void rf_image_release_frames(rf_image *img, int first, int n) {
   if (!img || !img->held || first < 0 || n < 0 || first > img->frames - n) return;
-  for (int f = first; f < first + n; f++) free(atomic_exchange(&img->held[f], NULL));
+  for (int f = first; f < first + n; f++) give_spare(img, atomic_exchange(&img->held[f], NULL));
 }
 
 void rf_image_close(rf_image **img) {
   if (!img || !*img) return;
   if ((*img)->held) rf_image_release_frames(*img, 0, (*img)->frames);
+  for (int i = 0; i < RF__IMAGE_SPARES; i++) free(atomic_exchange(&(*img)->spare[i], NULL));
   free((*img)->held);
   free((*img)->data);
   free(*img);

@@ -195,9 +195,41 @@ static void test_settings_size(void **state) {
   assert_int_equal(sizeof(rf_render_settings), sizeof(struct old_settings));
 }
 
+/* A streamed image reuses a released frame's memory for the next hold
+ * (rf_image_release_frames); the frame it gives is zero-filled all the
+ * same, whoever wrote the memory before, and a frame held twice keeps its
+ * pixels. */
+static void test_streamed_reuse_zeroed(void **state) {
+  (void)state;
+  enum { W = 33, H = 17, F = 6 };
+  rf_image *img = NULL;
+  assert_int_equal(rf_image_create_streamed(&img, W, H, F), RF_OK);
+  const size_t n = (size_t)W * H * 4;
+  float *seen[F];
+  for (int f = 0; f < F; f++) {
+    assert_int_equal(rf_image_hold_frames(img, f, 1), RF_OK);
+    float *p = rf_image_frame(img, f);
+    assert_non_null(p);
+    seen[f] = p;
+    for (size_t i = 0; i < n; i++) assert_true(p[i] == 0.0f);
+    for (size_t i = 0; i < n; i++) p[i] = (float)(f + 1);
+    assert_int_equal(rf_image_hold_frames(img, f, 1), RF_OK); /* held already: kept */
+    assert_ptr_equal(rf_image_frame(img, f), p);
+    assert_true(p[n - 1] == (float)(f + 1));
+    if (f > 0) rf_image_release_frames(img, f - 1, 1);
+    if (f > 0) assert_null(rf_image_frame(img, f - 1));
+  }
+  /* the memory did go round: frame f + 2 got frame f's once released */
+  int reused = 0;
+  for (int f = 2; f < F; f++) reused += seen[f] == seen[f - 2];
+  assert_true(reused > 0);
+  rf_image_close(&img);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_phases_handed_over),
+      cmocka_unit_test(test_streamed_reuse_zeroed),
       cmocka_unit_test(test_frame_rays),
       cmocka_unit_test(test_settings_size),
   };

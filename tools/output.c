@@ -429,6 +429,17 @@ static int on_phase(void *user, int phase, int first_frame, int frames) {
   return atomic_load(&h->frames_failed) ? 1 : 0;
 }
 
+/* --no-output: a finished phase's frames are not wanted, so their memory
+ * goes back to the image for the next phases (rf_image_release_frames):
+ * a benchmark of many frames holds two, like a renderer drawing into the
+ * same buffer, instead of every frame in fresh pages. */
+static int drop_phase(void *user, int phase, int first_frame, int frames) {
+  rf_out_hooks *h = user;
+  (void)phase;
+  rf_image_release_frames(h->img, first_frame, frames);
+  return 0;
+}
+
 int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settings *s,
                       rf_image *img, int local_workers, int wave_writer) {
   memset(h, 0, sizeof *h);
@@ -439,6 +450,8 @@ int rf_out_hooks_init(rf_out_hooks *h, const rf_render_opts *o, rf_render_settin
   atomic_init(&h->wave_failed, 0);
   atomic_init(&h->frames_failed, 0);
   s->user = h;
+  if (!o->output && wave_writer >= 0) /* threads, nothing to write: each phase's frames dropped */
+    s->on_phase = drop_phase;
   if (o->output && wave_writer >= 0) { /* threads: frames per phase */
     if (pthread_mutex_init(&h->wlock, NULL) != 0) goto fail;
     if (pthread_cond_init(&h->wcond, NULL) != 0) {
@@ -502,9 +515,9 @@ int rf_out_render_threads(const rf_render_opts *o, rf_render_settings *s, const 
                           rf_worker_stats *stats, rf_status *status) {
   char e[1024] = "";
   rf_out_hooks hooks;
-  /* Frames are written as their phase completes and freed (on_phase). */
-  rf_status st = o->output ? rf_image_create_streamed(img, s->width, s->height, s->frames)
-                           : rf_image_create(img, s->width, s->height, s->frames);
+  /* Frames are written as their phase completes and freed (on_phase), or
+   * with --no-output only freed. */
+  rf_status st = rf_image_create_streamed(img, s->width, s->height, s->frames);
   if (st != RF_OK)
     return rf_out_fail("image %dx%d x %d frames: %s", s->width, s->height, s->frames,
                        rf_strerror(st));

@@ -35,7 +35,10 @@ RF_API rf_status rf_image_create_streamed(rf_image **out, int width, int height,
  * RF_ENOMEM, RF_EINVAL for frames outside the image. */
 RF_API rf_status rf_image_hold_frames(rf_image *img, int first, int n);
 /* Free the memory of frames [first, first + n) of a streamed image (a plain
- * image keeps its frames). No thread may use them meanwhile. */
+ * image keeps its frames). No thread may use them meanwhile. The image keeps
+ * up to two released frames' memory until rf_image_close, for the next
+ * holds (zero-filled again), so a long render touches fresh pages only for
+ * its first frames. */
 RF_API void rf_image_release_frames(rf_image *img, int first, int n);
 RF_API void rf_image_close(rf_image **img);
 RF_API int rf_image_width(const rf_image *img);
