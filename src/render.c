@@ -322,6 +322,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   w.worker = worker;
   w.img = img;
   w.st = stats;
+  w.px_frame = -1;
   memset(&own, 0, sizeof own);
   w.held = cache ? rf__cell_cache_held(cache) : &own;
   w.psync = psync;

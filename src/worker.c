@@ -1,6 +1,7 @@
 /* The services every traversal of a worker shares: waiting for cell
- * arrivals (the time blocked is the worker's stall), writing a finished
- * ray's pixel, progress reports, and the phase hand-over (on_phase). */
+ * arrivals (the time blocked is the worker's stall), progress reports, and
+ * the phase hand-over (on_phase); a finished ray's pixel is rf__write_pixel,
+ * inline in worker.h. */
 #include <stdlib.h>
 
 #include "engine.h"
@@ -12,11 +13,6 @@ rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n) {
   s = rf__prov_wait(w->prov, slots, max, n);
   w->stall_s += rf__now() - t0;
   return s;
-}
-
-void rf__write_pixel(rf__worker *w, const rf__ray *r) {
-  float *px = rf_image_frame(w->img, r->frame) + 4 * (size_t)r->pixel;
-  for (int c = 0; c < 4; c++) px[c] = r->rgba[c];
 }
 
 void rf__progress(rf__worker *w, uint64_t add) {
@@ -69,6 +65,7 @@ void rf__phase_sync_free(rf__phase_sync *p) {
 }
 
 rf_status rf__phase_begin(rf__worker *w, int f0, int nf) {
+  w->px_frame = -1; /* the phase's frames may have new memory */
   return rf_image_hold_frames(w->img, f0, nf);
 }
 

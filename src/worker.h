@@ -6,6 +6,7 @@
 
 #include <pthread.h>
 #include <stdatomic.h>
+#include <string.h>
 
 #include "provider_calls.h"
 #include "ray.h"
@@ -184,6 +185,8 @@ typedef struct rf__worker {
   rf__phase_sync *psync;                   /* rf_render_threads with on_phase, else NULL */
   rf__light_share *lshare;                 /* rf_render_threads with shadows, W > 1 */
   rf__block_share *bshare;                 /* rf_render_threads, W > 1, else NULL */
+  int px_frame;     /* rf__write_pixel: the frame px_base is of (-1: none), */
+  float *px_base;   /* reset at each phase's start (its frames' memory is new) */
 } rf__worker;
 
 /* The traversals' entry points: render every frame at worker w, phase_of[f]
@@ -222,7 +225,15 @@ rf_status rf__phase_end(rf__worker *w, int phase, int f0, int nf);
 
 /* Wait for any slot arrival, accounting stall time. */
 rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n);
-void rf__write_pixel(rf__worker *w, const rf__ray *r);
+/* A finished ray's colour into its pixel: inline, with the frame's memory
+ * looked up once per frame, not per pixel. */
+static inline void rf__write_pixel(rf__worker *w, const rf__ray *r) {
+  if (r->frame != w->px_frame) {
+    w->px_base = rf_image_frame(w->img, r->frame);
+    w->px_frame = r->frame;
+  }
+  memcpy(w->px_base + 4 * (size_t)r->pixel, r->rgba, 4 * sizeof(float));
+}
 void rf__progress(rf__worker *w, uint64_t add);
 
 #endif
