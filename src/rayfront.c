@@ -675,7 +675,12 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
   w->st->samples += rf__sample_rays(&w->x, data, sw->batch, n, sw->batch_done);
   w->x.cell_mask = NULL;
   for (int64_t i = 0; s == RF_OK && i < n; i++) {
-    if (i + 8 < n) __builtin_prefetch((const char *)sw->batch[i + 8] + 128); /* o, the end */
+    if (i + 8 < n) {
+      const rf__ray *q = sw->batch[i + 8];
+      __builtin_prefetch((const char *)q + 128); /* o, the end */
+      if (sw->batch_done[i + 8] && q->frame == w->px_frame) /* its pixel, to be written */
+        __builtin_prefetch(w->px_base + 4 * (size_t)q->pixel, 1);
+    }
     const int32_t id = (int32_t)(sw->batch[i] - sw->rays);
     if (clipped) sw->rays[id].k = sw->rays[id].kend = sw->batch_kend[id]; /* the span's end */
     s = retire(sw, a, id, sw->batch_done[i]);
