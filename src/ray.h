@@ -108,6 +108,8 @@ typedef struct rf__ctx {
   const rf_render_settings *s;
   rf_grid g;
   double cw[3];        /* world size of a cell per axis */
+  double inv_cw[3];    /* 1 / cw: a first guess of a ray's entry cell
+                        * (rf__ray_start_dir), which corrects it */
   double inv_sp[3];    /* 1 / spacing */
   double box[3];       /* world box extent */
   double dt;

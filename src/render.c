@@ -211,6 +211,7 @@ rf_status rf__ctx_init(rf__ctx *x, const rf_render_settings *s) {
   double diag2 = 0;
   for (int a = 0; a < 3; a++) {
     x->cw[a] = (double)x->g.cell * x->g.spacing[a];
+    x->inv_cw[a] = 1.0 / x->cw[a];
     x->inv_sp[a] = 1.0 / x->g.spacing[a];
     x->box[a] = (double)x->g.dims[a] * x->g.spacing[a];
     diag2 += x->box[a] * x->box[a];

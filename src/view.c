@@ -239,7 +239,11 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   for (int a = 0; a < 3; a++) {
     r->o[a] = o[a];
     double p = o[a] + t0 * rd->d[a];
-    int64_t c = ifloor(p / x->cw[a]);
+    /* Along a moving axis the cell is only a first guess, which
+     * entry_by_faces moves to the one whose faces bracket t0, from
+     * wherever it starts: a product will do. A constant coordinate keeps
+     * its cell as found here, so it is exact. */
+    int64_t c = rd->step[a] ? ifloor(p * x->inv_cw[a]) : ifloor(p / x->cw[a]);
     if (c < 0) c = 0;
     if (c >= x->g.ncells[a]) c = x->g.ncells[a] - 1;
     r->c[a] = (int32_t)c;

@@ -95,6 +95,7 @@ static void ctx_for(rf__ctx *x, const rf_render_settings *s, const rf_volume_inf
   x->dt = s->step;
   for (int a = 0; a < 3; a++) {
     x->cw[a] = cell * in->spacing[a];
+    x->inv_cw[a] = 1.0 / x->cw[a];
     x->inv_sp[a] = 1.0 / in->spacing[a];
     x->box[a] = in->dims[a] * in->spacing[a];
   }
@@ -238,6 +239,66 @@ static void test_walk_fast_paths(void **state) {
   assert_true(moves > 20000);
 }
 
+/* A ray's entry state (cell, face t, k, kend) does not depend on the first
+ * guess of its cell along a moving axis (inv_cw): entry_by_faces moves any
+ * guess to the one cell whose faces bracket the entry t. Guesses off by a
+ * rounding (1 / cw perturbed by an ulp either way), by cells (1.37 / cw),
+ * and at cell 0 (0) give the exact guess's state, at random and edge views
+ * (axis-aligned, 180 and 270 degrees, steep elevations). */
+static void test_entry_guess_free(void **state) {
+  (void)state;
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.width = 19;
+  s.height = 23;
+  uint64_t seed = 11;
+  rf_volume_info in = {{37, 29, 41}, {1.0, 1.3, 0.8}, RF_DTYPE_UINT8};
+  const double az[] = {0, 90, 180, 270, -90, 45, 180, 270};
+  const double el[] = {0, 0, 0, 89, 0, 35.26438968, -89, 0};
+  int64_t checked = 0;
+  for (int i = 0; i < 40; i++) {
+    s.step = i % 3 ? 0.37 + 0.01 * i : 0.5;
+    s.camera.projection = i % 2 ? RF_PROJECTION_PERSPECTIVE : RF_PROJECTION_PARALLEL;
+    if (i < 16) {
+      s.camera.azimuth = az[i / 2];
+      s.camera.elevation = el[i / 2];
+      s.camera.zoom = 1.0 + 0.5 * (i % 3);
+    } else {
+      s.camera.azimuth = (double)(rf__splitmix64(&seed) % 36000) / 100.0 - 180.0;
+      s.camera.elevation = (double)(rf__splitmix64(&seed) % 17800) / 100.0 - 89.0;
+      s.camera.zoom = 0.6 + (double)(rf__splitmix64(&seed) % 300) / 100.0;
+    }
+    rf__ctx x, y;
+    ctx_for(&x, &s, &in, 3 + i % 6);
+    rf__view v;
+    rf__view_setup(&v, &s.camera, &x.g, s.width, s.height);
+    for (int g = 0; g < 4; g++) {
+      y = x;
+      for (int a = 0; a < 3; a++)
+        y.inv_cw[a] = g == 0 ? nextafter(x.inv_cw[a], 0.0)
+                    : g == 1 ? nextafter(x.inv_cw[a], 1e300)
+                    : g == 2 ? 1.37 * x.inv_cw[a] : 0.0;
+      for (int py = 0; py < s.height; py++)
+        for (int px = 0; px < s.width; px++) {
+          double o[3], d[3];
+          rf__ray a, b;
+          rf__raydir rd;
+          rf__view_ray(&v, px, py, o, d);
+          rf__ray_dir(&x, d, &rd);
+          int ha = rf__ray_start_dir(&x, &a, o, &rd), hb = rf__ray_start_dir(&y, &b, o, &rd);
+          assert_int_equal(ha, hb);
+          if (!ha) continue;
+          checked++;
+          assert_memory_equal(&a.c, &b.c, sizeof a.c);
+          assert_memory_equal(&a.tnext, &b.tnext, sizeof a.tnext);
+          assert_memory_equal(&a.u0, &b.u0, sizeof a.u0);
+          assert_true(a.k0 == b.k0 && a.k == b.k && a.kend == b.kend && a.texit == b.texit);
+        }
+    }
+  }
+  assert_true(checked > 20000);
+}
+
 static void test_phases(void **state) {
   (void)state;
   rf_render_settings s;
@@ -291,6 +352,7 @@ int main(void) {
       cmocka_unit_test(test_home_balanced_deterministic),
       cmocka_unit_test(test_ftbl_order_random_views),
       cmocka_unit_test(test_walk_fast_paths),
+      cmocka_unit_test(test_entry_guess_free),
       cmocka_unit_test(test_phases),
       cmocka_unit_test(test_traversal_orders),
   };

@@ -67,6 +67,7 @@ static void kfix_open(kfix *k, rf_dtype dt, int cell, int shading, float thr, in
   x->dt = k->s.step;
   for (int a = 0; a < 3; a++) {
     x->cw[a] = (double)cell * in->spacing[a];
+    x->inv_cw[a] = 1.0 / x->cw[a];
     x->inv_sp[a] = 1.0 / in->spacing[a];
     x->box[a] = (double)in->dims[a] * in->spacing[a];
   }
