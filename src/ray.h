@@ -269,6 +269,13 @@ static inline double rf__face_t_at(const rf__ctx *x, const double o[3], const do
   return ((double)(c[a] + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
 }
 
+/* The same on axis a alone, for cell index ca on it (s = step[a] != 0, oa =
+ * o[a], inv = inv_d[a]): the face depends on nothing else. */
+static inline double rf__face_t_axis(const rf__ctx *x, double oa, double inv, int s, int32_t ca,
+                                     int a) {
+  return ((double)(ca + (s > 0)) * x->cw[a] - oa) * inv;
+}
+
 /* The same for ray r. */
 static inline double rf__face_t(const rf__ctx *x, const rf__ray *r, const int32_t c[3], int a) {
   return rf__face_t_at(x, r->o, r->dir->inv_d, r->dir->step, c, a);

@@ -168,25 +168,25 @@ static int clip_box(const rf__ctx *x, const double o[3], const rf__raydir *rd, d
  * bracket t0 as the walk computes them: entered at or before t0, left after
  * it. Every later cell then follows from the same face t, which increase
  * along each axis, so the spans [k, kend) tile [kb(t0), kb(t1)) exactly once,
- * whatever the cell size (docs/design.md, Invariants). */
-static void entry_by_faces(const rf__ctx *x, rf__ray *r, double t0) {
-  for (int a = 0; a < 3; a++) {
-    const int s = r->dir->step[a];
-    if (s == 0) continue; /* a constant coordinate: its cell is exact */
-    int32_t c[3] = {r->c[0], r->c[1], r->c[2]};
-    while (r->tnext[a] <= t0 && (uint32_t)(c[a] + s) < (uint32_t)x->g.ncells[a]) {
-      c[a] += s; /* left this cell along a before t0 */
-      r->tnext[a] = rf__face_t(x, r, c, a);
-    }
-    for (;;) {
-      int32_t b[3] = {c[0], c[1], c[2]};
-      b[a] -= s;
-      if ((uint32_t)b[a] >= (uint32_t)x->g.ncells[a] || !(rf__face_t(x, r, b, a) > t0)) break;
-      c[a] = b[a]; /* not yet entered along a at t0 */
-      r->tnext[a] = rf__face_t(x, r, c, a);
-    }
-    r->c[a] = c[a];
+ * whatever the cell size (docs/design.md, Invariants). A face depends on
+ * its own axis alone, so each axis is one scalar walk: from the guess c on
+ * moving axis a, whose exit face t is *tn, to the cell returned, *tn its
+ * exit face. */
+static int32_t entry_by_faces(const rf__ctx *x, const double o[3], const rf__raydir *rd, int a,
+                              double t0, int32_t c, double *tn) {
+  const int s = rd->step[a], n = x->g.ncells[a];
+  const double oa = o[a], inv = rd->inv_d[a];
+  while (*tn <= t0 && (uint32_t)(c + s) < (uint32_t)n) {
+    c += s; /* left this cell along a before t0 */
+    *tn = rf__face_t_axis(x, oa, inv, s, c, a);
   }
+  for (;;) {
+    const int32_t b = c - s;
+    if ((uint32_t)b >= (uint32_t)n || !(rf__face_t_axis(x, oa, inv, s, b, a) > t0)) break;
+    c = b; /* not yet entered along a at t0 */
+    *tn = rf__face_t_axis(x, oa, inv, s, c, a);
+  }
+  return c;
 }
 
 static void set_span(const rf__ctx *x, rf__ray *r) {
@@ -243,17 +243,23 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
      * entry_by_faces moves to the one whose faces bracket t0, from
      * wherever it starts: a product will do. A constant coordinate keeps
      * its cell as found here, so it is exact. */
-    int64_t c = rd->step[a] ? ifloor(p * x->inv_cw[a]) : ifloor(p / x->cw[a]);
-    if (c < 0) c = 0;
-    if (c >= x->g.ncells[a]) c = x->g.ncells[a] - 1;
-    r->c[a] = (int32_t)c;
+    const int s = rd->step[a];
+    int64_t g = s ? ifloor(p * x->inv_cw[a]) : ifloor(p / x->cw[a]);
+    if (g < 0) g = 0;
+    if (g >= x->g.ncells[a]) g = x->g.ncells[a] - 1;
+    int32_t c = (int32_t)g;
+    double tn = DBL_MAX; /* a constant coordinate: its cell is exact, and never left */
+    if (s) {
+      tn = rf__face_t_axis(x, o[a], rd->inv_d[a], s, c, a);
+      c = entry_by_faces(x, o, rd, a, t0, c, &tn);
+    }
+    r->c[a] = c; /* each axis in registers, stored once */
+    r->tnext[a] = tn;
     r->rgba[a] = 0.0f;
   }
   r->rgba[3] = 0.0f;
   r->pixel = r->frame = 0;
   r->texit = t1;
-  for (int a = 0; a < 3; a++) r->tnext[a] = rf__face_t(x, r, r->c, a);
-  entry_by_faces(x, r, t0);
   r->k = r->k0 = rf__kb(x, t0);
   fix_setup(x, r);
   set_span(x, r);
