@@ -42,7 +42,27 @@ typedef struct rf__keyfn {
 } rf__keyfn;
 
 void rf__view_setup(rf__view *v, const rf_camera *cam, const rf_grid *g, int width, int height);
-void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]);
+/* The ray of pixel (x, y): origin o, unit direction d (inline: once per
+ * pixel of every frame). */
+static inline void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]) {
+  double u = (double)x + 0.5 - 0.5 * (double)v->width;
+  double w = 0.5 * (double)v->height - (double)y - 0.5;
+  if (v->perspective) {
+    double sc = v->tan_half / (0.5 * (double)v->height), n2 = 0;
+    for (int a = 0; a < 3; a++) {
+      d[a] = v->dir[a] + sc * (u * v->right[a] + w * v->up[a]);
+      n2 += d[a] * d[a];
+      o[a] = v->eye[a];
+    }
+    double inv = 1.0 / sqrt(n2);
+    for (int a = 0; a < 3; a++) d[a] *= inv;
+  } else {
+    for (int a = 0; a < 3; a++) {
+      o[a] = v->centre[a] + v->pix * (u * v->right[a] + w * v->up[a]) - v->back * v->dir[a];
+      d[a] = v->dir[a];
+    }
+  }
+}
 void rf__frame_camera(const rf_render_settings *s, int frame, rf_camera *out);
 void rf__view_keyfn(const rf__view *v, const rf_grid *g, rf__keyfn *kf);
 /* The key function of frame `frame` of a render (its camera, its view). */

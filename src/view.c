@@ -69,26 +69,6 @@ void rf__view_setup(rf__view *v, const rf_camera *cam, const rf_grid *g, int wid
   }
 }
 
-void rf__view_ray(const rf__view *v, int x, int y, double o[3], double d[3]) {
-  double u = (double)x + 0.5 - 0.5 * (double)v->width;
-  double w = 0.5 * (double)v->height - (double)y - 0.5;
-  if (v->perspective) {
-    double sc = v->tan_half / (0.5 * (double)v->height), n2 = 0;
-    for (int a = 0; a < 3; a++) {
-      d[a] = v->dir[a] + sc * (u * v->right[a] + w * v->up[a]);
-      n2 += d[a] * d[a];
-      o[a] = v->eye[a];
-    }
-    double inv = 1.0 / sqrt(n2);
-    for (int a = 0; a < 3; a++) d[a] *= inv;
-  } else {
-    for (int a = 0; a < 3; a++) {
-      o[a] = v->centre[a] + v->pix * (u * v->right[a] + w * v->up[a]) - v->back * v->dir[a];
-      d[a] = v->dir[a];
-    }
-  }
-}
-
 /* The perspective key is sum_a |c_a - e_a| over the eye's cell e. Where the
  * eye lies outside the grid on an axis (e_a < 0, or e_a >= n_a), every cell
  * has c_a > e_a (or < e_a), so that axis's term is c_a - e_a (or e_a - c_a):
