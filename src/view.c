@@ -186,7 +186,7 @@ static void fix_setup(const rf__ctx *x, rf__ray *r) {
     double u = (r->o[a] + t * r->dir->d[a]) * x->inv_sp[a] - 0.5 + RF__FIX_BIAS;
     u = u > 0.0 ? u : 0.0; /* only a sample-less ray can fall below */
     u = u < 0x1p30 ? u : 0x1p30;
-    r->u0[a] = (uint64_t)(u * one);
+    r->u0[a] = (uint64_t)(int64_t)(u * one); /* in [0, 2^62]: one signed conversion, exact */
   }
 }
 
@@ -243,7 +243,8 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   r->k = r->k0 = rf__kb(x, t0);
   fix_setup(x, r);
   set_span(x, r);
-  return rf__kb(x, t1) > r->k;
+  /* kend is kb of a t <= t1, so a first span with samples answers alone */
+  return r->kend > r->k || rf__kb(x, t1) > r->k;
 }
 
 int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd) {
