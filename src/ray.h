@@ -254,6 +254,13 @@ static inline int64_t rf__ray_cell(const rf__ctx *x, const rf__ray *r) {
   return rf__cell_id(x, r->c);
 }
 
+/* A face's t on axis a alone, for cell index ca on it (s = step[a] != 0,
+ * oa = o[a], inv = inv_d[a]): it depends on nothing else. */
+static inline double rf__face_t_axis(const rf__ctx *x, double oa, double inv, int s, int32_t ca,
+                                     int a) {
+  return ((double)(ca + (s > 0)) * x->cw[a] - oa) * inv;
+}
+
 /* The cell walk on explicit state (c, tnext, k, kend) of ray r: the ray's
  * own fields (rf__ray_step, rf__ray_seek) or a copy that runs ahead of the
  * ray (the ray-front's marking cursor), so both see the same cells. One face
@@ -274,7 +281,7 @@ static inline int rf__walk_cross_at(const rf__ctx *x, const double o[3], const d
   const int32_t ca = c[a] + s;
   if ((uint32_t)ca >= (uint32_t)x->g.ncells[a]) return 0;
   c[a] = ca;
-  tn[a] = ((double)(ca + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
+  tn[a] = rf__face_t_axis(x, o[a], inv_d[a], s, ca, a);
   *tcross = tm;
   return 1;
 }
@@ -286,14 +293,7 @@ static inline double rf__face_t_at(const rf__ctx *x, const double o[3], const do
                                    const int8_t step[3], const int32_t c[3], int a) {
   const int s = step[a];
   if (s == 0) return DBL_MAX;
-  return ((double)(c[a] + (s > 0)) * x->cw[a] - o[a]) * inv_d[a];
-}
-
-/* The same on axis a alone, for cell index ca on it (s = step[a] != 0, oa =
- * o[a], inv = inv_d[a]): the face depends on nothing else. */
-static inline double rf__face_t_axis(const rf__ctx *x, double oa, double inv, int s, int32_t ca,
-                                     int a) {
-  return ((double)(ca + (s > 0)) * x->cw[a] - oa) * inv;
+  return rf__face_t_axis(x, o[a], inv_d[a], s, c[a], a);
 }
 
 /* The same for ray r. */

@@ -101,6 +101,14 @@ static void ctx_for(rf__ctx *x, const rf_render_settings *s, const rf_volume_inf
   }
 }
 
+/* A random azimuth, elevation (within +-89 degrees) and zoom, drawn in
+ * that order. */
+static void random_view(rf_camera *cam, uint64_t *seed) {
+  cam->azimuth = (double)(rf__splitmix64(seed) % 36000) / 100.0 - 180.0;
+  cam->elevation = (double)(rf__splitmix64(seed) % 17800) / 100.0 - 89.0;
+  cam->zoom = 0.6 + (double)(rf__splitmix64(seed) % 300) / 100.0;
+}
+
 /* Invariant 3: along every ray, the cells it samples have strictly increasing
  * FTBL positions; and the visits' sample ranges tile the ray's range. */
 static void check_view(const rf_render_settings *s, const rf_volume_info *in, int cell) {
@@ -157,9 +165,7 @@ static void test_ftbl_order_random_views(void **state) {
   rf_volume_info in = {{37, 29, 41}, {1.0, 1.3, 0.8}, RF_DTYPE_UINT8};
   for (int i = 0; i < 60; i++) {
     s.camera.projection = i % 2 ? RF_PROJECTION_PERSPECTIVE : RF_PROJECTION_PARALLEL;
-    s.camera.azimuth = (double)(rf__splitmix64(&seed) % 36000) / 100.0 - 180.0;
-    s.camera.elevation = (double)(rf__splitmix64(&seed) % 17800) / 100.0 - 89.0;
-    s.camera.zoom = 0.6 + (double)(rf__splitmix64(&seed) % 300) / 100.0;
+    random_view(&s.camera, &seed);
     s.camera.fov = 10.0 + (double)(rf__splitmix64(&seed) % 80);
     check_view(&s, &in, 3 + i % 7);
   }
@@ -189,9 +195,7 @@ static void test_walk_fast_paths(void **state) {
   for (int i = 0; i < 40; i++) {
     s.step = i % 3 ? 0.37 + 0.01 * i : 0.5;
     s.camera.projection = i % 2 ? RF_PROJECTION_PERSPECTIVE : RF_PROJECTION_PARALLEL;
-    s.camera.azimuth = (double)(rf__splitmix64(&seed) % 36000) / 100.0 - 180.0;
-    s.camera.elevation = (double)(rf__splitmix64(&seed) % 17800) / 100.0 - 89.0;
-    s.camera.zoom = 0.6 + (double)(rf__splitmix64(&seed) % 300) / 100.0;
+    random_view(&s.camera, &seed);
     rf__ctx x;
     ctx_for(&x, &s, &in, 3 + i % 6);
     uint8_t *empty = malloc((size_t)x.g.cells_total);
@@ -264,9 +268,7 @@ static void test_entry_guess_free(void **state) {
       s.camera.elevation = el[i / 2];
       s.camera.zoom = 1.0 + 0.5 * (i % 3);
     } else {
-      s.camera.azimuth = (double)(rf__splitmix64(&seed) % 36000) / 100.0 - 180.0;
-      s.camera.elevation = (double)(rf__splitmix64(&seed) % 17800) / 100.0 - 89.0;
-      s.camera.zoom = 0.6 + (double)(rf__splitmix64(&seed) % 300) / 100.0;
+      random_view(&s.camera, &seed);
     }
     rf__ctx x, y;
     ctx_for(&x, &s, &in, 3 + i % 6);
