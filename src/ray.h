@@ -214,6 +214,11 @@ int rf__ray_start(const rf__ctx *x, rf__ray *r, rf__raydir *rd, const double o[3
  * (one record for every ray of a parallel view) changes no bit. */
 void rf__ray_dir(const rf__ctx *x, const double d[3], rf__raydir *rd);
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd);
+/* rf__ray_start_dir of two rays at once (bit 0: r0 starts, bit 1: r1), with
+ * the same bits as two calls: the two-lane form for a pair of pixels (one
+ * call's latency for two rays). (view.c) */
+int rf__ray_start_dir2(const rf__ctx *x, rf__ray *r0, rf__ray *r1, const double o0[3],
+                       const double o1[3], const rf__raydir *rd0, const rf__raydir *rd1);
 /* 1 if rf__ray_start_dir would start the ray (it meets the box and takes a
  * sample there), from the fields it reads of x: g, box, dt. (view.c) */
 int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd);

@@ -270,24 +270,48 @@ static rf_status setup_rays(sweep *sw, int f0, int nf) {
       sw->pdir_cap = sw->pdir ? cap : 0;
       if (!sw->pdir) return RF_ENOMEM;
     }
+    /* Pixels in pairs, started together (rf__ray_start_dir2), each then
+     * taking the next free slot: when the first is not kept, the second
+     * moves down into its slot (with its direction, in a perspective view,
+     * so that ray id's direction is pdir[id]). */
     for (int ri = 0; ri < w->nrows; ri++) {
-      for (int px = 0; px < W; px++) {
-        double o[3], d[3];
-        rf__ray *r = &sw->rays[sw->nrays];
-        rf__raydir *rdr = v.perspective ? &sw->pdir[sw->nrays] : rd;
-        rf__view_ray(&v, px, w->rows[ri], o, d);
-        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d, rdr);
-        int hit = rf__ray_start_dir(x, r, o, rdr);
-        r->pixel = w->rows[ri] * W + px;
-        r->frame = f;
-        if (hit) w->st->rays++;
-        if (!hit || !rf__ray_seek_fast(x, r)) {
-          rf__write_pixel(w, r);
-          rf__progress(w, 1);
-          continue;
+      const int row = w->rows[ri];
+      for (int px = 0; px < W; px += 2) {
+        const int two = px + 1 < W;
+        double o[2][3], d[2][3];
+        rf__ray *r1 = &sw->rays[sw->nrays + 1];
+        rf__raydir *q0 = v.perspective ? &sw->pdir[sw->nrays] : rd, *q1 = v.perspective ? q0 + 1 : rd;
+        rf__view_ray(&v, px, row, o[0], d[0]);
+        if (v.perspective || (ri == 0 && px == 0)) rf__ray_dir(x, d[0], q0);
+        int hits;
+        if (two) {
+          rf__view_ray(&v, px + 1, row, o[1], d[1]);
+          if (v.perspective) rf__ray_dir(x, d[1], q1);
+          hits = rf__ray_start_dir2(x, &sw->rays[sw->nrays], r1, o[0], o[1], q0, q1);
+        } else {
+          hits = rf__ray_start_dir(x, &sw->rays[sw->nrays], o[0], q0);
         }
-        link_ray(sw, sw->nrays);
-        cursor_start(sw, sw->nrays++);
+        for (int l = 0; l <= two; l++) {
+          rf__ray *r = &sw->rays[sw->nrays];
+          if (l == 1 && r != r1) {
+            *r = *r1;
+            if (v.perspective) {
+              sw->pdir[sw->nrays] = *q1;
+              r->dir = &sw->pdir[sw->nrays];
+            }
+          }
+          const int hit = hits >> l & 1;
+          r->pixel = row * W + px + l;
+          r->frame = f;
+          if (hit) w->st->rays++;
+          if (!hit || !rf__ray_seek_fast(x, r)) {
+            rf__write_pixel(w, r);
+            rf__progress(w, 1);
+            continue;
+          }
+          link_ray(sw, sw->nrays);
+          cursor_start(sw, sw->nrays++);
+        }
       }
     }
   }

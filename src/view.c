@@ -7,6 +7,10 @@
 
 #include "engine.h"
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #define RF__DEG (3.14159265358979323846 / 180.0)
 
 void rf_camera_default(rf_camera *c) {
@@ -246,6 +250,182 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   /* kend is kb of a t <= t1, so a first span with samples answers alone */
   return r->kend > r->k || rf__kb(x, t1) > r->k;
 }
+
+/* What rf__ray_start_dir leaves in a ray that misses the box. */
+static void start_missed(rf__ray *r, const rf__raydir *rd) {
+  r->dir = rd;
+  for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
+  r->k0 = r->k = r->kend = 0;
+  r->pixel = r->frame = 0;
+}
+
+#if defined(__SSE2__)
+/* Two rays in the two lanes of SSE2 doubles: every operation of
+ * rf__ray_start_dir, lane by lane and in its order (no FMA: the build keeps
+ * products and sums apart), so the same bits. min and max stand for its
+ * compare-and-pick steps with the operands in the order that gives the same
+ * pick, NaN included: _mm_min_pd(a, b) is a < b ? a : b, _mm_max_pd(a, b)
+ * is a > b ? a : b. The integer steps (floor, the clamp, ceil) run on
+ * int32 lanes, so the pair takes them only where every value involved is
+ * below 2^30 in magnitude; and it takes no walk: where entry_by_faces would
+ * move a lane's guess, or a direction differs in its zero or sign pattern,
+ * both rays start one by one instead. Nothing is stored before that is
+ * decided. */
+static inline __m128d pair_pd(double a, double b) { return _mm_set_pd(b, a); }
+static inline double hi_pd(__m128d v) { return _mm_cvtsd_f64(_mm_unpackhi_pd(v, v)); }
+/* floor of q (|q| < 2^30) as int32 lanes 0 and 1: trunc, less one where
+ * that is above q (ifloor) */
+static inline __m128i floor_epi32(__m128d q) {
+  const __m128i i = _mm_cvttpd_epi32(q);
+  const __m128i above = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmpgt_pd(_mm_cvtepi32_pd(i), q)),
+                                          _MM_SHUFFLE(3, 3, 2, 0));
+  return _mm_add_epi32(i, above);
+}
+/* (int32_t)ceil(q) (|q| < 2^30): trunc, plus one where that is below q */
+static inline __m128i ceil_epi32(__m128d q) {
+  const __m128i i = _mm_cvttpd_epi32(q);
+  const __m128i below = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmplt_pd(_mm_cvtepi32_pd(i), q)),
+                                          _MM_SHUFFLE(3, 3, 2, 0));
+  return _mm_sub_epi32(i, below);
+}
+/* lanes 0 and 1 of q all below 2^30 in magnitude (not NaN) */
+static inline int small_pd(__m128d q) {
+  const __m128d mag = _mm_andnot_pd(_mm_set1_pd(-0.0), q);
+  return _mm_movemask_pd(_mm_cmplt_pd(mag, _mm_set1_pd(0x1p30))) == 3;
+}
+/* bits 0 and 1: int32 lanes 0 and 1 of mask m set */
+static inline int lanes_epi32(__m128i m) {
+  return _mm_movemask_pd(_mm_castsi128_pd(_mm_shuffle_epi32(m, _MM_SHUFFLE(1, 1, 0, 0))));
+}
+static inline int32_t lane_epi32(__m128i v, int l) {
+  return _mm_cvtsi128_si32(l ? _mm_shuffle_epi32(v, _MM_SHUFFLE(1, 1, 1, 1)) : v);
+}
+
+int rf__ray_start_dir2(const rf__ctx *x, rf__ray *r0, rf__ray *r1, const double o0[3],
+                       const double o1[3], const rf__raydir *rd0, const rf__raydir *rd1) {
+  for (int a = 0; a < 3; a++)
+    if (rd0->step[a] != rd1->step[a] || (rd0->d[a] == 0.0) != (rd0->step[a] == 0) ||
+        (rd1->d[a] == 0.0) != (rd1->step[a] == 0))
+      goto alone;
+  {
+    const __m128d zero = _mm_setzero_pd();
+    __m128d O[3], D[3], INV[3];
+    __m128d lo = zero, hi = _mm_set1_pd(DBL_MAX);
+    int out = 0; /* lanes outside the slab of an axis they run along */
+    for (int a = 0; a < 3; a++) { /* clip_box */
+      O[a] = pair_pd(o0[a], o1[a]);
+      D[a] = pair_pd(rd0->d[a], rd1->d[a]);
+      INV[a] = pair_pd(rd0->inv_d[a], rd1->inv_d[a]);
+      const __m128d box = _mm_set1_pd(x->box[a]);
+      if (rd0->step[a] == 0) {
+        out |= _mm_movemask_pd(_mm_or_pd(_mm_cmplt_pd(O[a], zero), _mm_cmpgt_pd(O[a], box)));
+        continue;
+      }
+      const __m128d ta = _mm_mul_pd(_mm_sub_pd(zero, O[a]), INV[a]),
+                    tb = _mm_mul_pd(_mm_sub_pd(box, O[a]), INV[a]);
+      lo = _mm_max_pd(_mm_min_pd(tb, ta), lo); /* the nearer, if above lo */
+      hi = _mm_min_pd(_mm_max_pd(ta, tb), hi); /* the farther, if below hi */
+    }
+    const int hit = _mm_movemask_pd(_mm_cmplt_pd(lo, hi)) & ~out;
+    if (!hit) {
+      start_missed(r0, rd0);
+      start_missed(r1, rd1);
+      return 0;
+    }
+    if (hit != 3) goto alone; /* one lane's values need not be small */
+    __m128i C[3];
+    __m128d TN[3];
+    for (int a = 0; a < 3; a++) {
+      const int s = rd0->step[a];
+      const __m128d p = _mm_add_pd(O[a], _mm_mul_pd(lo, D[a]));
+      const __m128d q = s ? _mm_mul_pd(p, _mm_set1_pd(x->inv_cw[a]))
+                          : _mm_div_pd(p, _mm_set1_pd(x->cw[a]));
+      if (!small_pd(q)) goto alone;
+      __m128i g = floor_epi32(q);
+      const __m128i n1 = _mm_set1_epi32(x->g.ncells[a] - 1);
+      g = _mm_andnot_si128(_mm_cmplt_epi32(g, _mm_setzero_si128()), g);
+      const __m128i big = _mm_cmpgt_epi32(g, n1);
+      g = _mm_or_si128(_mm_and_si128(big, n1), _mm_andnot_si128(big, g));
+      C[a] = g;
+      TN[a] = _mm_set1_pd(DBL_MAX);
+      if (!s) continue;
+      /* rf__face_t_axis of the guess, and of the cell before it: the guess
+       * is the cell entry_by_faces keeps when it was left after t0 (or is
+       * the last) and the one before was entered at or before t0 (or there
+       * is none) */
+      const __m128d cw = _mm_set1_pd(x->cw[a]);
+      const __m128i up = _mm_set1_epi32(s > 0), sv = _mm_set1_epi32(s);
+      const __m128d tn = _mm_mul_pd(
+          _mm_sub_pd(_mm_mul_pd(_mm_cvtepi32_pd(_mm_add_epi32(g, up)), cw), O[a]), INV[a]);
+      const __m128i b = _mm_sub_epi32(g, sv);
+      const __m128d tb = _mm_mul_pd(
+          _mm_sub_pd(_mm_mul_pd(_mm_cvtepi32_pd(_mm_add_epi32(b, up)), cw), O[a]), INV[a]);
+      const __m128i nn = _mm_set1_epi32(x->g.ncells[a]);
+      /* c + s and c - s inside [0, n): signed compares, as n < 2^31 */
+      const __m128i fwd_in = _mm_andnot_si128(_mm_cmplt_epi32(_mm_add_epi32(g, sv), _mm_setzero_si128()),
+                                              _mm_cmplt_epi32(_mm_add_epi32(g, sv), nn));
+      const __m128i back_in = _mm_andnot_si128(_mm_cmplt_epi32(b, _mm_setzero_si128()),
+                                               _mm_cmplt_epi32(b, nn));
+      const int fwd = _mm_movemask_pd(_mm_cmple_pd(tn, lo)) & lanes_epi32(fwd_in),
+                back = _mm_movemask_pd(_mm_cmpgt_pd(tb, lo)) & lanes_epi32(back_in);
+      if ((fwd | back) & 3) goto alone;
+      TN[a] = tn;
+    }
+    /* k = k0 = rf__kb(t0); fix_setup; set_span; and rf__kb(t1) */
+    const __m128d dt = _mm_set1_pd(x->dt);
+    const __m128d q0 = _mm_div_pd(lo, dt), q1 = _mm_div_pd(hi, dt);
+    if (!small_pd(q0) || !small_pd(q1)) goto alone;
+    const __m128i K = ceil_epi32(q0), K1 = ceil_epi32(q1);
+    const __m128d t = _mm_mul_pd(_mm_cvtepi32_pd(K), dt);
+    __m128d te = hi;
+    for (int a = 0; a < 3; a++) te = _mm_min_pd(TN[a], te);
+    const __m128d qe = _mm_div_pd(te, dt);
+    if (!small_pd(qe)) goto alone;
+    const __m128i KE = ceil_epi32(qe);
+    int64_t u0[2][3];
+    for (int a = 0; a < 3; a++) {
+      __m128d u = _mm_add_pd(_mm_sub_pd(_mm_mul_pd(_mm_add_pd(O[a], _mm_mul_pd(t, D[a])),
+                                                   _mm_set1_pd(x->inv_sp[a])),
+                                        _mm_set1_pd(0.5)),
+                             _mm_set1_pd((double)RF__FIX_BIAS));
+      u = _mm_max_pd(u, zero);
+      u = _mm_min_pd(u, _mm_set1_pd(0x1p30));
+      u = _mm_mul_pd(u, _mm_set1_pd(4294967296.0));
+      u0[0][a] = (int64_t)_mm_cvtsd_f64(u);
+      u0[1][a] = (int64_t)hi_pd(u);
+    }
+    rf__ray *r[2] = {r0, r1};
+    const rf__raydir *rd[2] = {rd0, rd1};
+    const double *o[2] = {o0, o1};
+    int res = 0;
+    for (int l = 0; l < 2; l++) {
+      rf__ray *q = r[l];
+      q->dir = rd[l];
+      for (int a = 0; a < 3; a++) {
+        q->o[a] = o[l][a];
+        q->c[a] = lane_epi32(C[a], l);
+        q->tnext[a] = l ? hi_pd(TN[a]) : _mm_cvtsd_f64(TN[a]);
+        q->rgba[a] = 0.0f;
+        q->u0[a] = (uint64_t)u0[l][a];
+      }
+      q->rgba[3] = 0.0f;
+      q->pixel = q->frame = 0;
+      q->texit = l ? hi_pd(hi) : _mm_cvtsd_f64(hi);
+      q->k = q->k0 = lane_epi32(K, l);
+      q->kend = lane_epi32(KE, l);
+      res |= (q->kend > q->k || lane_epi32(K1, l) > q->k) << l;
+    }
+    return res;
+  }
+alone:
+  return rf__ray_start_dir(x, r0, o0, rd0) | rf__ray_start_dir(x, r1, o1, rd1) << 1;
+}
+#else
+int rf__ray_start_dir2(const rf__ctx *x, rf__ray *r0, rf__ray *r1, const double o0[3],
+                       const double o1[3], const rf__raydir *rd0, const rf__raydir *rd1) {
+  return rf__ray_start_dir(x, r0, o0, rd0) | rf__ray_start_dir(x, r1, o1, rd1) << 1;
+}
+#endif
 
 int rf__ray_hits(const rf__ctx *x, const double o[3], const rf__raydir *rd) {
   double t0, t1;

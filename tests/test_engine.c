@@ -301,6 +301,70 @@ static void test_entry_guess_free(void **state) {
   assert_true(checked > 20000);
 }
 
+/* rf__ray_start_dir2 is two calls of rf__ray_start_dir, byte for byte
+ * (whatever the rays held before) and hit for hit: for neighbouring pixels
+ * and for pixels far apart (a perspective view's two directions differ), at
+ * random and edge views (axis-aligned, 180 and 270 degrees, steep
+ * elevations, zooms that miss the box at the edges or not at all), odd
+ * image sizes and cells of 3 to 8 voxels. */
+static void test_start_pair(void **state) {
+  (void)state;
+  rf_render_settings s;
+  rf_render_settings_default(&s);
+  s.width = 19;
+  s.height = 23;
+  const int n = s.width * s.height;
+  uint64_t seed = 13;
+  rf_volume_info in = {{37, 29, 41}, {1.0, 1.3, 0.8}, RF_DTYPE_UINT8};
+  const double az[] = {0, 90, 180, 270, -90, 45, 180, 270, 0, 90};
+  const double el[] = {0, 0, 0, 89, 0, 35.26438968, -89, 0, 90, -90};
+  int64_t both = 0, one = 0;
+  for (int i = 0; i < 48; i++) {
+    s.step = i % 3 ? 0.37 + 0.01 * i : 0.5;
+    s.camera.projection = i % 2 ? RF_PROJECTION_PERSPECTIVE : RF_PROJECTION_PARALLEL;
+    if (i < 20) {
+      s.camera.azimuth = az[i / 2];
+      s.camera.elevation = el[i / 2];
+      s.camera.zoom = 0.6 + 0.7 * (i % 4);
+    } else {
+      random_view(&s.camera, &seed);
+    }
+    rf__ctx x;
+    ctx_for(&x, &s, &in, 3 + i % 6);
+    /* and entry guesses a rounding or cells off, which the pair must leave
+     * to entry_by_faces (test_entry_guess_free) */
+    for (int a = 0; a < 3; a++)
+      x.inv_cw[a] = i % 4 == 1   ? nextafter(x.inv_cw[a], 0.0)
+                    : i % 4 == 2 ? nextafter(x.inv_cw[a], 1e300)
+                    : i % 8 == 3 ? 1.37 * x.inv_cw[a]
+                                 : x.inv_cw[a];
+    rf__view v;
+    rf__view_setup(&v, &s.camera, &x.g, s.width, s.height);
+    for (int k = 0; k < 2 * n; k++) {
+      const int p = k % n, q = k < n ? (p + 1) % n : (int)((7 * (int64_t)p + 3) % n);
+      double o[2][3], d[2][3];
+      rf__raydir rd[2];
+      rf__view_ray(&v, p % s.width, p / s.width, o[0], d[0]);
+      rf__view_ray(&v, q % s.width, q / s.width, o[1], d[1]);
+      rf__ray_dir(&x, d[0], &rd[0]);
+      rf__ray_dir(&x, d[1], &rd[1]);
+      /* a parallel view's rays share one record, as in the ray-front */
+      const rf__raydir *r1 = v.perspective ? &rd[1] : &rd[0];
+      rf__ray a[2], b[2];
+      memset(a, 0xa5, sizeof a);
+      memset(b, 0xa5, sizeof b);
+      const int ha = rf__ray_start_dir(&x, &a[0], o[0], &rd[0]) |
+                     rf__ray_start_dir(&x, &a[1], o[1], r1) << 1;
+      const int hb = rf__ray_start_dir2(&x, &b[0], &b[1], o[0], o[1], &rd[0], r1);
+      assert_int_equal(ha, hb);
+      assert_memory_equal(a, b, sizeof a);
+      both += ha == 3;
+      one += ha == 1 || ha == 2;
+    }
+  }
+  assert_true(both > 20000 && one > 500);
+}
+
 static void test_phases(void **state) {
   (void)state;
   rf_render_settings s;
@@ -355,6 +419,7 @@ int main(void) {
       cmocka_unit_test(test_ftbl_order_random_views),
       cmocka_unit_test(test_walk_fast_paths),
       cmocka_unit_test(test_entry_guess_free),
+      cmocka_unit_test(test_start_pair),
       cmocka_unit_test(test_phases),
       cmocka_unit_test(test_traversal_orders),
   };
