@@ -20,7 +20,8 @@
  *    high word of the fixed-point value is the local corner index; a span's
  *    first and last samples are checked against the cell once (the position
  *    is linear in k, exactly), so no sample needs a clamp;
- *  - the corner offset i + D j + D^2 k is one pmaddwd (when D^2 < 2^15);
+ *  - the corner offset i + RS j + PS k comes from each lane's position in
+ *    general registers, integer work that runs beside the vector lanes';
  *  - the eight corners arrive as four 8-byte pairs (x, x+1) per ray, two
  *    rays per register, split into even/odd corners with one shuffle each;
  *    each ray's colour is interpolated between its two table entries and
@@ -349,19 +350,11 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
   const float *tab = x->tf_tab;
   /* the four corner pairs' offsets in the cell, and in the packed gradient field */
   const ptrdiff_t off[4] = {0, RS, PS, PS + RS}, goff[4] = {0, D, DD, DD + D};
-  /* The corner's offset i + RS j + PS k from the high words of U: in one
-   * pmaddwd (j RS + k PS) when both strides fit its 16-bit words (packed
-   * cells), else as i + RS (j + H k) with H = PS / RS rows per plane (a view
-   * into a padded volume), the pmaddwd giving j + H k. */
-  const int madd1 = PS < 32768 && RS < 32768;
-  const ptrdiff_t H = RS > 0 && PS % RS == 0 ? PS / RS : 0;
-  const int madd2 = !madd1 && H > 0 && H < 32768 && RS < (ptrdiff_t)1 << 40;
-  const int madd = madd1 || madd2;
-  const __m128i dmul = madd1 ? _mm_set1_epi32((int)RS | (int)(PS << 16))
-                             : _mm_set1_epi32(1 | (int)(H << 16));
-  /* the packed gradient offset i + D j + D^2 k (shading) */
-  const int gsame = RS == D && PS == DD, gmadd = DD < 32768;
-  const __m128i gmul = _mm_set1_epi32(D | (int)(DD << 16));
+  /* the corner's offset i + RS j + PS k from the lanes' positions in
+   * general registers (integer work beside the vector lanes'), and shaded
+   * the packed gradient field's i + D j + D^2 k (the cell's own offset when
+   * its layout is packed) */
+  const int gsame = RS == D && PS == DD;
   const ptrdiff_t V = DD * D;
   const float *gx = b->grad, *gy = gx + V, *gz = gy + V;
   const __m128 DX = _mm_loadu_ps(ls->dir[0]), DY = _mm_loadu_ps(ls->dir[1]),
@@ -392,58 +385,23 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     __m128 g0s[CH], g1s[CH], g2s[CH]; /* shading only */
     for (int j = 0; j < cnt; j++) {
       __m128 f[3];
-      __m128i Up[3][2];
-      for (int a = 0; a < 3; a++) {
-        Up[a][0] = U[a][0];
-        Up[a][1] = U[a][1];
+      for (int a = 0; a < 3; a++) { /* the fractions, from the low words */
         __m128i low = _mm_castps_si128(even4(_mm_castsi128_ps(U[a][0]), _mm_castsi128_ps(U[a][1])));
         f[a] = _mm_mul_ps(_mm_cvtepi32_ps(_mm_srli_epi32(low, 8)), f24);
         U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
         U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
       }
       ptrdiff_t q[L], go[L]; /* the corner's offset in the cell, in the gradient field */
-      if (madd) { /* from the high words of U */
-        __m128i hi[3];
-        for (int a = 0; a < 3; a++)
-          hi[a] = _mm_castps_si128(odd4(_mm_castsi128_ps(Up[a][0]), _mm_castsi128_ps(Up[a][1])));
-        __m128i yz = _mm_or_si128(hi[1], _mm_slli_epi32(hi[2], 16));
-        int32_t ix[L];
-        if (madd1) {
-          _mm_storeu_si128((__m128i *)(void *)ix, _mm_add_epi32(hi[0], _mm_madd_epi16(yz, dmul)));
-          for (int l = 0; l < L; l++) q[l] = ix[l];
-        } else {
-          int32_t jk[L];
-          _mm_storeu_si128((__m128i *)(void *)ix, hi[0]);
-          _mm_storeu_si128((__m128i *)(void *)jk, _mm_madd_epi16(yz, dmul));
-          for (int l = 0; l < L; l++) q[l] = (ptrdiff_t)ix[l] + RS * (ptrdiff_t)jk[l];
-        }
-        if (shade && !gsame) {
-          if (gmadd) {
-            _mm_storeu_si128((__m128i *)(void *)ix, _mm_add_epi32(hi[0], _mm_madd_epi16(yz, gmul)));
-            for (int l = 0; l < L; l++) go[l] = ix[l];
-          } else {
-            int32_t h0[L], h1[L], h2[L];
-            _mm_storeu_si128((__m128i *)(void *)h0, hi[0]);
-            _mm_storeu_si128((__m128i *)(void *)h1, hi[1]);
-            _mm_storeu_si128((__m128i *)(void *)h2, hi[2]);
-            for (int l = 0; l < L; l++)
-              go[l] = (ptrdiff_t)h0[l] + (ptrdiff_t)D * h1[l] + DD * (ptrdiff_t)h2[l];
-          }
-        }
-      } else {
-        for (int l = 0; l < L; l++) {
-          const ptrdiff_t i0 = (ptrdiff_t)(u[0][l] >> RF__FIX_BITS),
-                          j0 = (ptrdiff_t)(u[1][l] >> RF__FIX_BITS),
-                          k0 = (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
-          q[l] = i0 + RS * j0 + PS * k0;
-          go[l] = i0 + (ptrdiff_t)D * j0 + DD * k0;
-        }
+      for (int l = 0; l < L; l++) {
+        const ptrdiff_t i0 = (ptrdiff_t)(u[0][l] >> RF__FIX_BITS),
+                        j0 = (ptrdiff_t)(u[1][l] >> RF__FIX_BITS),
+                        k0 = (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
+        q[l] = i0 + RS * j0 + PS * k0;
+        if (shade && !gsame) go[l] = i0 + (ptrdiff_t)D * j0 + DD * k0;
+        for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
       }
       if (shade && gsame)
         for (int l = 0; l < L; l++) go[l] = q[l];
-      if (!madd)
-        for (int l = 0; l < L; l++)
-          for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
       __m128 v[8];
       for (int c = 0; c < 4; c++) {
         const ptrdiff_t o[4] = {q[0] + off[c], q[1] + off[c], q[2] + off[c], q[3] + off[c]};
@@ -581,11 +539,7 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     }
     n += j; /* with a termination, j is cnt unless every lane terminated */
   }
-  if (!madd)
-    memcpy(ls->u, u, sizeof u);
-  else
-    for (int a = 0; a < 3; a++)
-      for (int h = 0; h < 2; h++) _mm_storeu_si128((__m128i *)(void *)&ls->u[a][2 * h], U[a][h]);
+  memcpy(ls->u, u, sizeof u);
   if (term) { /* a terminated lane keeps what it had at its termination */
     AR = pick4(term, _mm_loadu_ps(ls->acc[0]), AR);
     AG = pick4(term, _mm_loadu_ps(ls->acc[1]), AG);
