@@ -399,7 +399,9 @@ static rf_status retire(sweep *sw, int64_t a, int32_t id, int done) {
     rf__write_pixel(w, r);
     rf__progress(w, 1);
   }
-  return poll_once(sw);
+  /* marks what has arrived meanwhile; an immediate provider's fetches are
+   * marked by the await that follows each */
+  return sw->immediate ? RF_OK : poll_once(sw);
 }
 
 /* ---- skipping inside a cell ---- */
@@ -709,6 +711,7 @@ static rf_status serve_cell(sweep *sw, int64_t a, const rf_cell_ref *data) {
     if (clipped) sw->rays[id].k = sw->rays[id].kend = sw->batch_kend[id]; /* the span's end */
     s = retire(sw, a, id, sw->batch_done[i]);
   }
+  if (s == RF_OK && sw->immediate) s = poll_once(sw); /* once a cell, not a ray */
   return s;
 }
 

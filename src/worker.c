@@ -1,7 +1,7 @@
 /* The services every traversal of a worker shares: waiting for cell
- * arrivals (the time blocked is the worker's stall), progress reports, and
- * the phase hand-over (on_phase); a finished ray's pixel is rf__write_pixel,
- * inline in worker.h. */
+ * arrivals (the time blocked is the worker's stall) and the phase hand-over
+ * (on_phase); a finished ray's pixel (rf__write_pixel) and the progress
+ * count (rf__progress) are inline in worker.h. */
 #include <stdlib.h>
 
 #include "engine.h"
@@ -13,13 +13,6 @@ rf_status rf__wait_arrivals(rf__worker *w, int *slots, int max, int *n) {
   s = rf__prov_wait(w->prov, slots, max, n);
   w->stall_s += rf__now() - t0;
   return s;
-}
-
-void rf__progress(rf__worker *w, uint64_t add) {
-  const rf_render_settings *s = w->x.s;
-  w->progress_done += add;
-  if (s->on_progress && (w->progress_done % 4096 == 0 || w->progress_done == w->progress_total))
-    s->on_progress(s->user, w->worker, w->progress_done, w->progress_total);
 }
 
 rf_status rf__phase_sync_init(rf__phase_sync *p, const rf_render_settings *s) {

@@ -234,6 +234,13 @@ static inline void rf__write_pixel(rf__worker *w, const rf__ray *r) {
   }
   memcpy(w->px_base + 4 * (size_t)r->pixel, r->rgba, 4 * sizeof(float));
 }
-void rf__progress(rf__worker *w, uint64_t add);
+/* Count finished pixels, telling on_progress every 4096 and at the end:
+ * inline, as it runs once per pixel. */
+static inline void rf__progress(rf__worker *w, uint64_t add) {
+  const rf_render_settings *s = w->x.s;
+  w->progress_done += add;
+  if (s->on_progress && (w->progress_done % 4096 == 0 || w->progress_done == w->progress_total))
+    s->on_progress(s->user, w->worker, w->progress_done, w->progress_total);
+}
 
 #endif
