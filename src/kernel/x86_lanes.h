@@ -354,7 +354,11 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
    * general registers (integer work beside the vector lanes'), and shaded
    * the packed gradient field's i + D j + D^2 k (the cell's own offset when
    * its layout is packed) */
-  const int gsame = RS == D && PS == DD;
+  const int gsame = RS == D && PS == DD, gmadd = DD < 32768;
+  /* shaded and unpacked, the gradient offset from the high words of the
+   * vector positions in one pmaddwd (D j + D^2 k), so that the general
+   * registers' multiplier carries only the cell's offsets */
+  const __m128i gmul = _mm_set1_epi32(D | (int)(DD << 16));
   const ptrdiff_t V = DD * D;
   const float *gx = b->grad, *gy = gx + V, *gz = gy + V;
   const __m128 DX = _mm_loadu_ps(ls->dir[0]), DY = _mm_loadu_ps(ls->dir[1]),
@@ -385,20 +389,32 @@ lanes_run_t(const batch *b, lane_state *ls, int *term_mask, uint64_t *taken, con
     __m128 g0s[CH], g1s[CH], g2s[CH]; /* shading only */
     for (int j = 0; j < cnt; j++) {
       __m128 f[3];
+      __m128i Up[3][2]; /* the positions before this step */
       for (int a = 0; a < 3; a++) { /* the fractions, from the low words */
+        Up[a][0] = U[a][0];
+        Up[a][1] = U[a][1];
         __m128i low = _mm_castps_si128(even4(_mm_castsi128_ps(U[a][0]), _mm_castsi128_ps(U[a][1])));
         f[a] = _mm_mul_ps(_mm_cvtepi32_ps(_mm_srli_epi32(low, 8)), f24);
         U[a][0] = _mm_add_epi64(U[a][0], DU[a][0]);
         U[a][1] = _mm_add_epi64(U[a][1], DU[a][1]);
       }
-      ptrdiff_t q[L], go[L]; /* the corner's offset in the cell, in the gradient field */
+      ptrdiff_t q[L], go[L] = {0, 0, 0, 0}; /* the corner's offset in the cell, in the gradient field */
       for (int l = 0; l < L; l++) {
         const ptrdiff_t i0 = (ptrdiff_t)(u[0][l] >> RF__FIX_BITS),
                         j0 = (ptrdiff_t)(u[1][l] >> RF__FIX_BITS),
                         k0 = (ptrdiff_t)(u[2][l] >> RF__FIX_BITS);
         q[l] = i0 + RS * j0 + PS * k0;
-        if (shade && !gsame) go[l] = i0 + (ptrdiff_t)D * j0 + DD * k0;
+        if (shade && !gsame && !gmadd) go[l] = i0 + (ptrdiff_t)D * j0 + DD * k0;
         for (int a = 0; a < 3; a++) u[a][l] += du[a][l];
+      }
+      if (shade && !gsame && gmadd) {
+        __m128i hi[3];
+        for (int a = 0; a < 3; a++)
+          hi[a] = _mm_castps_si128(odd4(_mm_castsi128_ps(Up[a][0]), _mm_castsi128_ps(Up[a][1])));
+        const __m128i yz = _mm_or_si128(hi[1], _mm_slli_epi32(hi[2], 16));
+        int32_t ix[L];
+        _mm_storeu_si128((__m128i *)(void *)ix, _mm_add_epi32(hi[0], _mm_madd_epi16(yz, gmul)));
+        for (int l = 0; l < L; l++) go[l] = ix[l];
       }
       if (shade && gsame)
         for (int l = 0; l < L; l++) go[l] = q[l];
