@@ -363,6 +363,35 @@ static void test_start_pair(void **state) {
     }
   }
   assert_true(both > 20000 && one > 500);
+  /* Rays made by hand where the walk's faces and t_enter meet exactly: an
+   * origin on the box's x = 0 face (t_enter = 0) and on interior cell
+   * faces of y and z, moving along them by a tiny amount, up or down, or
+   * not at all; with the entry guess a rounding below, so that a guess's
+   * exit face is at t = t_enter exactly and entry_by_faces must move it. */
+  rf__ctx x;
+  s.step = 0.5;
+  s.camera.projection = RF_PROJECTION_PARALLEL;
+  ctx_for(&x, &s, &in, 4);
+  for (int a = 0; a < 3; a++) x.inv_cw[a] = nextafter(x.inv_cw[a], 0.0);
+  const double tiny[] = {0.0, 0x1p-60, -0x1p-60, 1e-16, -1e-16};
+  int64_t hand = 0;
+  for (int i = 0; i < 5; i++)
+    for (int j = 0; j < 5; j++)
+      for (int c = 1; c < 6; c++) {
+        double o[2][3] = {{0.0, c * x.cw[1], (c + 1) * x.cw[2]}, {0.0, (c + 1) * x.cw[1], c * x.cw[2]}};
+        double d[3] = {1.0, tiny[i], tiny[j]};
+        rf__raydir rd;
+        rf__ray_dir(&x, d, &rd);
+        rf__ray a[2], b[2];
+        memset(a, 0xa5, sizeof a);
+        memset(b, 0xa5, sizeof b);
+        const int ha = rf__ray_start_dir(&x, &a[0], o[0], &rd) | rf__ray_start_dir(&x, &a[1], o[1], &rd) << 1;
+        const int hb = rf__ray_start_dir2(&x, &b[0], &b[1], o[0], o[1], &rd, &rd);
+        assert_int_equal(ha, hb);
+        assert_memory_equal(a, b, sizeof a);
+        hand += ha == 3;
+      }
+  assert_true(hand >= 100);
 }
 
 static void test_phases(void **state) {
