@@ -7,6 +7,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "args.h"
 #include "levels.h"
@@ -66,7 +69,22 @@ static int quiet_rank(int argc, char **argv) {
   return 0;
 }
 
+/* One run loads a volume, then renders. With one malloc arena and no
+ * mmap'd or trimmed blocks below 64 MiB, the render's ray arrays reuse the
+ * pages the loading freed, instead of each worker's first phase writing to
+ * fresh ones, which the kernel must fault in and zero (docs/BENCHMARKS.md,
+ * "A render's first phase"). The engine's threads allocate once a phase,
+ * so one arena costs no contention. */
+static void malloc_policy(void) {
+#ifdef __GLIBC__
+  (void)mallopt(M_ARENA_MAX, 1);
+  (void)mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  (void)mallopt(M_TRIM_THRESHOLD, 256 << 20);
+#endif
+}
+
 int main(int argc, char **argv) {
+  malloc_policy();
   rf_render_settings engine;
   rf_render_opts o;
   rf_render_settings_default(&engine);
