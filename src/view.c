@@ -211,13 +211,19 @@ static inline int64_t ifloor(double q) {
   return i - ((double)i > q);
 }
 
+/* What a start leaves in a ray that misses the box (only these fields). */
+static void start_missed(rf__ray *r, const rf__raydir *rd) {
+  r->dir = rd;
+  for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
+  r->k0 = r->k = r->kend = 0;
+  r->pixel = r->frame = 0;
+}
+
 int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf__raydir *rd) {
   double t0, t1;
   r->dir = rd;
   if (!clip_box(x, o, rd, &t0, &t1)) { /* what a missed ray is used for: its (clear) pixel */
-    for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
-    r->k0 = r->k = r->kend = 0;
-    r->pixel = r->frame = 0;
+    start_missed(r, rd);
     return 0;
   }
   for (int a = 0; a < 3; a++) {
@@ -249,14 +255,6 @@ int rf__ray_start_dir(const rf__ctx *x, rf__ray *r, const double o[3], const rf_
   set_span(x, r);
   /* kend is kb of a t <= t1, so a first span with samples answers alone */
   return r->kend > r->k || rf__kb(x, t1) > r->k;
-}
-
-/* What rf__ray_start_dir leaves in a ray that misses the box. */
-static void start_missed(rf__ray *r, const rf__raydir *rd) {
-  r->dir = rd;
-  for (int c = 0; c < 4; c++) r->rgba[c] = 0.0f;
-  r->k0 = r->k = r->kend = 0;
-  r->pixel = r->frame = 0;
 }
 
 #if defined(__SSE2__)
