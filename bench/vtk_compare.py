@@ -22,15 +22,22 @@ renderers read (--size does not apply to it). Get it with
 `pip install nibabel && pip install --no-deps nilearn` in the VTK venv
 (nilearn is not imported: only its data file is read).
 
-Timing: a run is F frames (--frames, 8) turning the azimuth 1 degree each.
-RayFront: `rf-render --frames=F --rotate=1 --frames-per-phase=1 --stats=...`,
-per frame = the stats' `render_s` / F of a run with `--no-output` (the sweep
-alone: reading and bricking are outside it, per-run set-up such as the
-empty-cell table is inside; the frames compared come from one more run, not
-timed). With threads, rf-render's `--output` encodes each phase's PNG frames
-inside the render, and a worker waits for that, so a run that writes them
-has a longer `render_s`: --png-in-timing times those instead. VTK: one warm-up render (gradients, min/max volume), then F renders,
-per frame = their mean. Each is repeated --reps times (5, at least 5 for
+Timing: F frames (--frames, 8) turning the azimuth 1 degree each, after a
+warm-up frame at the first one's view, by both renderers. VTK: one warm-up
+render (gradients, min/max volume, buffers), then F renders, per frame =
+their mean. RayFront: `rf-render --frames=F+1 --rotate=1 --frames-per-phase=1
+--stats=...` from one degree before, so that its first phase is the warm-up
+frame and the F after it are VTK's F views; per frame = (`render_s` -
+`first_phase_s`) / F of a run with `--no-output` (the sweep alone: reading
+and bricking are outside it; the set-up, the first phase's fresh pages and
+empty-block masks are in first_phase_s, as VTK's in its warm-up; the frames
+compared come from one more run, of F frames, not timed). The table also
+gives RayFront's first phase (ms) and, as "old", the ratio this script gave
+before it warmed RayFront up: (first_phase_s + (F - 1) x the frame) / F,
+what an F-frame run's `render_s` / F is, against VTK's warm frames. With
+threads, rf-render's `--output` encodes each phase's PNG frames inside the
+render, and a worker waits for that, so a run that writes them has a longer
+`render_s`: --png-in-timing times those instead. Each is repeated --reps times (5, at least 5 for
 figures), RayFront and VTK interleaved (the order alternating from pair to
 pair), and per case the script prints the median and the worst (slowest)
 run of each, the ratio RayFront / VTK of the medians and the worst ratio of
@@ -310,10 +317,15 @@ def read_png_rgb(path):
     return a[:, :, :3]
 
 
-def run_rf(args, volume, spec, shading, stats, png_pattern):
+def run_rf(args, volume, spec, shading, stats, png_pattern, warm=True):
+    """One rf-render run: with warm, a warm-up frame one degree before and
+    then the F frames; returns (ms a frame after the first phase, samples a
+    frame, first phase ms, ms a frame as an F-frame run's render_s / F)."""
+    frames = args.frames + 1 if warm else args.frames
+    azimuth = args.azimuth - 1.0 if warm else args.azimuth
     cmd = [args.rf_render, f"--volume={volume}", f"--tf={spec}", f"--size={args.image}",
-           f"--step={args.step}", f"--workers={args.workers}", f"--frames={args.frames}",
-           "--rotate=1", "--frames-per-phase=1", f"--azimuth={args.azimuth}",
+           f"--step={args.step}", f"--workers={args.workers}", f"--frames={frames}",
+           "--rotate=1", "--frames-per-phase=1", f"--azimuth={azimuth}",
            f"--elevation={args.elevation}", f"--zoom={args.zoom}",
            f"--opacity-threshold={args.opacity_threshold:.4f}",
            f"--stats={stats}", f"--output={png_pattern}" if png_pattern else "--no-output",
@@ -329,7 +341,10 @@ def run_rf(args, volume, spec, shading, stats, png_pattern):
     subprocess.run(cmd, check=True)
     with open(stats) as f:
         s = json.load(f)
-    return s["render_s"] / args.frames, s["samples"] / args.frames
+    n = frames - 1
+    frame = (s["render_s"] - s["first_phase_s"]) / n if n else s["render_s"]
+    old = (s["first_phase_s"] + (args.frames - 1) * frame) / args.frames
+    return 1e3 * frame, s["samples"] / frames, 1e3 * s["first_phase_s"], 1e3 * old
 
 
 def compare_images(rf_png, vtk_rgb):
@@ -426,11 +441,13 @@ def main():
             for step in ((rf, vt) if rep % 2 == 0 else (vt, rf)):
                 step()
         if not timed:  # the frames to compare, from a run not timed
-            run_rf(args, volume, spec, shading, stats, pattern)
+            run_rf(args, volume, spec, shading, stats, pattern, warm=False)
         vtk_rgb = scene.snapshot(args.azimuth, args.elevation,
                                  os.path.join(args.work, f"vtk-{name}.png"))
         mad, p99, iou = compare_images(pattern % 0, vtk_rgb)
-        rf_runs = [1e3 * t for t, _ in rf_s]  # ms a frame, one per run
+        rf_runs = [t for t, _, _, _ in rf_s]  # ms a frame, one per run
+        first_runs = [t for _, _, t, _ in rf_s]
+        old_runs = [t for _, _, _, t in rf_s]
         vn_runs = [1e3 * statistics.mean(r) for r in vtk_n]
         v1_runs = [1e3 * statistics.mean(r) for r in vtk_1]
         samples = rf_s[0][1]
@@ -443,6 +460,8 @@ def main():
                                                              zip(rf_runs, vn_runs)),
                "pair_ratio_median": statistics.median(a / b for a, b in zip(rf_runs, vn_runs)),
                "goal_met": rf_ms / vn <= 0.5, "reps": args.reps,
+               "rf_first_phase_ms": statistics.median(first_runs),
+               "old_ratio": statistics.median(old_runs) / vn,
                "rf_Msamples": samples / 1e6, "rf_Msamples_s": samples / rf_ms / 1e3,
                "img_mean_abs_diff": mad, "img_p99_diff": p99, "coverage_iou": iou}
         rows.append(row)
@@ -451,17 +470,20 @@ def main():
 
     print(f"\n{'case':<12} {'rf ms med/worst':>16} {'vtk ms med/worst':>17} "
           f"{'vtk 1t med/worst':>17} {'rf/vtk':>7} {'pairs':>6} {'worst':>6} {'<=0.5':>6} "
-          f"{'Msmp/frame':>10} {'Msmp/s':>8} {'img diff':>8}")
+          f"{'Msmp/frame':>10} {'Msmp/s':>8} {'img diff':>8} {'rf 1st':>7} {'old':>5}")
     for r in rows:
         print(f"{r['case']:<12} {r['rf_ms']:7.1f} /{r['rf_worst_ms']:7.1f} "
               f"{r['vtk_ms']:8.1f} /{r['vtk_worst_ms']:7.1f} "
               f"{r['vtk_1t_ms']:8.1f} /{r['vtk_1t_worst_ms']:7.1f} "
               f"{r['ratio']:7.2f} {r['pair_ratio_median']:6.2f} {r['worst_pair_ratio']:6.2f} "
               f"{'yes' if r['goal_met'] else 'no':>6} "
-              f"{r['rf_Msamples']:10.2f} {r['rf_Msamples_s']:8.1f} {r['img_mean_abs_diff']:8.2f}")
+              f"{r['rf_Msamples']:10.2f} {r['rf_Msamples_s']:8.1f} {r['img_mean_abs_diff']:8.2f} "
+              f"{r['rf_first_phase_ms']:7.1f} {r['old_ratio']:5.2f}")
     print(f"(rf: {args.workers} workers; vtk: {args.workers} threads, vtk 1t: one; per frame, "
-          f"mean of {args.frames} a run; median and worst of {args.reps} runs; rf/vtk: of the "
-          f"medians; pairs: the median of the interleaved pairs' ratios; worst: the worst pair; "
+          f"mean of {args.frames} a run after a warm-up frame; median and worst of {args.reps} "
+          f"runs; rf/vtk: of the medians; pairs: the median of the interleaved pairs' ratios; "
+          f"worst: the worst pair; rf 1st: rf's first phase, ms (median); old: rf/vtk with rf's "
+          f"first phase in its frames, as before the warm-up; "
           f"images: {args.work}; load now "
           f"{os.getloadavg()[0]:.2f})")
     if args.out:

@@ -324,6 +324,7 @@ static rf_status worker_render(const rf_render_settings *s, rf_provider *prov, i
   w.img = img;
   w.st = stats;
   w.px_frame = -1;
+  w.t0 = t0;
   memset(&own, 0, sizeof own);
   w.held = cache ? rf__cell_cache_held(cache) : &own;
   w.psync = psync;

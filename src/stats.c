@@ -1,8 +1,8 @@
 /* Run statistics: adding per-worker counters, and the stats JSON of
  * docs/design.md, "Counters" (rf-render --stats), written with jansson, crash-safe.
  *
- * Totals at the top level: counters are sums over workers; phases, render_s
- * and stall_s are the maximum over workers (workers run concurrently, so the
+ * Totals at the top level: counters are sums over workers; phases, render_s,
+ * stall_s and first_phase_s are the maximum over workers (workers run concurrently, so the
  * slowest one is the run's time); peak_cache_bytes is the sum (the memory the
  * whole run held) and peak_cache_bytes_max the largest single worker's.
  */
@@ -50,6 +50,7 @@ void rf_worker_stats_add(rf_worker_stats *a, const rf_worker_stats *b) {
   a->block_masks += b->block_masks;
   a->render_s = max_d(a->render_s, b->render_s);
   a->stall_s = max_d(a->stall_s, b->stall_s);
+  a->first_phase_s = max_d(a->first_phase_s, b->first_phase_s);
   a->peak_cache_bytes = max_u(a->peak_cache_bytes, b->peak_cache_bytes);
   a->light_rays += b->light_rays;
   a->light_samples += b->light_samples;
@@ -90,6 +91,7 @@ static void put_counters(json_t *o, const rf_worker_stats *s, int *bad) {
 static void put_times(json_t *o, const rf_worker_stats *s, int *bad) {
   set_real(o, "render_s", s->render_s, bad);
   set_real(o, "stall_s", s->stall_s, bad);
+  set_real(o, "first_phase_s", s->first_phase_s, bad);
   set_u64(o, "peak_cache_bytes", s->peak_cache_bytes, bad);
 }
 

@@ -63,6 +63,7 @@ rf_status rf__phase_begin(rf__worker *w, int f0, int nf) {
 }
 
 rf_status rf__phase_end(rf__worker *w, int phase, int f0, int nf) {
+  if (f0 == 0) w->st->first_phase_s = rf__now() - w->t0;
   rf__phase_sync *p = w->psync;
   if (!p) return RF_OK;
   pthread_mutex_lock(&p->lock);

@@ -177,6 +177,7 @@ typedef struct rf__worker {
   int nrows;
   uint64_t progress_done, progress_total;
   double stall_s;
+  double t0; /* the render's start (rf__now), for first_phase_s */
   uint64_t slots_in_use, peak_slots;
   uint64_t layer_calls, layer_calls_total; /* wave hooks made / due */
   int layer_aborted;                       /* a hook asked to stop */

@@ -126,6 +126,10 @@ static void test_cells_outlive_a_sweep(void **state) {
     s.frames_per_phase = 1;
     assert_int_equal(rft_render_shm(head, &s, 8, &b, each, NULL), RF_OK);
     assert_int_equal(each[0].phases, 12);
+    for (int w = 0; w < 2; w++) { /* the first phase ends inside the render, before the rest */
+      assert_true(one[w].first_phase_s > 0 && one[w].first_phase_s <= one[w].render_s);
+      assert_true(each[w].first_phase_s > 0 && each[w].first_phase_s < each[w].render_s);
+    }
     assert_true(rft_same_image(a, b));
     uint64_t f1 = SUM(one, 2, fetches), f12 = SUM(each, 2, fetches);
     assert_true(f1 > 0);

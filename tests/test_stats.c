@@ -1,6 +1,7 @@
 /* Stats: adding worker counters, and the JSON file parsed back with jansson:
  * every key of docs/design.md, "Counters", present, in order, with the right totals
- * (sums; phases, render_s and stall_s maxima; peak_cache_bytes summed). */
+ * (sums; phases, render_s, stall_s and first_phase_s maxima; peak_cache_bytes
+ * summed). */
 #include <dirent.h>
 #include <math.h>
 #include <setjmp.h>
@@ -26,6 +27,7 @@ static const char *const top_keys[] = {
     "rays",       "samples",      "cells_needed",   "fetches",        "refetches",
     "wasted_fetches", "cache_hits", "decompressions", "bytes_read",   "read_calls",
     "messages",   "bytes_sent",   "wall_s",         "render_s",       "stall_s",
+    "first_phase_s",
     "peak_cache_bytes", "peak_cache_bytes_max", "samples_per_s", "skipped_cells",
     "block_masks", "per_worker"};
 
@@ -72,6 +74,7 @@ static void fill(rf_worker_stats *s, int w) {
   s->block_masks = 17 * b;
   s->render_s = w == 1 ? 2.5 : 1.0 + 0.1 * w;
   s->stall_s = w == 2 ? 0.75 : 0.25;
+  s->first_phase_s = w == 1 ? 0.5 : 0.125;
   s->peak_cache_bytes = 1000 * b;
 }
 
@@ -90,6 +93,7 @@ static void test_add(void **state) {
   assert_int_equal(a.block_masks, 51);
   assert_true(a.render_s == 2.5);
   assert_true(a.stall_s == 0.25);
+  assert_true(a.first_phase_s == 0.5);
   assert_int_equal(a.peak_cache_bytes, 2000);
 }
 
@@ -126,6 +130,7 @@ static void check_run(json_t *j, const rf_worker_stats *pw, int n) {
   assert_int_equal(json_integer_value(json_object_get(j, "peak_cache_bytes_max")), 3000);
   assert_float_equal(json_real_value(json_object_get(j, "render_s")), 2.5, 0);
   assert_float_equal(json_real_value(json_object_get(j, "stall_s")), 0.75, 0);
+  assert_float_equal(json_real_value(json_object_get(j, "first_phase_s")), 0.5, 0);
   assert_float_equal(json_real_value(json_object_get(j, "samples_per_s")), 600000 / 2.5, 1e-6);
   assert_int_equal(json_integer_value(json_object_get(j, "fetches")),
                    json_integer_value(json_object_get(j, "cells_needed")) +
@@ -146,6 +151,8 @@ static void check_workers(json_t *arr, const rf_worker_stats *pw, int n) {
     }
     assert_float_equal(json_real_value(json_object_get(o, "render_s")), pw[w].render_s, 0);
     assert_float_equal(json_real_value(json_object_get(o, "stall_s")), pw[w].stall_s, 0);
+    assert_float_equal(json_real_value(json_object_get(o, "first_phase_s")), pw[w].first_phase_s,
+                       0);
     assert_float_equal(json_real_value(json_object_get(o, "samples_per_s")),
                        (double)pw[w].samples / pw[w].render_s, 1e-6);
   }

@@ -45,6 +45,11 @@ typedef struct rf_worker_stats {
    * mask this worker made. The threads of one rf_render_threads share their
    * masks, so there each cell's is made once, by one of them. */
   uint64_t block_masks;
+  /* Time from the start of the render to the end of its first phase (set-up,
+   * the light sweep and that phase; part of render_s): what the render's
+   * first frames cost beyond a later phase's, in fresh pages, masks and
+   * cold caches. 0 if no phase ended. */
+  double first_phase_s;
 } rf_worker_stats;
 
 /* Add b's counters into a (times and peaks: maximum). */

@@ -464,6 +464,7 @@ def _stats(run, per_worker, wall_s, opts):
         "wall_s": wall_s,
         "render_s": render_s,
         "stall_s": max(w["stall_s"] for w in per_worker),
+        "first_phase_s": max(w["first_phase_s"] for w in per_worker),
         "peak_cache_bytes": sum(w["peak_cache_bytes"] for w in per_worker),
         "peak_cache_bytes_max": max(w["peak_cache_bytes"] for w in per_worker),
         "samples_per_s": total["samples"] / render_s if render_s > 0 else 0.0,
