@@ -131,35 +131,53 @@ rf_status rf_cell_extract_native(const rf_grid *g, rf_dtype dtype, const void *s
 
 /* ---- cells as views (rf_internal.h) ---- */
 
-/* One row's range in its own type: a loop per type (the integer ones
- * vectorise), NaNs ignored for floats. */
-#define RF__ROW_MINMAX(T, row, D, a, b)                 \
-  do {                                                  \
-    const T *p_ = (const T *)(row);                     \
-    for (int64_t i_ = 0; i_ < (int64_t)(D); i_++) {     \
-      float v_ = (float)p_[i_];                         \
-      a = v_ < a ? v_ : a;                              \
-      b = v_ > b ? v_ : b;                              \
-    }                                                   \
-  } while (0)
+/* The range of nk x nj rows of n values of type T (plane and row strides
+ * in values), one function per type: the integer ones keep their running
+ * minimum and maximum in that type, a loop the compiler vectorises, and
+ * convert the two once (exact and order-preserving, so the same floats as
+ * converting every value first); float32 ignores NaNs. No value, or only
+ * NaNs: lo > hi (rf__values_range). */
+#define RF__RANGE_FN(NAME, T, A, B)                                                      \
+  static void NAME(const void *base, int nk, int nj, ptrdiff_t ps, ptrdiff_t rs, size_t n, \
+                   float *lo, float *hi) {                                              \
+    T a = (A), b = (B);                                                                 \
+    for (int k = 0; k < nk; k++)                                                        \
+      for (int j = 0; j < nj; j++) {                                                    \
+        const T *p = (const T *)base + ps * k + rs * j;                                 \
+        for (size_t i = 0; i < n; i++) {                                                \
+          a = p[i] < a ? p[i] : a;                                                      \
+          b = p[i] > b ? p[i] : b;                                                      \
+        }                                                                               \
+      }                                                                                 \
+    *lo = (float)a;                                                                     \
+    *hi = (float)b;                                                                     \
+  }
+RF__RANGE_FN(range_u8, uint8_t, UINT8_MAX, 0)
+RF__RANGE_FN(range_u16, uint16_t, UINT16_MAX, 0)
+RF__RANGE_FN(range_i16, int16_t, INT16_MAX, INT16_MIN)
+RF__RANGE_FN(range_f32, float, INFINITY, -INFINITY)
+#undef RF__RANGE_FN
+
+static int range_of(rf_dtype t, const void *base, int nk, int nj, ptrdiff_t ps, ptrdiff_t rs,
+                    size_t n, float *lo, float *hi) {
+  switch (t) {
+  case RF_DTYPE_UINT8: range_u8(base, nk, nj, ps, rs, n, lo, hi); break;
+  case RF_DTYPE_UINT16: range_u16(base, nk, nj, ps, rs, n, lo, hi); break;
+  case RF_DTYPE_INT16: range_i16(base, nk, nj, ps, rs, n, lo, hi); break;
+  case RF_DTYPE_FLOAT32: range_f32(base, nk, nj, ps, rs, n, lo, hi); break;
+  default: *lo = INFINITY, *hi = -INFINITY; break; /* not a type: no value */
+  }
+  return *lo <= *hi;
+}
 
 void rf__cell_minmax(const rf_cell_ref *c, int D, float *lo, float *hi) {
-  float a = INFINITY, b = -INFINITY;
-  const char *base = c->data;
-  const size_t vs = rf_dtype_size(c->dtype);
-  for (int k = 0; k < D; k++)
-    for (int j = 0; j < D; j++) {
-      const char *row = base + (size_t)(k * c->plane_stride + j * c->row_stride) * vs;
-      switch (c->dtype) {
-      case RF_DTYPE_UINT8: RF__ROW_MINMAX(uint8_t, row, D, a, b); break;
-      case RF_DTYPE_UINT16: RF__ROW_MINMAX(uint16_t, row, D, a, b); break;
-      case RF_DTYPE_INT16: RF__ROW_MINMAX(int16_t, row, D, a, b); break;
-      default: RF__ROW_MINMAX(float, row, D, a, b); break;
-      }
-    }
-  if (a > b) a = b = 0.0f; /* all NaN */
-  *lo = a;
-  *hi = b;
+  if (!range_of(c->dtype, c->data, D, D, (ptrdiff_t)c->plane_stride, (ptrdiff_t)c->row_stride,
+                (size_t)D, lo, hi))
+    *lo = *hi = 0.0f; /* all NaN */
+}
+
+int rf__values_range(rf_dtype t, const void *v, size_t n, float *lo, float *hi) {
+  return range_of(t, v, 1, 1, 0, 0, n, lo, hi);
 }
 
 void rf__cell_to_float(const rf_cell_ref *c, int D, float *dst) {
@@ -256,16 +274,7 @@ rf_cell_ref rf__padded_cell(const rf__padded *p, const rf_grid *g, int64_t cell)
 }
 
 void rf_values_minmax_native(rf_dtype t, const void *v, size_t n, float *lo, float *hi) {
-  float a = INFINITY, b = -INFINITY;
-  switch (t) { /* a loop per type (RF__ROW_MINMAX: NaNs ignored) */
-  case RF_DTYPE_UINT8: RF__ROW_MINMAX(uint8_t, v, n, a, b); break;
-  case RF_DTYPE_UINT16: RF__ROW_MINMAX(uint16_t, v, n, a, b); break;
-  case RF_DTYPE_INT16: RF__ROW_MINMAX(int16_t, v, n, a, b); break;
-  case RF_DTYPE_FLOAT32: RF__ROW_MINMAX(float, v, n, a, b); break;
-  }
-  if (a > b) a = b = 0.0f; /* empty or all NaN */
-  *lo = a;
-  *hi = b;
+  if (!rf__values_range(t, v, n, lo, hi)) *lo = *hi = 0.0f; /* empty or all NaN */
 }
 
 void rf_values_minmax(const float *v, size_t n, float *lo, float *hi) {

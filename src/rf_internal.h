@@ -145,6 +145,9 @@ static inline rf_status rf__spacing_error(char *errbuf, size_t errlen, const cha
 /* Range, float copy and packed copy of a cell box of D^3 voxels given as a
  * view (any type and strides). */
 void rf__cell_minmax(const rf_cell_ref *c, int D, float *lo, float *hi);
+/* The range of n values of type t, NaNs ignored; 0 (and lo > hi) if there is
+ * none. rf_values_minmax_native is this with 0, 0 for none. */
+int rf__values_range(rf_dtype t, const void *v, size_t n, float *lo, float *hi);
 void rf__cell_to_float(const rf_cell_ref *c, int D, float *dst);
 void rf__cell_pack(const rf_cell_ref *c, int D, void *dst);
 

@@ -43,20 +43,10 @@ struct rf_shm {
 
 /* Running range of n voxels of type t (NaNs ignored). */
 static void span_minmax(rf_dtype t, const void *p, size_t n, double *mn, double *mx) {
-  double a = *mn, b = *mx;
-  for (size_t i = 0; i < n; i++) {
-    double v;
-    switch (t) {
-    case RF_DTYPE_UINT8: v = ((const uint8_t *)p)[i]; break;
-    case RF_DTYPE_UINT16: v = ((const uint16_t *)p)[i]; break;
-    case RF_DTYPE_INT16: v = ((const int16_t *)p)[i]; break;
-    default: v = ((const float *)p)[i]; break;
-    }
-    if (v < a) a = v;
-    if (v > b) b = v;
-  }
-  *mn = a;
-  *mx = b;
+  float a, b; /* every value of these types is a float, exactly */
+  if (!rf__values_range(t, p, n, &a, &b)) return;
+  if (a < *mn) *mn = a;
+  if (b > *mx) *mx = b;
 }
 
 /* Grid, padded array and tables for a volume of info; the caller fills the
