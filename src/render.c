@@ -420,11 +420,17 @@ rf_status rf_render_threads(const rf_render_settings *s, rf_provider **provs, rf
 rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **provs,
                                    rf_cell_cache **caches, rf_image *img,
                                    rf_worker_stats *per_worker) {
+  return rf__render_threads(s, provs, caches, NULL, img, per_worker);
+}
+
+rf_status rf__render_threads(const rf_render_settings *s, rf_provider **provs,
+                             rf_cell_cache **caches, rf__block_share *kept, rf_image *img,
+                             rf_worker_stats *per_worker) {
   if (!s || !provs || !img || !per_worker || s->workers < 1) return RF_EINVAL;
   int n = s->workers, started = 0;
   rf__phase_sync psync = {0};
   rf__light_share lshare = {0};
-  rf__block_share bshare = {0};
+  rf__block_share own = {0}, *bshare = kept ? kept : &own;
   job *jobs = rf__calloc((size_t)n, sizeof *jobs);
   pthread_t *th = rf__calloc((size_t)n, sizeof *th);
   rf_status st = jobs && th ? RF_OK : RF_ENOMEM;
@@ -432,9 +438,10 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   /* the workers split one light sweep (docs/design.md, "The light sweep") */
   const int share = s->shadows && n > 1;
   if (st == RF_OK && share) st = rf__light_share_init(&lshare, n);
-  /* and one table of block masks (docs/design.md, "Skipping inside a cell") */
-  const int masks = n > 1 && s->skip_empty;
-  if (st == RF_OK && masks) st = rf__block_share_init(&bshare);
+  /* and one table of block masks (docs/design.md, "Skipping inside a cell"):
+   * the render's own, or the one the caller keeps between renders */
+  const int masks = (n > 1 || kept) && s->skip_empty;
+  if (st == RF_OK && masks && !kept) st = rf__block_share_init(&own);
   for (int i = 0; st == RF_OK && i < n; i++) {
     jobs[i] = (job){s,
                     provs[i],
@@ -445,7 +452,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
                     RF_OK,
                     s->on_phase ? &psync : NULL,
                     share ? &lshare : NULL,
-                    masks ? &bshare : NULL};
+                    masks ? bshare : NULL};
     if (pthread_create(&th[i], NULL, job_main, &jobs[i]) != 0) st = RF_ETHREAD;
     else started++;
   }
@@ -457,7 +464,7 @@ rf_status rf_render_threads_cached(const rf_render_settings *s, rf_provider **pr
   }
   rf__phase_sync_free(&psync);
   rf__light_share_free(&lshare);
-  rf__block_share_free(&bshare);
+  rf__block_share_free(&own);
   free(jobs);
   free(th);
   return st;

@@ -1,7 +1,8 @@
 /* The lasting renderer (rayfront/renderer.h): a registry entry's source
  * opened once, one provider per worker on it, a cell cache per worker that
- * keeps the ray-front's cells between renders, and renders through
- * rf_render_threads_cached. A mutex serialises renders; the cancel flag is an int
+ * keeps the ray-front's cells between renders, the cells' empty-block masks
+ * kept while the tf calls the same value ranges empty, and renders through
+ * rf__render_threads (rf_render_threads_cached with those masks). A mutex serialises renders; the cancel flag is an int
  * that the engine reads between cells and rays. The flag is sticky: set by
  * rf_renderer_cancel at any time, cleared only by the render it stops. */
 #include <pthread.h>
@@ -9,6 +10,7 @@
 #include <string.h>
 
 #include "provider_calls.h"
+#include "worker.h"
 
 struct rf_renderer {
   const rf_provider_entry *e;
@@ -20,6 +22,10 @@ struct rf_renderer {
   int workers;
   uint64_t seed;
   int rendered;           /* a render ran: restart the providers before the next */
+  /* the block masks of the workers' sweeps, kept between renders, and the
+   * tf's emptiness they were made for (masks.live: there are some) */
+  rf__block_share masks;
+  rf__tf_empty_sig *masks_sig;
   volatile int cancel;
   pthread_mutex_t lock;
 };
@@ -40,6 +46,8 @@ void rf_renderer_close(rf_renderer **rp) {
   for (int w = 0; r->provs && w < r->workers; w++) rf_provider_close(&r->provs[w]);
   for (int w = 0; r->caches && w < r->workers; w++) rf_cell_cache_close(&r->caches[w]);
   free(r->caches);
+  rf__block_share_free(&r->masks);
+  free(r->masks_sig);
   if (r->src_open) r->e->source_close(&r->src); /* after the providers: they borrow it */
   free(r->provs);
   free(r->stats);
@@ -134,6 +142,20 @@ static void failure_line(rf_renderer *r, rf_status st, char *eb, size_t el) {
   rf__errf(eb, el, st, "render failed: %s", rf_strerror(st));
 }
 
+/* The kept block masks for a render with tf: those of the renders before if
+ * tf calls the same ranges empty as theirs did, else a new, empty table
+ * (NULL if none can be had: the render makes its own). */
+static rf__block_share *kept_masks(rf_renderer *r, const rf_tf *tf) {
+  if (!r->masks_sig && !(r->masks_sig = malloc(sizeof *r->masks_sig))) return NULL;
+  rf__tf_empty_sig sig;
+  rf__tf_empty_sig_of(tf, &sig);
+  if (r->masks.live && memcmp(&sig, r->masks_sig, sizeof sig) == 0) return &r->masks;
+  rf__block_share_free(&r->masks);
+  if (rf__block_share_init(&r->masks) != RF_OK) return NULL;
+  *r->masks_sig = sig;
+  return &r->masks;
+}
+
 rf_status rf_renderer_render(rf_renderer *r, const rf_render_settings *s, rf_image *img,
                              rf_worker_stats *per_worker, char *eb, size_t el) {
   if (eb && el) eb[0] = '\0';
@@ -159,7 +181,11 @@ rf_status rf_renderer_render(rf_renderer *r, const rf_render_settings *s, rf_ima
   }
   for (int w = 0; r->rendered && st == RF_OK && w < r->workers; w++)
     st = rf__prov_restart(r->provs[w]); /* each render's counters are its own */
-  if (st == RF_OK) st = rf_render_threads_cached(&t, r->provs, r->caches, img, r->stats);
+  rf__block_share *kept = st == RF_OK && t.skip_empty ? kept_masks(r, t.tf) : NULL;
+  if (st == RF_OK) st = rf__render_threads(&t, r->provs, r->caches, kept, img, r->stats);
+  /* A mask is made whole or not begun (nothing stops block_mask), so even a
+   * cancelled render leaves whole ones; after a failure, start afresh. */
+  if (kept && st != RF_OK && st != RF_EABORT) rf__block_share_free(&r->masks);
   if (own && st == RF_EABORT) __atomic_store_n(&r->cancel, 0, __ATOMIC_RELAXED);
   if (!pre) r->rendered = 1;
   if (per_worker) memcpy(per_worker, r->stats, (size_t)r->workers * sizeof *r->stats);

@@ -148,6 +148,15 @@ void rf__cell_minmax(const rf_cell_ref *c, int D, float *lo, float *hi);
 /* The range of n values of type t, NaNs ignored; 0 (and lo > hi) if there is
  * none. rf_values_minmax_native is this with 0, 0 for none. */
 int rf__values_range(rf_dtype t, const void *v, size_t n, float *lo, float *hi);
+
+/* All that rf_tf_range_is_empty reads of a tf: two tfs with equal
+ * signatures (memcmp) call the same value ranges empty. */
+typedef struct rf__tf_empty_sig {
+  int32_t prepared;
+  float lo, inv;
+  int32_t nonzero[RF_TF_TABLE + 1];
+} rf__tf_empty_sig;
+void rf__tf_empty_sig_of(const rf_tf *tf, rf__tf_empty_sig *out);
 void rf__cell_to_float(const rf_cell_ref *c, int D, float *dst);
 void rf__cell_pack(const rf_cell_ref *c, int D, void *dst);
 

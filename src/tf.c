@@ -452,6 +452,14 @@ int rf__tf_range_may_hold_empty(const rf_tf *tf, float vlo, float vhi) {
   return i0 < i1 && tf->zero_pairs[i1] - tf->zero_pairs[i0] > 0; /* some i in [i0, i1) */
 }
 
+void rf__tf_empty_sig_of(const rf_tf *tf, rf__tf_empty_sig *out) {
+  memset(out, 0, sizeof *out);
+  if (!tf || !tf->prepared) return;
+  out->prepared = 1;
+  rf_tf_scale(tf, &out->lo, &out->inv);
+  memcpy(out->nonzero, tf->nonzero, sizeof out->nonzero);
+}
+
 int rf_tf_range_is_empty(const rf_tf *tf, float vlo, float vhi) {
   if (!tf || !tf->prepared || !(vlo <= vhi)) return 0; /* NaN or unprepared: not empty */
   float lo, inv;

@@ -163,6 +163,15 @@ typedef struct rf__block_share {
 rf_status rf__block_share_init(rf__block_share *sh);
 void rf__block_share_free(rf__block_share *sh);
 
+/* rf_render_threads_cached with a table of block masks that the caller
+ * keeps between renders (the lasting renderer), or NULL for the render's
+ * own. A kept table must be for this grid and for a tf that calls the same
+ * ranges empty (rf__tf_empty_sig); its masks are what block_mask makes, so
+ * they change no bit and no sample count, only who makes them. */
+rf_status rf__render_threads(const rf_render_settings *s, rf_provider **provs,
+                             rf_cell_cache **caches, rf__block_share *kept, rf_image *img,
+                             rf_worker_stats *per_worker);
+
 /* ---- traversals ---- */
 typedef struct rf__worker {
   rf__ctx x;

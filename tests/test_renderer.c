@@ -2,7 +2,9 @@
  * memory or a store, it renders any number of views with the bits of a
  * one-shot render and of the reference; it refuses settings that disagree
  * with how it was opened and back-ends that cannot run in a process; a
- * cancelled render returns RF_EABORT and leaves it usable. */
+ * cancelled render returns RF_EABORT and leaves it usable; it keeps the
+ * cells' empty-block masks while the tf calls the same ranges empty, with
+ * the samples and bits of renders that make their own. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -181,8 +183,87 @@ static void test_cancel(void **state) {
   rf_renderer_close(&r);
 }
 
+/* One render of view (az, el) with tf t: its image matches the reference,
+ * and the masks made and samples taken summed over the workers. */
+static void masked_render(rf_renderer *r, int workers, rf_tf *t, double az, double el,
+                          uint64_t *masks, uint64_t *samples) {
+  rf_render_settings s;
+  rf_image *img = NULL, *ref = NULL;
+  rf_worker_stats pw[2];
+  char e[512];
+  view(&s, az, el);
+  s.tf = t;
+  s.workers = workers;
+  s.shading = 1; /* masks are made for shaded (and lit) renders */
+  assert_int_equal(rf_image_create(&img, s.width, s.height, 1), RF_OK);
+  assert_int_equal(rf_image_create(&ref, s.width, s.height, 1), RF_OK);
+  if (rf_renderer_render(r, &s, img, pw, e, sizeof e) != RF_OK) fail_msg("render: %s", e);
+  assert_int_equal(rf_render_reference(&s, vol, ref), RF_OK);
+  assert_true(rft_same_image(img, ref));
+  *masks = *samples = 0;
+  for (int w = 0; w < workers; w++) {
+    *masks += pw[w].block_masks;
+    *samples += pw[w].samples;
+  }
+  rf_image_close(&img);
+  rf_image_close(&ref);
+}
+
+static void test_masks_kept(void **state) {
+  (void)state;
+  rf_tf *other = NULL, *again = NULL;
+  assert_int_equal(rf_tf_parse("ramp:0.3,0.8,0.6", &other, NULL, 0), RF_OK);
+  assert_int_equal(rf_tf_parse("ramp:0.1,0.8,0.6", &again, NULL, 0), RF_OK);
+  double lo, hi;
+  rf_volume_minmax(vol, &lo, &hi);
+  rf_tf_set_range(other, lo, hi);
+  rf_tf_set_range(again, lo, hi);
+  rf_tf_prepare(other, 0.5);
+  rf_tf_prepare(again, 0.5); /* tf's twin, another object */
+  static const double v[][2] = {{0, 0}, {180, -80}, {270, 89}, {33, 12}};
+  for (int workers = 1; workers <= 2; workers++) {
+    rf_renderer_settings rs;
+    rf_renderer *r = NULL, *fresh = NULL;
+    rf_renderer_settings_default(&rs);
+    rs.resident = vol;
+    rs.cell = 8;
+    rs.workers = workers;
+    assert_int_equal(rf_renderer_open(&r, &rs, NULL, 0), RF_OK);
+    enum { NV = sizeof v / sizeof v[0] };
+    uint64_t m, s, fm[NV], fs[NV];
+    for (size_t i = 0; i < NV; i++) { /* what each view makes alone */
+      assert_int_equal(rf_renderer_open(&fresh, &rs, NULL, 0), RF_OK);
+      masked_render(fresh, workers, tf, v[i][0], v[i][1], &fm[i], &fs[i]);
+      rf_renderer_close(&fresh);
+      assert_true(fm[i] > 0);
+    }
+    /* Each view makes at most the masks it wants alone (none that an
+     * earlier view made), with the same samples; the tf's twin counts as
+     * the tf. Once every view ran, running them again makes none. */
+    for (int pass = 0; pass < 2; pass++)
+      for (size_t i = 0; i < NV; i++) {
+        masked_render(r, workers, i % 2 ? again : tf, v[i][0], v[i][1], &m, &s);
+        assert_int_equal(s, fs[i]);
+        if (pass ? m != 0 : m > fm[i] || (i == 0 && m != fm[0]))
+          fail_msg("%d workers, pass %d, view %zu: %llu masks made (alone %llu)", workers, pass,
+                   i, (unsigned long long)m, (unsigned long long)fm[i]);
+      }
+    /* a tf that empties other ranges: masks made afresh, and again when
+     * the first comes back (one set is kept) */
+    masked_render(r, workers, other, v[0][0], v[0][1], &m, &s);
+    assert_true(m > 0);
+    masked_render(r, workers, tf, v[0][0], v[0][1], &m, &s);
+    assert_int_equal(m, fm[0]);
+    assert_int_equal(s, fs[0]);
+    rf_renderer_close(&r);
+  }
+  rf_tf_close(&other);
+  rf_tf_close(&again);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {cmocka_unit_test(test_resident), cmocka_unit_test(test_store),
-                                     cmocka_unit_test(test_refusals), cmocka_unit_test(test_cancel)};
+                                     cmocka_unit_test(test_refusals), cmocka_unit_test(test_cancel),
+                                     cmocka_unit_test(test_masks_kept)};
   return cmocka_run_group_tests(tests, setup, teardown);
 }
