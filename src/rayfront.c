@@ -427,57 +427,119 @@ static void span_range(const float *lo, const float *hi, size_t at, size_t strid
   *h = q;
 }
 
-/* The empty blocks of cell (docs/design.md, "Skipping inside a cell"), bit
- * bx + nb (by + nb bz) of mask. Block b of the cell box (BLOCK voxels a side
- * from the box's corner) holds the lower corner of every sample whose
- * footprint lies in voxels [BLOCK b, BLOCK b + BLOCK + 1) on each axis,
- * clamped to the box as the kernels clamp; it is empty when the tf maps that
- * range of values to zero opacity (rf_tf_range_is_empty: a sample there
- * would add nothing and leave the ray's transmittance as it was). Three
- * separable passes: along x per row, then y, then z. */
-static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask) {
-  const rf__ctx *x = &sw->w->x;
-  const int D = x->g.cell_dim, nb = sw->nb;
+/* What block_mask gathers: the mask, and the box of the non-empty blocks. */
+typedef struct mask_out {
+  const rf_tf *tf;
+  uint64_t *mask;
+  int nb, lo[3], hi[3];
+} mask_out;
+
+/* Block (bx, by, bz), of value range [a, h]: its bit if the tf calls that
+ * range empty, else into the box. */
+static inline void mask_block(mask_out *m, int bx, int by, int bz, float a, float h) {
+  const int b = bx + m->nb * (by + m->nb * bz), p[3] = {bx, by, bz};
+  if (rf_tf_range_is_empty(m->tf, a, h)) {
+    m->mask[b >> 6] |= (uint64_t)1 << (b & 63);
+    return;
+  }
+  for (int q = 0; q < 3; q++) {
+    m->lo[q] = p[q] < m->lo[q] ? p[q] : m->lo[q];
+    m->hi[q] = p[q] > m->hi[q] ? p[q] : m->hi[q];
+  }
+}
+
+/* The block ranges of an integer type, in that type: along z, then y,
+ * then x, each pass a loop along x that the compiler vectorises (the
+ * float32 passes below go along x first, in float). A block's range is the
+ * minimum and maximum over the same voxel box either way, and these values
+ * convert to float exactly and in order, so the ranges, and the mask, are
+ * those the float passes would give. Block b's box: [4b, 4b + 5) on y and
+ * z, and on x its pairs' voxels, [min(4b, D - 2), 4b + 5), each clamped to
+ * D. tmp holds 2 D^2 + 2 D values. */
+#define RF__INT_BLOCKS(NAME, T)                                                              \
+  static void NAME(const rf_cell_ref *cell, int D, void *tmp, mask_out *m) {                 \
+    const int nb = m->nb;                                                                    \
+    const ptrdiff_t rs = (ptrdiff_t)cell->row_stride, ps = (ptrdiff_t)cell->plane_stride;    \
+    T *zl = (T *)tmp, *zh = zl + (size_t)D * D, *yl = zh + (size_t)D * D, *yh = yl + D;      \
+    for (int bz = 0; bz < nb; bz++) {                                                        \
+      const int z0 = BLOCK * bz, z1 = z0 + BLOCK + 1 < D ? z0 + BLOCK + 1 : D;               \
+      for (int y = 0; y < D; y++) { /* zl, zh: per (y, x), the range over z */              \
+        T *ol = zl + (size_t)y * D, *oh = zh + (size_t)y * D;                                \
+        const T *p = (const T *)cell->data + ps * z0 + rs * y;                               \
+        for (int i = 0; i < D; i++) ol[i] = oh[i] = p[i];                                    \
+        for (int z = z0 + 1; z < z1; z++) {                                                  \
+          p = (const T *)cell->data + ps * z + rs * y;                                       \
+          for (int i = 0; i < D; i++) {                                                      \
+            ol[i] = p[i] < ol[i] ? p[i] : ol[i];                                             \
+            oh[i] = p[i] > oh[i] ? p[i] : oh[i];                                             \
+          }                                                                                  \
+        }                                                                                    \
+      }                                                                                      \
+      for (int by = 0; by < nb; by++) { /* yl, yh: per x, the range over y too */           \
+        const int y0 = BLOCK * by, y1 = y0 + BLOCK + 1 < D ? y0 + BLOCK + 1 : D;             \
+        memcpy(yl, zl + (size_t)y0 * D, (size_t)D * sizeof *yl);                             \
+        memcpy(yh, zh + (size_t)y0 * D, (size_t)D * sizeof *yh);                             \
+        for (int y = y0 + 1; y < y1; y++) {                                                  \
+          const T *l = zl + (size_t)y * D, *h = zh + (size_t)y * D;                          \
+          for (int i = 0; i < D; i++) {                                                      \
+            yl[i] = l[i] < yl[i] ? l[i] : yl[i];                                             \
+            yh[i] = h[i] > yh[i] ? h[i] : yh[i];                                             \
+          }                                                                                  \
+        }                                                                                    \
+        for (int bx = 0; bx < nb; bx++) { /* and over x */                                  \
+          const int x0 = BLOCK * bx < D - 2 ? BLOCK * bx : D - 2,                            \
+                    x1 = BLOCK * bx + BLOCK + 1 < D ? BLOCK * bx + BLOCK + 1 : D;            \
+          T a = yl[x0], h = yh[x0];                                                          \
+          for (int i = x0 + 1; i < x1; i++) {                                                \
+            a = yl[i] < a ? yl[i] : a;                                                       \
+            h = yh[i] > h ? yh[i] : h;                                                       \
+          }                                                                                  \
+          mask_block(m, bx, by, bz, (float)a, (float)h);                                     \
+        }                                                                                    \
+      }                                                                                      \
+    }                                                                                        \
+  }
+RF__INT_BLOCKS(int_blocks_u8, uint8_t)
+RF__INT_BLOCKS(int_blocks_u16, uint16_t)
+RF__INT_BLOCKS(int_blocks_i16, int16_t)
+#undef RF__INT_BLOCKS
+
+/* The block ranges of float32 cells: three separable passes, along x per
+ * row, then y, then z, in float, NaN-sticky. tmp holds 2 (D^2 nb + D nb^2 +
+ * D) floats. */
+static void float_blocks(const rf_cell_ref *cell, int D, float *tmp, mask_out *m) {
+  const int nb = m->nb;
   const ptrdiff_t RS = (ptrdiff_t)cell->row_stride, PS = (ptrdiff_t)cell->plane_stride;
-  float *xlo = sw->btmp, *xhi = xlo + (size_t)D * D * nb;
+  float *xlo = tmp, *xhi = xlo + (size_t)D * D * nb;
   float *ylo = xhi + (size_t)D * D * nb, *yhi = ylo + (size_t)D * nb * nb;
-  /* along x, a loop per type (the voxels' own): the range of each voxel
-   * pair (i, i + 1) first, then a block's [4b, 4b + 5) as the pairs at 4b,
-   * 4b + 2 and 4b + 3 (or fewer at the box's end). NaN only in float32,
-   * where one anywhere in a row keeps every block of that row (less
+  /* along x: the range of each voxel pair (i, i + 1) first, then a block's
+   * [4b, 4b + 5) as the pairs at 4b, 4b + 2 and 4b + 3 (or fewer at the
+   * box's end). A NaN anywhere in a row keeps every block of that row (less
    * skipping, never a wrong one) */
   float *plo = yhi + (size_t)D * nb * nb, *phi = plo + D;
-#define RF__BLOCK_ROWS(T, NANS)                                                              \
-  for (int z = 0; z < D; z++)                                                                \
-    for (int y = 0; y < D; y++) {                                                            \
-      const T *row = (const T *)cell->data + RS * y + PS * z;                                \
-      int nan = 0;                                                                           \
-      for (int i = 0; i + 1 < D; i++) {                                                      \
-        const float p = (float)row[i], q = (float)row[i + 1];                                \
-        plo[i] = p < q ? p : q;                                                              \
-        phi[i] = p > q ? p : q;                                                              \
-        if (NANS) nan |= p != p;                                                             \
-      }                                                                                      \
-      if (NANS) nan |= (float)row[D - 1] != (float)row[D - 1];                               \
-      float *lo = xlo + ((size_t)z * D + (size_t)y) * (size_t)nb, *hi = lo + (xhi - xlo);    \
-      for (int b = 0; b < nb; b++) {                                                         \
-        const int i0 = BLOCK * b, last = D - 2; /* pairs start at 0 .. D - 2 */             \
-        float a = plo[i0 < last ? i0 : last], h = phi[i0 < last ? i0 : last];                \
-        for (int j = i0 + 2; j <= i0 + 3 && j <= last; j++) {                                \
-          a = plo[j] < a ? plo[j] : a;                                                       \
-          h = phi[j] > h ? phi[j] : h;                                                       \
-        }                                                                                    \
-        lo[b] = nan ? NAN : a;                                                               \
-        hi[b] = nan ? NAN : h;                                                               \
-      }                                                                                      \
+  for (int z = 0; z < D; z++)
+    for (int y = 0; y < D; y++) {
+      const float *row = (const float *)cell->data + RS * y + PS * z;
+      int nan = 0;
+      for (int i = 0; i + 1 < D; i++) {
+        const float p = row[i], q = row[i + 1];
+        plo[i] = p < q ? p : q;
+        phi[i] = p > q ? p : q;
+        nan |= p != p;
+      }
+      nan |= row[D - 1] != row[D - 1];
+      float *rlo = xlo + ((size_t)z * D + (size_t)y) * (size_t)nb, *rhi = rlo + (xhi - xlo);
+      for (int b = 0; b < nb; b++) {
+        const int i0 = BLOCK * b, last = D - 2; /* pairs start at 0 .. D - 2 */
+        float a = plo[i0 < last ? i0 : last], h = phi[i0 < last ? i0 : last];
+        for (int j = i0 + 2; j <= i0 + 3 && j <= last; j++) {
+          a = plo[j] < a ? plo[j] : a;
+          h = phi[j] > h ? phi[j] : h;
+        }
+        rlo[b] = nan ? NAN : a;
+        rhi[b] = nan ? NAN : h;
+      }
     }
-  switch (cell->dtype) {
-  case RF_DTYPE_UINT8: RF__BLOCK_ROWS(uint8_t, 0) break;
-  case RF_DTYPE_UINT16: RF__BLOCK_ROWS(uint16_t, 0) break;
-  case RF_DTYPE_INT16: RF__BLOCK_ROWS(int16_t, 0) break;
-  case RF_DTYPE_FLOAT32: RF__BLOCK_ROWS(float, 1) break;
-  }
-#undef RF__BLOCK_ROWS
   for (int z = 0; z < D; z++) /* along y: per z, the x blocks' ranges */
     for (int by = 0; by < nb; by++)
       for (int bx = 0; bx < nb; bx++) {
@@ -485,27 +547,37 @@ static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask)
         span_range(xlo, xhi, (size_t)z * D * nb + (size_t)bx, (size_t)nb, by, D, &ylo[to],
                    &yhi[to]);
       }
-  memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
-  int lo[3] = {nb, nb, nb}, hi[3] = {-1, -1, -1};
   for (int bz = 0; bz < nb; bz++) /* along z */
     for (int by = 0; by < nb; by++)
       for (int bx = 0; bx < nb; bx++) {
         float a, h;
         span_range(ylo, yhi, (size_t)by * nb + (size_t)bx, (size_t)nb * nb, bz, D, &a, &h);
-        const int b = bx + nb * (by + nb * bz), p[3] = {bx, by, bz};
-        if (rf_tf_range_is_empty(x->s->tf, a, h)) {
-          mask[b >> 6] |= (uint64_t)1 << (b & 63);
-          continue;
-        }
-        for (int q = 0; q < 3; q++) {
-          lo[q] = p[q] < lo[q] ? p[q] : lo[q];
-          hi[q] = p[q] > hi[q] ? p[q] : hi[q];
-        }
+        mask_block(m, bx, by, bz, a, h);
       }
+}
+
+/* The empty blocks of cell (docs/design.md, "Skipping inside a cell"), bit
+ * bx + nb (by + nb bz) of mask. Block b of the cell box (BLOCK voxels a side
+ * from the box's corner) holds the lower corner of every sample whose
+ * footprint lies in voxels [BLOCK b, BLOCK b + BLOCK + 1) on each axis,
+ * clamped to the box as the kernels clamp; it is empty when the tf maps that
+ * range of values to zero opacity (rf_tf_range_is_empty: a sample there
+ * would add nothing and leave the ray's transmittance as it was). */
+static void block_mask(const sweep *sw, const rf_cell_ref *cell, uint64_t *mask) {
+  const rf__ctx *x = &sw->w->x;
+  const int D = x->g.cell_dim;
+  mask_out m = {x->s->tf, mask, sw->nb, {sw->nb, sw->nb, sw->nb}, {-1, -1, -1}};
+  memset(mask, 0, (size_t)sw->bwords * sizeof *mask);
+  switch (cell->dtype) {
+  case RF_DTYPE_UINT8: int_blocks_u8(cell, D, sw->btmp, &m); break;
+  case RF_DTYPE_UINT16: int_blocks_u16(cell, D, sw->btmp, &m); break;
+  case RF_DTYPE_INT16: int_blocks_i16(cell, D, sw->btmp, &m); break;
+  default: float_blocks(cell, D, sw->btmp, &m); break;
+  }
   /* the box word: lo and hi + 1 per axis, a byte each (lo > hi: no block) */
   uint64_t box = 0;
   for (int q = 0; q < 3; q++)
-    box |= (uint64_t)(uint8_t)lo[q] << (8 * q) | (uint64_t)(uint8_t)(hi[q] + 1) << (8 * q + 24);
+    box |= (uint64_t)(uint8_t)m.lo[q] << (8 * q) | (uint64_t)(uint8_t)(m.hi[q] + 1) << (8 * q + 24);
   mask[sw->bwords - 1] = box;
 }
 
