@@ -2,9 +2,10 @@
  * opened once, one provider per worker on it, a cell cache per worker that
  * keeps the ray-front's cells between renders, the cells' empty-block masks
  * kept while the tf calls the same value ranges empty, and renders through
- * rf__render_threads (rf_render_threads_cached with those masks). A mutex serialises renders; the cancel flag is an int
- * that the engine reads between cells and rays. The flag is sticky: set by
- * rf_renderer_cancel at any time, cleared only by the render it stops. */
+ * rf__render_threads (rf_render_threads_cached with those masks). A mutex
+ * serialises renders; the cancel flag is an int that the engine reads
+ * between cells and rays. The flag is sticky: set by rf_renderer_cancel at
+ * any time, cleared only by the render it stops. */
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
