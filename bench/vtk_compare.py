@@ -444,7 +444,8 @@ def main():
             run_rf(args, volume, spec, shading, stats, pattern, warm=False)
         vtk_rgb = scene.snapshot(args.azimuth, args.elevation,
                                  os.path.join(args.work, f"vtk-{name}.png"))
-        mad, p99, iou = compare_images(pattern % 0, vtk_rgb)
+        # frame 0 of the untimed run, or of a timed one the frame after its warm-up
+        mad, p99, iou = compare_images(pattern % (1 if timed else 0), vtk_rgb)
         rf_runs = [t for t, _, _, _ in rf_s]  # ms a frame, one per run
         first_runs = [t for _, _, t, _ in rf_s]
         old_runs = [t for _, _, _, t in rf_s]
