@@ -194,7 +194,7 @@ static void masked_render(rf_renderer *r, int workers, rf_tf *t, double az, doub
   view(&s, az, el);
   s.tf = t;
   s.workers = workers;
-  s.shading = 1; /* masks are made for shaded (and lit) renders */
+  s.shading = 1; /* the masks serve the gradient field too */
   assert_int_equal(rf_image_create(&img, s.width, s.height, 1), RF_OK);
   assert_int_equal(rf_image_create(&ref, s.width, s.height, 1), RF_OK);
   if (rf_renderer_render(r, &s, img, pw, e, sizeof e) != RF_OK) fail_msg("render: %s", e);
