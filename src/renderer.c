@@ -26,7 +26,7 @@ struct rf_renderer {
   /* the block masks of the workers' sweeps, kept between renders, and the
    * tf's emptiness they were made for (masks.live: there are some) */
   rf__block_share masks;
-  rf__tf_empty_sig *masks_sig;
+  rf__tf_empty_sig masks_sig;
   volatile int cancel;
   pthread_mutex_t lock;
 };
@@ -48,7 +48,6 @@ void rf_renderer_close(rf_renderer **rp) {
   for (int w = 0; r->caches && w < r->workers; w++) rf_cell_cache_close(&r->caches[w]);
   free(r->caches);
   rf__block_share_free(&r->masks);
-  free(r->masks_sig);
   if (r->src_open) r->e->source_close(&r->src); /* after the providers: they borrow it */
   free(r->provs);
   free(r->stats);
@@ -147,13 +146,12 @@ static void failure_line(rf_renderer *r, rf_status st, char *eb, size_t el) {
  * tf calls the same ranges empty as theirs did, else a new, empty table
  * (NULL if none can be had: the render makes its own). */
 static rf__block_share *kept_masks(rf_renderer *r, const rf_tf *tf) {
-  if (!r->masks_sig && !(r->masks_sig = malloc(sizeof *r->masks_sig))) return NULL;
   rf__tf_empty_sig sig;
   rf__tf_empty_sig_of(tf, &sig);
-  if (r->masks.live && memcmp(&sig, r->masks_sig, sizeof sig) == 0) return &r->masks;
+  if (r->masks.live && memcmp(&sig, &r->masks_sig, sizeof sig) == 0) return &r->masks;
   rf__block_share_free(&r->masks);
   if (rf__block_share_init(&r->masks) != RF_OK) return NULL;
-  *r->masks_sig = sig;
+  r->masks_sig = sig;
   return &r->masks;
 }
 

@@ -31,6 +31,14 @@ double rf__now(void);
  * empty (two neighbouring table entries over it with zero opacity): a
  * filter, where 0 means no sub-range of it is empty (tf.c). */
 int rf__tf_range_may_hold_empty(const rf_tf *tf, float vlo, float vhi);
+/* All that rf_tf_range_is_empty reads of a tf: two tfs with equal
+ * signatures (memcmp) call the same value ranges empty (tf.c). */
+typedef struct rf__tf_empty_sig {
+  int32_t prepared;
+  float lo, inv;
+  int32_t nonzero[RF_TF_TABLE + 1];
+} rf__tf_empty_sig;
+void rf__tf_empty_sig_of(const rf_tf *tf, rf__tf_empty_sig *out);
 
 /* The system-call and allocator seam (SQLite's aSyscall table): the calls
  * of the library's own output files (rf__out_*) and its allocations on
@@ -148,15 +156,6 @@ void rf__cell_minmax(const rf_cell_ref *c, int D, float *lo, float *hi);
 /* The range of n values of type t, NaNs ignored; 0 (and lo > hi) if there is
  * none. rf_values_minmax_native is this with 0, 0 for none. */
 int rf__values_range(rf_dtype t, const void *v, size_t n, float *lo, float *hi);
-
-/* All that rf_tf_range_is_empty reads of a tf: two tfs with equal
- * signatures (memcmp) call the same value ranges empty. */
-typedef struct rf__tf_empty_sig {
-  int32_t prepared;
-  float lo, inv;
-  int32_t nonzero[RF_TF_TABLE + 1];
-} rf__tf_empty_sig;
-void rf__tf_empty_sig_of(const rf_tf *tf, rf__tf_empty_sig *out);
 void rf__cell_to_float(const rf_cell_ref *c, int D, float *dst);
 void rf__cell_pack(const rf_cell_ref *c, int D, void *dst);
 

@@ -2,9 +2,10 @@
  * docs/design.md, "Counters" (rf-render --stats), written with jansson, crash-safe.
  *
  * Totals at the top level: counters are sums over workers; phases, render_s,
- * stall_s and first_phase_s are the maximum over workers (workers run concurrently, so the
- * slowest one is the run's time); peak_cache_bytes is the sum (the memory the
- * whole run held) and peak_cache_bytes_max the largest single worker's.
+ * stall_s and first_phase_s are the maximum over workers (workers run
+ * concurrently, so the slowest one is the run's time); peak_cache_bytes is
+ * the sum (the memory the whole run held) and peak_cache_bytes_max the
+ * largest single worker's.
  */
 #include <errno.h>
 #include <math.h>

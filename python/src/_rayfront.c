@@ -581,7 +581,8 @@ static PyObject *stats_list(const rf_worker_stats *pw, int workers) {
   for (int w = 0; w < workers; w++) {
     const rf_worker_stats *s = &pw[w];
     PyObject *d = Py_BuildValue(
-        "{s:i,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:d,s:d,s:d,s:K}", "worker", w,
+        "{s:i,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:K,s:d,s:d,s:d,s:K}",
+        "worker", w,
         "phases", (unsigned long long)s->phases, "rays", (unsigned long long)s->rays, "samples",
         (unsigned long long)s->samples, "cells_needed", (unsigned long long)s->cells_needed,
         "fetches", (unsigned long long)s->fetches, "refetches", (unsigned long long)s->refetches,
@@ -592,7 +593,8 @@ static PyObject *stats_list(const rf_worker_stats *pw, int workers) {
         (unsigned long long)s->messages, "bytes_sent", (unsigned long long)s->bytes_sent,
         "skipped_cells", (unsigned long long)s->skipped_cells, "block_masks",
         (unsigned long long)s->block_masks, "render_s", s->render_s,
-        "stall_s", s->stall_s, "first_phase_s", s->first_phase_s, "peak_cache_bytes", (unsigned long long)s->peak_cache_bytes);
+        "stall_s", s->stall_s, "first_phase_s", s->first_phase_s, "peak_cache_bytes",
+        (unsigned long long)s->peak_cache_bytes);
     if (d && s->light_rays) { /* the light sweep's own counters, as rf-render's "light" */
       PyObject *l = Py_BuildValue(
           "{s:K,s:K,s:K,s:K,s:K,s:d}", "rays", (unsigned long long)s->light_rays, "samples",
